@@ -1,0 +1,1 @@
+"""Convex programs over planar contacts and wrenches (filled by the formulations issue)."""

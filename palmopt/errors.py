@@ -1,0 +1,26 @@
+"""The one exception hierarchy of palmopt.
+
+Every error a user can cause derives from :class:`PalmoptError`; its message names the problem and
+the offending value in one line, so that the CLI can print it as it is.
+
+>>> issubclass(PartError, PalmoptError) and issubclass(DeviceError, PalmoptError)
+True
+"""
+
+from __future__ import annotations
+
+
+class PalmoptError(Exception):
+    """Base class of every error palmopt raises on purpose."""
+
+
+class PartError(PalmoptError, ValueError):
+    """A part description (vertices, centre of mass, mass, mu_max, file) is not acceptable."""
+
+
+class DeviceError(PalmoptError, ValueError):
+    """A device description or a palm configuration is not acceptable."""
+
+
+class MechanicsError(PalmoptError):
+    """A mechanics question has no answer for the given inputs (e.g. no wedged pose)."""
