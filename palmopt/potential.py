@@ -121,11 +121,6 @@ class Piece:
         """d(height)/d(theta), metres per radian."""
         return -self.alpha * math.sin(theta) + self.beta * math.cos(theta)
 
-    def lowest_theta(self) -> float:
-        """Where the sinusoid ``alpha cos + beta sin`` is lowest, wrapped into [start, start + 2 pi)."""
-        t = math.atan2(self.beta, self.alpha) + math.pi
-        return self.start + wrap(t - self.start)
-
     def contains(self, theta: float) -> bool:
         return wrap(theta - self.start) < self.length
 

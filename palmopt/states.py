@@ -4,7 +4,10 @@ The local minima of U(theta) (:mod:`palmopt.potential`) are the states:
 
 * at a breakpoint, a kink minimum: a hull edge lies flush on a palm (kind ``edge_left`` or
   ``edge_right``), or an edge on each palm (``both``);
-* inside a piece, a smooth minimum: one vertex on each palm (``vertex_vertex``).
+* never inside a piece: with both palms through the hinge the height on a piece is a sinusoid
+  without constant term, whose minimum lies below the hinge (see :func:`minima`). Vertex-vertex
+  formations are the maxima between states (:func:`maxima`) and, with friction, friction-held
+  configurations (kind ``vertex_vertex``).
 
 Labels use the part file's vertex indices. A *formation* says exactly what touches:
 ``"L:2-3|R:0"`` is hull edge 2-3 flush on the left palm and vertex 0 on the right one. A *state
@@ -30,7 +33,7 @@ import numpy as np
 from .device import PALMS, Configuration, Device, Palm
 from .geometry import FloatArray, rotation
 from .part import Part
-from .potential import GRAVITY, PotentialCurve, wrap_signed
+from .potential import GRAVITY, PotentialCurve, wrap, wrap_signed
 
 StateKind = Literal["edge_left", "edge_right", "both", "vertex_vertex"]
 #: Slopes of the centre-of-mass height below this fraction of the part's diameter count as zero.
@@ -73,8 +76,8 @@ class State:
     identities : frozenset of str
         The region labels this state belongs to (two for a double flush).
     stability : float
-        How far from vanishing, as the smallest |dy_com/dtheta| at a kink or the distance (rad)
-        of a smooth minimum from its piece's ends, times the curvature (metres per radian).
+        How far from vanishing: the smaller |dy_com/dtheta| on the two sides of the kink
+        (metres per radian); zero where the state vanishes.
     on_palms : bool
         Whether every contact lies within the palm length.
     config : Configuration
@@ -163,26 +166,55 @@ def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict
 def minima(curve: PotentialCurve, device: Device) -> list[State]:
     """Every local minimum of U at the curve's configuration, on the palms or not.
 
-    Sorted by theta in [0, 2 pi) (as the breakpoints are).
+    Every minimum is a kink at a breakpoint (an edge flush): inside a piece the centre-of-mass
+    height is ``rho cos(theta - theta0)`` with no constant term (the V is a cone with its apex at
+    the hinge), so its only critical point where the part is above the hinge is a maximum. Sorted
+    by theta in [0, 2 pi).
     """
     tol = SLOPE_TOLERANCE * curve.part.diameter
-    found: list[tuple[float, State]] = []
+    found: list[State] = []
     for k, b in enumerate(curve.breakpoints):
         before, after = curve.slopes_at_breakpoint(k)
         if before <= tol and after >= -tol and (before < -tol or after > tol):
             edges = {p: b.edge_on(p) for p in PALMS}
             piece = curve.pieces[k]
             support = {"L": piece.support[0], "R": piece.support[1]}
-            found.append((b.theta, _make_state(curve, device, b.theta, edges, support, min(-before, after))))
-    for piece in curve.pieces:
-        if piece.slope(piece.start) < -tol and piece.slope(piece.end) > tol:
-            theta = piece.lowest_theta()
-            rho = math.hypot(piece.alpha, piece.beta)
-            stability = rho * min(theta - piece.start, piece.end - theta)
-            support = {"L": piece.support[0], "R": piece.support[1]}
-            found.append((theta % (2 * math.pi), _make_state(curve, device, theta, {"L": None, "R": None}, support, stability)))
-    found.sort(key=lambda f: f[0])
-    return [s for _, s in found]
+            found.append(_make_state(curve, device, b.theta, edges, support, min(-before, after)))
+    return found
+
+
+@dataclass(frozen=True)
+class Barrier:
+    """A local maximum of U: the top of the barrier between two neighbouring states.
+
+    ``formation`` is ``"L:3|R:0"`` for a smooth maximum inside a piece (the two contact normals
+    and the vertical through the centre of mass are concurrent there), or an edge-flush
+    formation for a kink maximum.
+    """
+
+    theta: float
+    formation: str
+    smooth: bool
+    height: float
+
+
+def maxima(curve: PotentialCurve) -> list[Barrier]:
+    """Every local maximum of U at the curve's configuration, sorted by theta in [0, 2 pi)."""
+    tol = SLOPE_TOLERANCE * curve.part.diameter
+    found: list[Barrier] = []
+    for k, b in enumerate(curve.breakpoints):
+        before, after = curve.slopes_at_breakpoint(k)
+        if before >= -tol and after <= tol and (before > tol or after < -tol):
+            piece = curve.pieces[k]
+            formation = "|".join(_side(p, b.edge_on(p), piece.support[i]) for i, p in enumerate(PALMS))
+            found.append(Barrier(b.theta, formation, False, piece.height(b.theta)))
+        piece = curve.pieces[k]
+        if piece.slope(piece.start) > tol and piece.slope(piece.end) < -tol:
+            theta = piece.start + wrap(math.atan2(piece.beta, piece.alpha) - piece.start)
+            formation = f"L:{piece.support[0]}|R:{piece.support[1]}"
+            found.append(Barrier(theta % (2 * math.pi), formation, True, piece.height(theta)))
+    found.sort(key=lambda m: m.theta)
+    return found
 
 
 def stable_states(part: Part, device: Device, config: Configuration) -> list[State]:
