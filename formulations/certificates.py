@@ -1,0 +1,126 @@
+"""Independent checks of certificates against the original formation data.
+
+No solver output is trusted: a *forces* certificate must balance the load with every force inside
+its friction cone, and a *Farkas* certificate y (scaled wrench coordinates) must separate the load
+from every admissible contact wrench. Tolerances (relative to the weight W):
+
+* forces: equilibrium residual and cone violation at most ``FORCE_TOLERANCE`` (1e-7) each;
+* Farkas: with ``delta = min_j y . g_j`` over the cone-edge generators g_j = w(n_i +- mu t_i) and
+  |y| = 1, accept iff ``y . b < -1e-12`` and ``y . b + delta_- * k * FORCE_CAP < 0`` with
+  ``delta_- = max(0, -delta)``. This proves that no admissible forces with normal forces up to
+  FORCE_CAP weights exist (the same cap the LPs use), exactly when ``delta >= 0``.
+
+>>> from formulations.formation import ContactFormation
+>>> block = ContactFormation([(-0.5, 0), (0.5, 0)], [(0, 1), (0, 1)], 0.3, (0, 0.5), 1.0)
+>>> check_forces(block, [(0, 4.905), (0, 4.905)]).ok
+True
+>>> check_forces(block, [(1.0, 4.905), (0, 4.905)]).ok        # tampered: unbalanced
+False
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from formulations.errors import FormulationError
+from formulations.formation import ContactFormation
+from formulations.results import Certificate
+
+FORCE_TOLERANCE = 1e-7
+FORCE_CAP = 1e3
+
+
+class Check(NamedTuple):
+    """Outcome of a certificate check: ``ok`` and the worst residual (in weights)."""
+
+    ok: bool
+    residual: float
+    detail: str
+
+
+def _mu(formation: ContactFormation, mu: float | np.ndarray | None) -> np.ndarray:
+    return formation.mu if mu is None else np.broadcast_to(np.asarray(mu, float), (formation.k,))
+
+
+def check_forces(formation: ContactFormation, forces: np.ndarray | list,
+                 mu: float | np.ndarray | None = None,
+                 tolerance: float = FORCE_TOLERANCE) -> Check:
+    """Do ``forces`` (k, 2) in N hold the formation in equilibrium with friction ``mu``?
+
+    Examples
+    --------
+    >>> from formulations.formation import ContactFormation
+    >>> f = ContactFormation([(0, 0)], [(0, 1)], 0.0, (0, 1), 1.0)
+    >>> check_forces(f, [(0.0, 9.81)]).ok, check_forces(f, [(0.1, 9.81)]).ok
+    (True, False)
+    """
+    forces = np.asarray(forces, dtype=float)
+    if forces.shape != (formation.k, 2):
+        raise FormulationError(f"forces must have shape ({formation.k}, 2), got {forces.shape}")
+    if not np.all(np.isfinite(forces)):
+        return Check(False, float("inf"), "forces are not finite")
+    scaled = forces / formation.force_unit
+    balance = formation.wrenches(scaled).sum(axis=1) - formation.load_scaled
+    fn = np.einsum("ij,ij->i", scaled, formation.normals)
+    ft = np.einsum("ij,ij->i", scaled, formation.tangents)
+    cone = np.maximum(np.abs(ft) - _mu(formation, mu) * fn, -fn)
+    worst_balance = float(np.max(np.abs(balance)))
+    worst_cone = float(max(np.max(cone), 0.0))
+    ok = worst_balance <= tolerance and worst_cone <= tolerance
+    return Check(ok, max(worst_balance, worst_cone),
+                 f"balance residual {worst_balance:.3g} W, cone violation {worst_cone:.3g} W")
+
+
+def check_farkas(formation: ContactFormation, wrench: np.ndarray | list,
+                 mu: float | np.ndarray | None = None) -> Check:
+    """Does the scaled wrench direction ``wrench`` (3,) prove that no equilibrium exists?
+
+    Examples
+    --------
+    >>> from formulations.formation import ContactFormation
+    >>> f = ContactFormation([(0, 0)], [(0, 1)], 0.0, (0.2, 1), 1.0)   # com not above the contact
+    >>> check_farkas(f, [0, -0.1, -1]).ok, check_farkas(f, [0, -0.1, 1]).ok
+    (True, False)
+    """
+    y = np.asarray(wrench, dtype=float)
+    if y.shape != (3,):
+        raise FormulationError(f"Farkas wrench must have shape (3,), got {y.shape}")
+    norm = float(np.linalg.norm(y))
+    if not np.isfinite(norm) or norm == 0.0:
+        return Check(False, float("inf"), "Farkas wrench is zero or not finite")
+    y = y / norm
+    delta = float(np.min(y @ formation.generators(_mu(formation, mu))))
+    separation = float(y @ formation.load_scaled)
+    slack = separation + max(0.0, -delta) * formation.k * FORCE_CAP
+    ok = separation < -1e-12 and slack < 0.0
+    return Check(ok, max(delta * -1.0, 0.0),
+                 f"y.b = {separation:.3g}, min y.g = {delta:.3g}")
+
+
+def check_certificate(formation: ContactFormation, certificate: Certificate | None,
+                      mu: float | np.ndarray | None = None) -> Check:
+    """Check a ``forces``, ``farkas`` or ``bracket`` certificate; other kinds have own checkers.
+
+    Examples
+    --------
+    >>> from formulations.formation import ContactFormation
+    >>> f = ContactFormation([(0, 0)], [(0, 1)], 0.0, (0, 1), 1.0)
+    >>> check_certificate(f, Certificate("forces", forces=np.array([[0.0, 9.81]]))).ok
+    True
+    """
+    if certificate is None:
+        return Check(False, float("inf"), "no certificate")
+    if certificate.kind == "forces":
+        return check_forces(formation, certificate.forces, mu)
+    if certificate.kind == "farkas":
+        return check_farkas(formation, certificate.wrench, mu)
+    if certificate.kind == "bracket":
+        high = check_forces(formation, certificate.forces, certificate.mu_high)
+        if certificate.wrench is None:           # mu_min = 0: nothing below to refute
+            return high
+        low = check_farkas(formation, certificate.wrench, certificate.mu_low)
+        return Check(high.ok and low.ok, max(high.residual, low.residual),
+                     f"high: {high.detail}; low: {low.detail}")
+    raise FormulationError(f"check_certificate: unknown certificate kind {certificate.kind!r}")

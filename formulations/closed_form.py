@@ -1,0 +1,249 @@
+"""Vectorised numpy closed forms for equilibrium (margin) and minimum friction: oracle and batch path.
+
+Margin by ray shooting. With cone-edge generators g_j (scaled wrenches of n_i +- mu_i t_i), the
+friction cones' wrench cone C = cone{g_j}, the normal-wrench sum d = sum_i w(n_i) and the required
+load wrench b, the margin LP ``max m : b - m d in C`` (see :mod:`formulations.equilibrium`) has the
+optimum ``m* = min_f (y_f . b) / (y_f . d)`` over the facet normals y_f of C. Facet normals are
+cross products of two generators (or of a generator and a vector normal to span C when C is flat)
+that leave every generator on one side; any such supporting plane gives a valid bound, the true
+facets give the minimum. When C spans fewer than 3 dimensions the part of b outside span C,
+``|N^T b|_inf``, caps the margin from above by its negative (rank-deficient formations are never
+robust). Everything is capped at ``MARGIN_CAP``.
+
+Minimum friction. C(mu) grows with mu, so mu_min is where b enters C(mu): b lies on a facet plane
+through two generators, ``det[b, g_a(mu), g_b(mu)] = 0``, a quadratic in mu, or on a single
+generator ray. mu_min is the smallest non-negative candidate root (or 0) at which the closed-form
+margin is >= -ROOT_TOLERANCE: exact up to rounding, no bisection.
+
+>>> import numpy as np
+>>> pts = np.array([[[-0.5, 0.0], [0.5, 0.0]]])            # a block on a 20 degree incline ...
+>>> s, c = np.sin(np.radians(20)), np.cos(np.radians(20))
+>>> nrm = np.array([[[0.0, 1.0], [0.0, 1.0]]])
+>>> g = np.array([9.81 * s, -9.81 * c])                    # ... is gravity rotated by 20 degrees
+>>> status, margin = equilibrium_batch(pts, nrm, np.array([0.5]), np.array([[0.0, 0.2]]), gravity=g)
+>>> status.tolist()
+['feasible']
+>>> mu_min = min_friction_batch(pts, nrm, np.array([[0.0, 0.2]]), gravity=g)[0]
+>>> bool(abs(mu_min - np.tan(np.radians(20))) < 1e-12)
+True
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+from formulations.errors import FormulationError
+from formulations.formation import RANK_TOLERANCE, UNIT_NORMAL_TOLERANCE, cross2, perpendicular
+
+MARGIN_CAP = 1.0
+VALIDITY_TOLERANCE = 1e-10
+ROOT_TOLERANCE = 1e-9
+DEFAULT_BAND = 1e-6
+
+
+def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
+    a, b = np.array(list(combinations(range(count), 2))).T
+    return a, b
+
+
+def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
+                 cap: float = MARGIN_CAP) -> tuple[np.ndarray, np.ndarray]:
+    """Exact margins m* (N,) and separating wrenches y (N, 3) for N instances.
+
+    Parameters
+    ----------
+    generators : (N, M, 3) cone-edge wrenches; d : (N, 3); b : (N, 3); cap : float
+
+    Returns
+    -------
+    margin : (N,) the LP optimum ``max m : b - m d in C`` (capped); y : (N, 3) the unit facet normal
+    (or null direction) attaining it, with ``y . g_j >= 0`` for all j.
+
+    Examples
+    --------
+    >>> g = np.array([[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]])       # the positive orthant
+    >>> margin_batch(g, np.array([[1.0, 1, 1]]), np.array([[0.5, 2.0, 3.0]]))[0].tolist()
+    [0.5]
+    """
+    count, size = generators.shape[0], generators.shape[1]
+    gram = np.einsum("nmi,nmj->nij", generators, generators)
+    values, vectors = np.linalg.eigh(gram)
+    deficient = values <= RANK_TOLERANCE * np.maximum(values[:, -1:], 1e-300)
+    vectors_t = np.swapaxes(vectors, 1, 2)                        # (N, 3 eigvecs, 3)
+    pool = np.concatenate([generators, vectors_t[:, :2]], axis=1)  # gens + two least eigvecs
+    ia, ib = _pairs(size + 2)
+    ys = np.cross(pool[:, ia], pool[:, ib])
+    norms = np.linalg.norm(ys, axis=2)
+    pool_norms = np.linalg.norm(pool, axis=2)
+    usable = norms > 1e-12 * pool_norms[:, ia] * pool_norms[:, ib]
+    ys = ys / np.where(usable, norms, 1.0)[..., None]
+    products = np.einsum("npc,nmc->npm", ys, generators)
+    slack = VALIDITY_TOLERANCE * np.linalg.norm(generators, axis=2)[:, None, :]
+    sign = np.where(np.all(products >= -slack, axis=2), 1.0,
+                    np.where(np.all(products <= slack, axis=2), -1.0, 0.0))
+    ys = ys * sign[..., None]
+    yd = np.einsum("npc,nc->np", ys, d)
+    yb = np.einsum("npc,nc->np", ys, b)
+    use = usable & (sign != 0) & (yd > 1e-12 * np.linalg.norm(d, axis=1)[:, None])
+    ratio = np.where(use, yb / np.where(use, yd, 1.0), np.inf)
+    best = np.argmin(ratio, axis=1)
+    rows = np.arange(count)
+    ray = ratio[rows, best]
+    outside = np.abs(np.einsum("nec,nc->ne", vectors_t, b)) * deficient
+    worst_null = np.argmax(outside, axis=1)
+    flat = np.where(deficient.any(axis=1), -outside[rows, worst_null], np.inf)
+    margin = np.minimum(np.minimum(ray, flat), cap)
+    null_y = vectors_t[rows, worst_null]
+    null_y = null_y * -np.sign(np.einsum("nc,nc->n", null_y, b) + 1e-300)[:, None]
+    y = np.where((flat < ray)[:, None], null_y, ys[rows, best])
+    return margin, y
+
+
+def classify(margin: np.ndarray, band: float = DEFAULT_BAND) -> np.ndarray:
+    """Statuses from margins: feasible above ``band``, infeasible below ``-band``, else uncertain.
+
+    >>> classify(np.array([0.1, -0.1, 1e-9])).tolist()
+    ['feasible', 'infeasible', 'uncertain']
+    """
+    return np.where(margin > band, "feasible", np.where(margin < -band, "infeasible", "uncertain"))
+
+
+def _batch_geometry(points, normals, com, mass, gravity, external_wrench, length_scale):
+    points = np.asarray(points, float)
+    normals = np.asarray(normals, float)
+    if points.ndim != 3 or points.shape[2] != 2 or points.shape[1] == 0:
+        raise FormulationError(f"points must have shape (N, k, 2) with k >= 1, got {points.shape}")
+    count, k = points.shape[:2]
+    if normals.shape != points.shape:
+        raise FormulationError(f"normals must have shape {points.shape}, got {normals.shape}")
+    com = np.asarray(com, float)
+    if com.shape != (count, 2):
+        raise FormulationError(f"center_of_mass must have shape ({count}, 2), got {com.shape}")
+    for name, array in (("points", points), ("normals", normals), ("center_of_mass", com)):
+        if not np.all(np.isfinite(array)):
+            raise FormulationError(f"{name} must be finite; instance "
+                                   f"{np.argwhere(~np.isfinite(array))[0][0]} is not")
+    norms = np.linalg.norm(normals, axis=2)
+    if np.any(np.abs(norms - 1) > UNIT_NORMAL_TOLERANCE):
+        n, i = np.argwhere(np.abs(norms - 1) > UNIT_NORMAL_TOLERANCE)[0]
+        raise FormulationError(f"normals must be unit vectors; instance {n} normal {i} "
+                               f"has norm {norms[n, i]:.6g}")
+    mass = np.broadcast_to(np.asarray(mass, float), (count,))
+    if np.any(~(mass > 0)):
+        raise FormulationError(f"mass must be positive, got {mass[~(mass > 0)][0]}")
+    wrench = np.broadcast_to(np.asarray(external_wrench, float), (count, 3))
+    force = mass[:, None] * np.broadcast_to(np.asarray(gravity, float), (count, 2)) + wrench[:, :2]
+    unit = np.linalg.norm(force, axis=1)
+    if np.any(unit == 0):
+        raise FormulationError("gravity and external_wrench: the load force is zero for instance "
+                               f"{int(np.argmax(unit == 0))}")
+    arms = points - com[:, None, :]
+    scale = np.linalg.norm(arms, axis=2).max(axis=1) if length_scale is None \
+        else np.broadcast_to(np.asarray(length_scale, float), (count,))
+    if np.any(~(scale > 0)):
+        raise FormulationError("points: contacts coincide with the centre of mass; give length_scale")
+    arms = arms / scale[:, None, None]
+    b = -np.concatenate([force, wrench[:, 2:] / scale[:, None]], axis=1) / unit[:, None]
+    return normals / norms[..., None], arms, b
+
+
+def _wrench(arms: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    return np.concatenate([directions, cross2(arms, directions)[..., None]], axis=-1)
+
+
+def _generators(normals, arms, mu):
+    tangents = perpendicular(normals)
+    mu = np.asarray(mu, float)
+    mu = mu[:, None] if mu.ndim == 1 else mu
+    if np.any(~(mu >= 0)):
+        raise FormulationError(f"mu must be >= 0 and finite, got {mu[~(mu >= 0)][0]}")
+    edges = np.stack([normals + mu[..., None] * tangents, normals - mu[..., None] * tangents], axis=2)
+    edges = edges.reshape(normals.shape[0], -1, 2)
+    arms2 = np.repeat(arms, 2, axis=1)
+    return _wrench(arms2, edges), _wrench(arms, normals).sum(axis=1)
+
+
+def equilibrium_batch(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, center_of_mass: np.ndarray,
+                      mass: float | np.ndarray = 1.0, gravity=(0.0, -9.81),
+                      external_wrench=(0.0, 0.0, 0.0), length_scale=None,
+                      band: float = DEFAULT_BAND) -> tuple[np.ndarray, np.ndarray]:
+    """Statuses (N,) and margins (N,) in weights for N formations with k contacts each.
+
+    ``mu`` is (N,) or (N, k). Same margin, cap and band as the solver backends.
+
+    Examples
+    --------
+    >>> pts = np.array([[[-0.5, 0.0], [0.5, 0.0]], [[-0.5, 0.0], [0.5, 0.0]]])
+    >>> nrm = np.tile([0.0, 1.0], (2, 2, 1))
+    >>> status, m = equilibrium_batch(pts, nrm, np.array([0.3, 0.3]), np.array([[0, 0.5], [0.9, 0.5]]))
+    >>> status.tolist(), m.round(3).tolist()
+    (['feasible', 'infeasible'], [0.5, -0.4])
+    """
+    normals, arms, b = _batch_geometry(points, normals, center_of_mass, mass, gravity,
+                                       external_wrench, length_scale)
+    generators, d = _generators(normals, arms, mu)
+    margin, _ = margin_batch(generators, d, b)
+    return classify(margin, band), margin
+
+
+def _candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, C) candidate friction coefficients: 0, facet-quadratic roots and single-ray roots."""
+    wn = _wrench(arms, normals)                      # (N, k, 3)
+    wt = _wrench(arms, perpendicular(normals))
+    count, k = wn.shape[:2]
+    base = np.repeat(wn, 2, axis=1)
+    tang = np.repeat(wt, 2, axis=1) * np.tile([1.0, -1.0], k)[None, :, None]
+    ia, ib = _pairs(2 * k)
+
+    def det(u, v):
+        return np.einsum("nc,npc->np", b, np.cross(u, v))
+
+    c0 = det(base[:, ia], base[:, ib])
+    c1 = det(base[:, ia], tang[:, ib]) + det(tang[:, ia], base[:, ib])
+    c2 = det(tang[:, ia], tang[:, ib])
+    scale = np.maximum(np.maximum(abs(c0), abs(c1)), abs(c2))
+    live = scale > 1e-14
+    disc = c1 ** 2 - 4 * c2 * c0
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    quadratic = np.abs(c2) > 1e-13 * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # numerically stable roots: q = -(c1 + sign(c1) sq) / 2, roots q / c2 and c0 / q
+        q = -0.5 * (c1 + np.where(c1 >= 0, 1.0, -1.0) * sq)
+        r1 = np.where(quadratic, q / c2, -c0 / c1)
+        r2 = np.where(quadratic, c0 / q, np.nan)
+    good = live & (disc >= -1e-14 * scale ** 2)
+    roots = np.concatenate([np.where(good, r1, np.nan), np.where(good & quadratic, r2, np.nan)], 1)
+    cn, ct = np.cross(b[:, None, :], base), np.cross(b[:, None, :], tang)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ray = -np.einsum("npc,npc->np", cn, ct) / np.einsum("npc,npc->np", ct, ct)
+    candidates = np.concatenate([np.zeros((count, 1)), roots, ray], axis=1)
+    return np.where(np.isfinite(candidates) & (candidates >= 0), candidates, np.inf)
+
+
+def min_friction_batch(points: np.ndarray, normals: np.ndarray, center_of_mass: np.ndarray,
+                       mass: float | np.ndarray = 1.0, gravity=(0.0, -9.81),
+                       external_wrench=(0.0, 0.0, 0.0), length_scale=None) -> np.ndarray:
+    """Exact minimum common friction coefficient (N,) for equilibrium; ``inf`` if none suffices.
+
+    Examples
+    --------
+    >>> pts = np.array([[[-0.5, 0.0], [0.5, 0.0]]])
+    >>> min_friction_batch(pts, np.tile([0.0, 1.0], (1, 2, 1)), np.array([[0.0, 0.5]])).tolist()
+    [0.0]
+    """
+    normals, arms, b = _batch_geometry(points, normals, center_of_mass, mass, gravity,
+                                       external_wrench, length_scale)
+    candidates = _candidate_mus(normals, arms, b)
+    count, many = candidates.shape
+    order = np.argsort(candidates, axis=1)
+    candidates = np.take_along_axis(candidates, order, axis=1)
+    finite = np.isfinite(candidates)
+    mus = np.where(finite, candidates, 0.0).reshape(-1)
+    rep = np.repeat(np.arange(count), many)
+    generators, d = _generators(normals[rep], arms[rep], mus)
+    margin, _ = margin_batch(generators, d, b[rep])
+    feasible = (margin.reshape(count, many) >= -ROOT_TOLERANCE) & finite
+    first = np.argmax(feasible, axis=1)
+    return np.where(feasible.any(axis=1), candidates[np.arange(count), first], np.inf)
