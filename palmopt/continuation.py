@@ -33,7 +33,7 @@ import numpy as np
 from .device import Configuration, Device
 from .errors import MechanicsError
 from .potential import PotentialCurve, wrap
-from .states import State, minima
+from .states import State, find_state, minima
 
 EventKind = Literal["transition", "formation change", "left the palms", "uncertain"]
 Outcome = Literal["resting", "left the palms", "uncertain"]
@@ -100,12 +100,15 @@ class _Segment:
         return minima(self.curve(s), self.device)
 
     def holds(self, s: float, tracked: State) -> State | None:
-        m = _match(self.minima(s), tracked)
+        m = find_state(self.curve(s), self.device, tracked.identities)
         return m if m is not None and m.on_palms else None
 
 
-def _descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State | None, str]:
-    """Where the part comes to rest sliding down U from ``theta`` at the curve's configuration."""
+def _descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State | None, EventKind, str]:
+    """Where the part comes to rest sliding down U from ``theta`` at the curve's configuration.
+
+    Returns the state (None if there is none), the kind of event and, for a failure, why.
+    """
     tol = 1e-12 * curve.part.diameter
     left = curve.piece_at(theta, -1).slope(theta)
     right = curve.piece_at(theta, +1).slope(theta)
@@ -114,14 +117,14 @@ def _descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State
     elif left < -tol and right < -tol:
         direction = +1
     else:
-        return None, f"no downhill direction at theta {math.degrees(theta):.6f} deg (slopes {left:.3g}, {right:.3g})"
+        return None, "uncertain", f"no downhill direction at theta {math.degrees(theta):.6f} deg (slopes {left:.3g}, {right:.3g})"
     found = minima(curve, device)
     if not found:
-        return None, "no minimum of U to descend to"
+        return None, "uncertain", "no minimum of U to descend to"
     ahead = [(wrap(direction * (s.theta - theta)), s) for s in found]
     ahead = [(d, s) for d, s in ahead if d > SAME_MINIMUM_RAD]
     if not ahead:
-        return None, "no minimum of U ahead in the downhill direction"
+        return None, "uncertain", "no minimum of U ahead in the downhill direction"
     distance, target = min(ahead, key=lambda x: x[0])
     # every contact on the way must stay on the palms
     for th in theta + direction * np.linspace(0.0, distance, 65):
@@ -131,10 +134,10 @@ def _descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State
             n, u = curve.config.palm_normal(palm), curve.config.palm_direction(palm)
             touching = pts[np.abs(pts @ n) <= 1e-9 * curve.part.diameter]
             if len(touching) and float(np.max(touching @ u)) > device.palm_length:
-                return None, f"a contact passes the end of palm {palm} while the part descends"
+                return None, "left the palms", f"a contact passes the end of palm {palm} while the part descends"
     if not target.on_palms:
-        return None, f"the part would come to rest in {target.formation} with a contact beyond a palm end"
-    return target, ""
+        return None, "left the palms", f"the part would come to rest in {target.formation} with a contact beyond a palm end"
+    return target, "transition", ""
 
 
 def follow(part, device: Device, start: State | str, path: Sequence[Configuration], step_deg: float = 0.1) -> Continuation:
@@ -221,8 +224,7 @@ def _resolve(seg: _Segment, device: Device, tracked: State, s: float) -> Event:
             return Event("formation change", at, tracked, m)
     s_past = min(1.0, s + 1e-9)
     curve = seg.curve(s_past)
-    target, why = _descend(curve, device, tracked.theta)
+    target, kind, why = _descend(curve, device, tracked.theta)
     if target is None:
-        kind: EventKind = "left the palms" if "palm end" in why else "uncertain"
         return Event(kind, at, tracked, None, reason=why)
     return Event("transition", at, tracked, target, tracked.potential - target.potential)

@@ -188,23 +188,25 @@ class PotentialCurve:
         return int(self.part.hull[int(np.argmin(heights))])
 
     def _pieces(self) -> list[Piece]:
-        pieces = []
         bps = self.breakpoints
-        for k, b in enumerate(bps):
-            nxt = bps[(k + 1) % len(bps)].theta
-            length = wrap(nxt - b.theta) if len(bps) > 1 else TWO_PI
-            if length == 0.0:
-                length = TWO_PI
-            mid = b.theta + 0.5 * length
-            pieces.append(self._piece(b.theta, length, self.support_vertex("L", mid), self.support_vertex("R", mid)))
-        return pieces
-
-    def _piece(self, start: float, length: float, a: int, b: int) -> Piece:
-        va, vb, c = self.part.vertices[a], self.part.vertices[b], self.part.center_of_mass
+        starts = np.array([b.theta for b in bps])
+        lengths = (np.roll(starts, -1) - starts) % TWO_PI
+        lengths[lengths == 0.0] = TWO_PI  # a single breakpoint (cannot happen for a polygon)
+        mids = starts + 0.5 * lengths
+        hull, pts = self.part.hull, self.part.hull_points
+        cos_m, sin_m = np.cos(mids), np.sin(mids)
+        support = []
+        for row in self._n:  # n . R(theta) v = cos (n . v) + sin (n . J v), per piece and vertex
+            heights = np.outer(cos_m, pts @ row) + np.outer(sin_m, perp(pts) @ row)
+            support.append(hull[np.argmin(heights, axis=1)])
+        va, vb = self.part.vertices[support[0]], self.part.vertices[support[1]]
         n_l, n_r = self._n
-        cos_part = self._m_inv @ np.array([n_l @ va, n_r @ vb])
-        sin_part = self._m_inv @ np.array([n_l @ perp(va), n_r @ perp(vb)])
-        return Piece(start, length, (a, b), float(c[1] - cos_part[1]), float(c[0] - sin_part[1]))
+        c = self.part.center_of_mass
+        m_y = self._m_inv[1]  # only the height of t is needed
+        alpha = c[1] - (m_y[0] * (va @ n_l) + m_y[1] * (vb @ n_r))
+        beta = c[0] - (m_y[0] * (perp(va) @ n_l) + m_y[1] * (perp(vb) @ n_r))
+        return [Piece(float(starts[k]), float(lengths[k]), (int(support[0][k]), int(support[1][k])), float(alpha[k]), float(beta[k]))
+                for k in range(len(bps))]
 
     # evaluation -------------------------------------------------------------------------------
     def piece_at(self, theta: float, side: int = +1) -> Piece:

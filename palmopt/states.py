@@ -163,6 +163,19 @@ def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict
                  contacts, identities, stability, on_palms, curve.config)
 
 
+def kink_state(curve: PotentialCurve, device: Device, k: int) -> State | None:
+    """The state at breakpoint ``k`` if U has a minimum there, else None."""
+    tol = SLOPE_TOLERANCE * curve.part.diameter
+    before, after = curve.slopes_at_breakpoint(k)
+    if not (before <= tol and after >= -tol and (before < -tol or after > tol)):
+        return None
+    b = curve.breakpoints[k]
+    edges = {p: b.edge_on(p) for p in PALMS}
+    piece = curve.pieces[k]
+    support = {"L": piece.support[0], "R": piece.support[1]}
+    return _make_state(curve, device, b.theta, edges, support, min(-before, after))
+
+
 def minima(curve: PotentialCurve, device: Device) -> list[State]:
     """Every local minimum of U at the curve's configuration, on the palms or not.
 
@@ -171,16 +184,21 @@ def minima(curve: PotentialCurve, device: Device) -> list[State]:
     the hinge), so its only critical point where the part is above the hinge is a maximum. Sorted
     by theta in [0, 2 pi).
     """
-    tol = SLOPE_TOLERANCE * curve.part.diameter
-    found: list[State] = []
+    found = (kink_state(curve, device, k) for k in range(len(curve.breakpoints)))
+    return [s for s in found if s is not None]
+
+
+def find_state(curve: PotentialCurve, device: Device, identities: frozenset[str]) -> State | None:
+    """The minimum at the curve's configuration belonging to one of ``identities``, if any.
+
+    Only the breakpoints of the named flush edges are examined, so this is cheap.
+    """
     for k, b in enumerate(curve.breakpoints):
-        before, after = curve.slopes_at_breakpoint(k)
-        if before <= tol and after >= -tol and (before < -tol or after > tol):
-            edges = {p: b.edge_on(p) for p in PALMS}
-            piece = curve.pieces[k]
-            support = {"L": piece.support[0], "R": piece.support[1]}
-            found.append(_make_state(curve, device, b.theta, edges, support, min(-before, after)))
-    return found
+        if any(_side(p, e, 0) in identities for p, e in b.edges):
+            state = kink_state(curve, device, k)
+            if state is not None and state.identities & identities:
+                return state
+    return None
 
 
 @dataclass(frozen=True)
