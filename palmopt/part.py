@@ -21,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 import shapely
+import shapely.validation
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import PartError
@@ -90,17 +91,18 @@ def _check_outline(v: FloatArray) -> None:
     diameter = float(np.max(np.linalg.norm(v[:, None, :] - v[None, :, :], axis=-1)))
     if diameter < MIN_DIAMETER_M:
         raise PartError(f"the part's diameter must be at least {MIN_DIAMETER_M} m, got {diameter:.3g} m")
-    area = abs(signed_area(v))
     limit = max(MIN_AREA_M2, MIN_AREA_FRACTION * diameter**2)
-    if area < limit:
-        raise PartError(
-            f"the part's area is zero or tiny: {area:.3g} m^2 (the limit is {limit:.3g} m^2, "
-            f"the larger of {MIN_AREA_M2} m^2 and {MIN_AREA_FRACTION} x diameter^2)"
-        )
+    limit_text = f"the limit is {limit:.3g} m^2, the larger of {MIN_AREA_M2} m^2 and {MIN_AREA_FRACTION} x diameter^2"
+    hull_area = abs(signed_area(v[convex_hull_indices(v)])) if len(convex_hull_indices(v)) >= 3 else 0.0
+    if hull_area < limit:  # all but collinear: judged before simplicity, which it would also fail
+        raise PartError(f"the part's area is zero or tiny: {hull_area:.3g} m^2 ({limit_text})")
     ring = shapely.LinearRing(v)
     if not ring.is_simple:
         where = shapely.validation.explain_validity(shapely.Polygon(v))
         raise PartError(f"the outline intersects itself ({where})")
+    area = abs(signed_area(v))
+    if area < limit:
+        raise PartError(f"the part's area is zero or tiny: {area:.3g} m^2 ({limit_text})")
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,95 @@
+"""The command line: output parses and agrees with dense sampling; user mistakes are one line."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from oracles import angular_gap, sampled_minima, wedged_heights
+from palmopt.cli import main
+from palmopt.device import Device
+from palmopt.part_io import part_to_dict, save_part
+from strategies import configurations, star_parts
+
+import numpy as np
+
+
+def _run(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own mistakes
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_states_without_arguments_prints_the_house_at_home(capsys):
+    code, out, err = _run(capsys, "states")
+    assert code == 0 and err == ""
+    assert out.startswith("house: 7 stable state(s) at phi_left = 45 deg, phi_right = 45 deg")
+    assert "L:2-3|R:3-4" in out and "both" in out
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(part=star_parts(), config=configurations())
+def test_states_json_agrees_with_dense_sampling(tmp_path_factory, capsys, part, config):
+    path = tmp_path_factory.mktemp("p") / "part.json"
+    save_part(part, path)
+    code, out, _ = _run(capsys, "states", str(path), "--phi-left", repr(config.phi_left_deg),
+                        "--phi-right", repr(config.phi_right_deg), "--json")
+    assert code == 0
+    doc = json.loads(out)
+    states = doc["states"]
+    sampled, step = sampled_minima(part, config)
+    for s in states:
+        assert set(s) >= {"label", "kind", "theta_deg", "com", "potential_j", "friction_held"}
+        assert s["friction_held"] is False
+        theta = math.radians(s["theta_deg"])
+        # the pose: com from the direct wedged solve at that orientation
+        height = wedged_heights(part, config, np.array([theta]))[0]
+        assert s["com"][1] == pytest.approx(height, abs=1e-12)
+        assert s["potential_j"] == pytest.approx(part.mass * 9.81 * height, rel=1e-9)
+    # every sampled minimum whose contacts are on the (long) palms is listed
+    listed = [math.radians(s["theta_deg"]) for s in states]
+    for theta in sampled:
+        assert min((angular_gap(theta, t) for t in listed), default=9) <= 2 * step
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["states", "--phi-left", "95"], "palmopt: error: phi_left 95 deg is outside the left palm's joint limits [0, 90] deg"),
+    (["states", "--phi-right", "nan"], "palmopt: error: phi_right must be a finite number of degrees, got nan"),
+    (["states", "--phi-left", "0", "--phi-right", "0"], "palmopt: error: the opening must be below 180 deg"),
+    (["states", "/no/such/part.json"], "palmopt: error: cannot read part file '/no/such/part.json': No such file or directory"),
+    (["states", "--phi-left", "abc"], "palmopt: error: argument --phi-left: invalid float value: 'abc'"),
+    (["states", "--bogus"], "palmopt: error: unrecognized arguments: --bogus"),
+    (["teleport"], "palmopt: error: argument command: invalid choice: 'teleport'"),
+])
+def test_user_mistakes_are_one_line(capsys, argv, message):
+    code, out, err = _run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert err.startswith(message)
+    assert err.count("\n") == 1
+
+
+def test_bad_part_file_gives_one_line_and_no_traceback(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "palmopt-part/1", "vertices": [[0, 0], [0.02, 0.02], [0.02, 0], [0, 0.02]]}))
+    proc = subprocess.run([sys.executable, "-m", "palmopt.cli", "states", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.strip().startswith("palmopt: error: the outline intersects itself")
+    assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_states_table_for_an_example_part(capsys):
+    code, out, _ = _run(capsys, "states", "examples/parts/l-bracket.json", "--phi-left", "30", "--phi-right", "50")
+    assert code == 0
+    lines = out.splitlines()
+    assert lines[0].startswith("l-bracket: 9 stable state(s)")
+    assert lines[1].split() == ["label", "formation", "kind", "theta", "deg", "com", "x", "m", "com", "y", "m", "potential", "J"]
+    assert any(line.startswith("L:2-4 ") for line in lines)  # the hull edge over the notch
