@@ -41,7 +41,9 @@ class Check(NamedTuple):
 
 
 def _mu(formation: ContactFormation, mu: float | np.ndarray | None) -> np.ndarray:
-    return formation.mu if mu is None else np.broadcast_to(np.asarray(mu, float), (formation.k,))
+    if mu is None or mu is formation.mu:
+        return formation.mu
+    return np.broadcast_to(np.asarray(mu, float), (formation.k,))
 
 
 def check_forces(formation: ContactFormation, forces: np.ndarray | list,
@@ -62,12 +64,12 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
     if not np.all(np.isfinite(forces)):
         return Check(False, float("inf"), "forces are not finite")
     scaled = forces / formation.force_unit
-    balance = formation.wrenches(scaled).sum(axis=1) - formation.load_scaled
-    fn = np.einsum("ij,ij->i", scaled, formation.normals)
-    ft = np.einsum("ij,ij->i", scaled, formation.tangents)
+    fn = (scaled * formation.normals).sum(axis=1)
+    ft = (scaled * formation.tangents).sum(axis=1)
+    balance = formation.normal_wrenches @ fn + formation.tangent_wrenches @ ft - formation.load_scaled
     cone = np.maximum(np.abs(ft) - _mu(formation, mu) * fn, -fn)
-    worst_balance = float(np.max(np.abs(balance)))
-    worst_cone = float(max(np.max(cone), 0.0))
+    worst_balance = float(np.abs(balance).max())
+    worst_cone = max(float(cone.max()), 0.0)
     ok = worst_balance <= tolerance and worst_cone <= tolerance
     return Check(ok, max(worst_balance, worst_cone),
                  f"balance residual {worst_balance:.3g} W, cone violation {worst_cone:.3g} W")
@@ -91,7 +93,7 @@ def check_farkas(formation: ContactFormation, wrench: np.ndarray | list,
     if not np.isfinite(norm) or norm == 0.0:
         return Check(False, float("inf"), "Farkas wrench is zero or not finite")
     y = y / norm
-    delta = float(np.min(y @ formation.generators(_mu(formation, mu))))
+    delta = float((y @ formation.generators(_mu(formation, mu))).min())
     separation = float(y @ formation.load_scaled)
     slack = separation + max(0.0, -delta) * formation.k * FORCE_CAP
     ok = separation < -1e-12 and slack < 0.0

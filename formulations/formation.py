@@ -179,9 +179,23 @@ class ContactFormation:
         """(k, 2) contact points relative to the centre of mass, in units of L."""
         return (self.points - self.center_of_mass) / self.length_scale
 
-    def wrenches(self, directions: np.ndarray) -> np.ndarray:
+    def wrenches(self, directions: np.ndarray, arms: np.ndarray | None = None) -> np.ndarray:
         """Scaled wrenches (3, k) of unit forces ``directions`` (k, 2) applied at the contacts."""
-        return np.vstack([directions[:, 0], directions[:, 1], cross2(self.arms, directions)])
+        arms = self.arms if arms is None else arms
+        out = np.empty((3, directions.shape[0]))
+        out[:2] = directions.T
+        out[2] = arms[:, 0] * directions[:, 1] - arms[:, 1] * directions[:, 0]
+        return out
+
+    @cached_property
+    def normal_wrenches(self) -> np.ndarray:
+        """(3, k) scaled wrenches of the unit normals."""
+        return self.wrenches(self.normals)
+
+    @cached_property
+    def tangent_wrenches(self) -> np.ndarray:
+        """(3, k) scaled wrenches of the unit tangents."""
+        return self.wrenches(self.tangents)
 
     @cached_property
     def load_scaled(self) -> np.ndarray:
@@ -192,19 +206,33 @@ class ContactFormation:
 
     def generators(self, mu: float | np.ndarray | None = None) -> np.ndarray:
         """Scaled wrenches (3, 2k) of the cone edges: columns 2i, 2i+1 are n_i + mu_i t_i, n_i - mu_i t_i."""
-        mu = self.mu if mu is None else np.broadcast_to(np.asarray(mu, dtype=float), (self.k,))
-        edges = np.empty((2 * self.k, 2))
-        edges[0::2] = self.normals + mu[:, None] * self.tangents
-        edges[1::2] = self.normals - mu[:, None] * self.tangents
-        return self.wrenches(edges)
+        if mu is None or mu is self.mu:
+            return self.own_generators
+        mu = np.asarray(mu, dtype=float)
+        out = np.empty((3, 2 * self.k))
+        out[:, 0::2] = self.normal_wrenches + mu * self.tangent_wrenches
+        out[:, 1::2] = self.normal_wrenches - mu * self.tangent_wrenches
+        return out
+
+    @cached_property
+    def own_generators(self) -> np.ndarray:
+        """:meth:`generators` at the formation's own mu (cached)."""
+        return self.generators(self.mu.copy())
+
+    @cached_property
+    def own_null_basis(self) -> np.ndarray:
+        """:meth:`null_basis` at the formation's own mu (cached)."""
+        return null_basis(self.own_generators)
 
     @cached_property
     def normal_wrench_sum(self) -> np.ndarray:
         """d (3,): the scaled wrench of all unit normals together (the margin direction)."""
-        return self.wrenches(self.normals).sum(axis=1)
+        return self.normal_wrenches.sum(axis=1)
 
     def null_basis(self, mu: float | np.ndarray | None = None) -> np.ndarray:
         """Orthonormal basis (3, 3 - rank) of the wrenches no contact force can produce."""
+        if mu is None or mu is self.mu:
+            return self.own_null_basis
         return null_basis(self.generators(mu))
 
     def with_mu(self, mu: float | np.ndarray) -> "ContactFormation":
