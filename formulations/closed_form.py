@@ -12,8 +12,9 @@ robust). Everything is capped at ``MARGIN_CAP``.
 
 Minimum friction. C(mu) grows with mu, so mu_min is where b enters C(mu): b lies on a facet plane
 through two generators, ``det[b, g_a(mu), g_b(mu)] = 0``, a quadratic in mu, or on a single
-generator ray. mu_min is the smallest non-negative candidate root (or 0) at which the closed-form
-margin is >= -ROOT_TOLERANCE: exact up to rounding, no bisection.
+generator ray; or C(mu) turns into the whole wrench space (force closure) where three cone edges
+become coplanar, a cubic in mu. mu_min is the smallest non-negative candidate root c (or 0) with
+closed-form margin at ``c (1 + 1e-9)`` >= -ROOT_TOLERANCE: exact to 1e-9 relative, no bisection.
 
 >>> import numpy as np
 >>> pts = np.array([[[-0.5, 0.0], [0.5, 0.0]]])            # a block on a 20 degree incline ...
@@ -38,8 +39,9 @@ from formulations.errors import FormulationError
 from formulations.formation import RANK_TOLERANCE, UNIT_NORMAL_TOLERANCE, cross2, perpendicular
 
 MARGIN_CAP = 1.0
-VALIDITY_TOLERANCE = 1e-10
+VALIDITY_TOLERANCE = 1e-13
 ROOT_TOLERANCE = 1e-9
+ROOT_OFFSET = 1e-9
 DEFAULT_BAND = 1e-6
 
 
@@ -188,7 +190,7 @@ def equilibrium_batch(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, c
     return classify(margin, band), margin
 
 
-def _candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.ndarray:
+def candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N, C) candidate friction coefficients: 0, facet-quadratic roots and single-ray roots."""
     wn = _wrench(arms, normals)                      # (N, k, 3)
     wt = _wrench(arms, perpendicular(normals))
@@ -218,8 +220,52 @@ def _candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.n
     cn, ct = np.cross(b[:, None, :], base), np.cross(b[:, None, :], tang)
     with np.errstate(divide="ignore", invalid="ignore"):
         ray = -np.einsum("npc,npc->np", cn, ct) / np.einsum("npc,npc->np", ct, ct)
-    candidates = np.concatenate([np.zeros((count, 1)), roots, ray], axis=1)
+    candidates = np.concatenate([np.zeros((count, 1)), roots, ray, _flattening_mus(base, tang),
+                                 _antipodal_mus(normals, arms)], axis=1)
     return np.where(np.isfinite(candidates) & (candidates >= 0), candidates, np.inf)
+
+
+def _antipodal_mus(normals: np.ndarray, arms: np.ndarray) -> np.ndarray:
+    """(N, k(k-1)) mus at which a cone edge of contact i is parallel to the segment to contact j.
+
+    Two contacts squeeze the body (force closure) once the segment joining them enters both cones.
+    """
+    i, j = np.array([(a, b) for a in range(normals.shape[1]) for b in range(normals.shape[1])
+                     if a != b]).T.reshape(2, -1) if normals.shape[1] > 1 else (np.zeros(0, int),) * 2
+    segment = arms[:, j] - arms[:, i]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mu = np.abs(cross2(normals[:, i], segment) / cross2(perpendicular(normals[:, i]), segment))
+    return mu
+
+
+def _flattening_mus(base: np.ndarray, tang: np.ndarray) -> np.ndarray:
+    """(N, 3T) real roots of det[g_a(mu), g_b(mu), g_c(mu)] = 0 over generator triples.
+
+    There three cone edges become coplanar: the cone can turn into the whole wrench space (force
+    closure) without b ever touching a facet, so these are candidates too.
+    """
+    count, size = base.shape[:2]
+    ia, ib, ic = np.array(list(combinations(range(size), 3))).T
+    parts = (base[:, ia], base[:, ib], base[:, ic]), (tang[:, ia], tang[:, ib], tang[:, ic])
+
+    def det(u, v, w):
+        return np.einsum("npc,npc->np", u, np.cross(v, w))
+
+    coefficients = np.zeros((4,) + ia.shape)[:, None].repeat(count, axis=1)
+    for mask in range(8):
+        pick = [(mask >> j) & 1 for j in range(3)]
+        coefficients[sum(pick)] += det(*(parts[p][j] for j, p in enumerate(pick)))
+    c0, c1, c2, c3 = coefficients
+    scale = np.abs(coefficients).max(axis=0)
+    cubic = np.abs(c3) > 1e-12 * scale
+    lead = np.where(cubic, c3, 1.0)
+    companion = np.zeros(c0.shape + (3, 3))
+    companion[..., 1, 0] = companion[..., 2, 1] = 1.0
+    companion[..., 0, 2], companion[..., 1, 2], companion[..., 2, 2] = -c0 / lead, -c1 / lead, -c2 / lead
+    roots = np.linalg.eigvals(companion)
+    real = np.abs(roots.imag) <= 1e-6 * np.maximum(1.0, np.abs(roots.real))   # double roots
+    keep = real & cubic[..., None] & (scale[..., None] > 1e-14)
+    return np.where(keep, roots.real, np.nan).reshape(count, -1)
 
 
 def min_friction_batch(points: np.ndarray, normals: np.ndarray, center_of_mass: np.ndarray,
@@ -235,12 +281,22 @@ def min_friction_batch(points: np.ndarray, normals: np.ndarray, center_of_mass: 
     """
     normals, arms, b = _batch_geometry(points, normals, center_of_mass, mass, gravity,
                                        external_wrench, length_scale)
-    candidates = _candidate_mus(normals, arms, b)
+    return min_friction_arrays(normals, arms, b)
+
+
+def min_friction_arrays(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`min_friction_batch` on prepared arrays: unit normals (N, k, 2), arms / L, scaled b.
+
+    >>> min_friction_arrays(np.array([[[0.0, 1.0]]]), np.array([[[0.0, -1.0]]]),
+    ...                     np.array([[0.0, 1.0, 0.0]])).tolist()
+    [0.0]
+    """
+    candidates = candidate_mus(normals, arms, b)
     count, many = candidates.shape
     order = np.argsort(candidates, axis=1)
     candidates = np.take_along_axis(candidates, order, axis=1)
     finite = np.isfinite(candidates)
-    mus = np.where(finite, candidates, 0.0).reshape(-1)
+    mus = np.where(finite, candidates * (1 + ROOT_OFFSET), 0.0).reshape(-1)
     rep = np.repeat(np.arange(count), many)
     generators, d = _generators(normals[rep], arms[rep], mus)
     margin, _ = margin_batch(generators, d, b[rep])
