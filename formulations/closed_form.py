@@ -245,6 +245,8 @@ def _flattening_mus(base: np.ndarray, tang: np.ndarray) -> np.ndarray:
     closure) without b ever touching a facet, so these are candidates too.
     """
     count, size = base.shape[:2]
+    if size < 3:
+        return np.zeros((count, 0))
     ia, ib, ic = np.array(list(combinations(range(size), 3))).T
     parts = (base[:, ia], base[:, ib], base[:, ic]), (tang[:, ia], tang[:, ib], tang[:, ic])
 
