@@ -24,3 +24,7 @@ class DeviceError(PalmoptError, ValueError):
 
 class MechanicsError(PalmoptError):
     """A mechanics question has no answer for the given inputs (e.g. no wedged pose)."""
+
+
+class SimulationError(PalmoptError):
+    """The physics simulation (palmopt.sim) cannot run a plan or placement as given."""

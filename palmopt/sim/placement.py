@@ -1,0 +1,69 @@
+"""Putting the part into the world: in a given pose (a start state a plan claims), nudged out of
+any overlap with the palms, or dropped at a random orientation from above the V.
+
+>>> from palmopt.part import Part
+>>> from palmopt.device import Device
+>>> from palmopt.sim.world import World
+>>> w = World(Part.from_vertices([[0, 0], [0.02, 0], [0.02, 0.02], [0, 0.02]]), Device(), 45.0, 45.0, mu=0.0)
+>>> place(w, 45.0, (0.0, 0.0))  # centre of mass in the hinge: lifted until no vertex is below a palm
+>>> [round(g, 9) for g in palm_gaps(w)]
+[0.0, 0.0]
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import SimulationError
+from .classify import palm_frame
+from .world import World
+
+
+def palm_gaps(world: World) -> tuple[float, float]:
+    """Smallest signed distance (m) of a part vertex from the left and the right palm line."""
+    points = world.world_points()
+    left, right = world.palm_angles()
+    return tuple(float(np.min(points @ palm_frame(p, left, right)[1])) for p in ("L", "R"))  # type: ignore[return-value]
+
+
+def _shift(world: World, targets: tuple[float, float]) -> None:
+    """Translate the part so that its gaps to the palms become ``targets`` (a 2x2 solve)."""
+    left, right = world.palm_angles()
+    normals = np.array([palm_frame("L", left, right)[1], palm_frame("R", left, right)[1]])
+    gaps = np.array(palm_gaps(world))
+    try:
+        delta = np.linalg.solve(normals, np.asarray(targets) - gaps)
+    except np.linalg.LinAlgError:
+        raise SimulationError(f"the palms are parallel (opening 0 or 180 deg) at {world.palm_angles_deg()}") from None
+    theta, com = world.pose()
+    world.set_pose(theta, com + delta, world.body.angular_velocity)
+
+
+def place(world: World, theta_deg: float, com: Sequence[float], spin: float = 0.0) -> None:
+    """Put the part at rest in the pose (theta_deg, centre of mass ``com`` in metres).
+
+    If a vertex lies below a palm line, the part is translated by the least amount (keeping its
+    gap to a palm it does not touch) that puts every vertex on or above both palm lines.
+    """
+    if not (math.isfinite(theta_deg) and len(com) == 2 and all(math.isfinite(float(c)) for c in com)):
+        raise SimulationError(f"a start pose needs a finite theta_deg and com [x, y], got {theta_deg!r}, {list(com)!r}")
+    world.set_pose(math.radians(theta_deg), np.asarray(com, dtype=float), spin)
+    gaps = palm_gaps(world)
+    if min(gaps) < 0.0:
+        _shift(world, (max(gaps[0], 0.0), max(gaps[1], 0.0)))
+
+
+def drop(world: World, rng: np.random.Generator, spin: float = 0.0) -> float:
+    """Put the part at a random orientation above the V, clear of both palms; return theta_deg.
+
+    The gaps to the two palms are drawn independently in [0.05, 0.3] x the part's diameter, so the
+    part falls in from different heights and sides.
+    """
+    theta_deg = float(rng.uniform(-180.0, 180.0))
+    world.set_pose(math.radians(theta_deg), np.zeros(2), spin)
+    gaps = rng.uniform(0.05, 0.3, size=2) * world.part.diameter
+    _shift(world, (float(gaps[0]), float(gaps[1])))
+    return theta_deg
