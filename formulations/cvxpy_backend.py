@@ -74,10 +74,3 @@ def solve_model(key: Hashable, build: Callable[[dict], tuple[Any, dict]], data: 
                       None if solver_time is None else float(solver_time),
                       getattr(stats, "num_iters", None) if stats is not None else None)
     return raw, handles, built - start, solved - built
-
-
-def timed(function: Callable[[], Any]) -> tuple[Any, float]:
-    """Call ``function``; return its result and the wall time in seconds."""
-    start = time.perf_counter()
-    result = function()
-    return result, time.perf_counter() - start
