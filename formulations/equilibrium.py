@@ -211,11 +211,11 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
         return Result(status="uncertain", value=float(margin), message=f"backend status "
                       f"{raw.raw_status}", **common)
     certificate, ok, why = None, False, ""
-    if margin >= 0 and forces_scaled is not None:
+    if margin >= -band and forces_scaled is not None:
         certificate = Certificate("forces", forces=forces_scaled * formation.force_unit)
         check = check_forces(formation, certificate.forces, mu)
         ok, why = check.ok, check.detail
-    elif margin < 0 and farkas is not None:
+    if margin < 0 and not ok and farkas is not None:
         y = polish_farkas(formation, farkas, mu)
         certificate = Certificate("farkas", wrench=y)
         check = check_farkas(formation, y, mu)
@@ -243,7 +243,7 @@ def _clarabel(formation, form, mu, band, problem):
     raw = clarabel_backend.solve_filled(program, pattern)
     solved = time.perf_counter()
     margin = raw.x[-1] if raw.outcome == "solved" else np.nan
-    forces = _forces_from_x(formation, program, raw.x) if margin >= 0 else None
+    forces = _forces_from_x(formation, program, raw.x) if margin >= -band else None
     return decide(formation, problem, "clarabel", float(margin), forces, raw.z[:3], raw,
                   built - start, solved - built, band, program.meta["mu"])
 
@@ -316,7 +316,7 @@ def _closed_form(formation, mu, band, problem):
     solved = time.perf_counter()
     margin = float(margin[0])
     forces = None
-    if margin >= 0:
+    if margin >= -band:
         lam, _ = nnls(generators, formation.load_scaled)
         lam = lam.reshape(-1, 2)
         forces = lam.sum(axis=1)[:, None] * formation.normals + \
