@@ -6,7 +6,7 @@ import pytest
 import formulations as fm
 
 
-def v_box(com_x: float = 0.05) -> fm.ContactFormation:
+def v_box(com_x: float = -0.1) -> fm.ContactFormation:
     """Frictionless: two contacts with normal (1, 1)/sqrt2 (an edge) and one with (-1, 1)/sqrt2."""
     s = 2 ** -0.5
     return fm.ContactFormation([(-0.5, 0.5), (-0.5, 1.5), (0.5, 0.5)], [(s, s), (s, s), (-s, s)],
