@@ -29,31 +29,42 @@ def palm_gaps(world: World) -> tuple[float, float]:
     return tuple(float(np.min(points @ palm_frame(p, left, right)[1])) for p in ("L", "R"))  # type: ignore[return-value]
 
 
-def _shift(world: World, targets: tuple[float, float]) -> None:
-    """Translate the part so that its gaps to the palms become ``targets`` (a 2x2 solve)."""
+def _normals(world: World) -> np.ndarray:
     left, right = world.palm_angles()
-    normals = np.array([palm_frame("L", left, right)[1], palm_frame("R", left, right)[1]])
-    gaps = np.array(palm_gaps(world))
-    try:
-        delta = np.linalg.solve(normals, np.asarray(targets) - gaps)
-    except np.linalg.LinAlgError:
-        raise SimulationError(f"the palms are parallel (opening 0 or 180 deg) at {world.palm_angles_deg()}") from None
+    return np.array([palm_frame("L", left, right)[1], palm_frame("R", left, right)[1]])
+
+
+def _translate(world: World, delta: np.ndarray) -> None:
     theta, com = world.pose()
     world.set_pose(theta, com + delta, world.body.angular_velocity)
+
+
+def _shift(world: World, targets: tuple[float, float]) -> None:
+    """Translate the part so that its gaps to the palms become ``targets`` (a 2x2 solve)."""
+    try:
+        delta = np.linalg.solve(_normals(world), np.asarray(targets) - np.array(palm_gaps(world)))
+    except np.linalg.LinAlgError:
+        raise SimulationError(f"the palms are parallel (opening 0 or 180 deg) at {world.palm_angles_deg()}") from None
+    _translate(world, delta)
 
 
 def place(world: World, theta_deg: float, com: Sequence[float], spin: float = 0.0) -> None:
     """Put the part at rest in the pose (theta_deg, centre of mass ``com`` in metres).
 
-    If a vertex lies below a palm line, the part is translated by the least amount (keeping its
-    gap to a palm it does not touch) that puts every vertex on or above both palm lines.
+    If a vertex lies below a palm line (a claimed state at palms off by a calibration error, say),
+    the part is lifted straight up the V's bisector until none does; it then falls back into the
+    wedge. (Shifting it along the other palm instead would leave it friction-held off the hinge.)
     """
     if not (math.isfinite(theta_deg) and len(com) == 2 and all(math.isfinite(float(c)) for c in com)):
         raise SimulationError(f"a start pose needs a finite theta_deg and com [x, y], got {theta_deg!r}, {list(com)!r}")
     world.set_pose(math.radians(theta_deg), np.asarray(com, dtype=float), spin)
-    gaps = palm_gaps(world)
-    if min(gaps) < 0.0:
-        _shift(world, (max(gaps[0], 0.0), max(gaps[1], 0.0)))
+    gaps = np.array(palm_gaps(world))
+    if gaps.min() < 0.0:
+        normals = _normals(world)
+        bisector = normals.sum(axis=0)
+        bisector /= np.linalg.norm(bisector)
+        lift = max(float(-g / (n @ bisector)) for g, n in zip(gaps, normals) if g < 0.0)
+        _translate(world, lift * bisector)
 
 
 def drop(world: World, rng: np.random.Generator, spin: float = 0.0) -> float:
