@@ -5,10 +5,12 @@ its friction cone, and a *Farkas* certificate y (scaled wrench coordinates) must
 from every admissible contact wrench. Tolerances (relative to the weight W):
 
 * forces: equilibrium residual and cone violation at most ``FORCE_TOLERANCE`` (1e-7) each;
+  the tolerance grows by 1e-13 times the largest force (in W) to allow for rounding;
 * Farkas: with ``delta = min_j y . g_j`` over the cone-edge generators g_j = w(n_i +- mu t_i) and
-  |y| = 1, accept iff ``y . b < -1e-12`` and ``y . b + delta_- * k * FORCE_CAP < 0`` with
-  ``delta_- = max(0, -delta)``. This proves that no admissible forces with normal forces up to
-  FORCE_CAP weights exist (the same cap the LPs use), exactly when ``delta >= 0``.
+  |y| = 1, accept iff ``y . b < -1e-9`` and ``delta >= -FARKAS_RELATIVE_SLACK |y . b|`` (1e-12).
+  Then any admissible forces would satisfy ``y . b = sum_j lam_j y . g_j >= delta sum_j lam_j``,
+  so the certificate proves that no equilibrium with total normal force below 1e12 weights exists
+  (exactly none when delta >= 0). Duals that only separate within a force cap are rejected.
 
 >>> from formulations.formation import ContactFormation
 >>> block = ContactFormation([(-0.5, 0), (0.5, 0)], [(0, 1), (0, 1)], 0.3, (0, 0.5), 1.0)
@@ -30,6 +32,7 @@ from formulations.results import Certificate
 
 FORCE_TOLERANCE = 1e-7
 FORCE_CAP = 1e3
+FARKAS_RELATIVE_SLACK = 1e-12
 
 
 class Check(NamedTuple):
@@ -70,6 +73,7 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
     cone = np.maximum(np.abs(ft) - _mu(formation, mu) * fn, -fn)
     worst_balance = float(np.abs(balance).max())
     worst_cone = max(float(cone.max()), 0.0)
+    tolerance = tolerance + 1e-13 * float(np.abs(scaled).max())
     ok = worst_balance <= tolerance and worst_cone <= tolerance
     return Check(ok, max(worst_balance, worst_cone),
                  f"balance residual {worst_balance:.3g} W, cone violation {worst_cone:.3g} W")
@@ -95,8 +99,7 @@ def check_farkas(formation: ContactFormation, wrench: np.ndarray | list,
     y = y / norm
     delta = float((y @ formation.generators(_mu(formation, mu))).min())
     separation = float(y @ formation.load_scaled)
-    slack = separation + max(0.0, -delta) * formation.k * FORCE_CAP
-    ok = separation < -1e-12 and slack < 0.0
+    ok = separation < -1e-9 and delta >= -FARKAS_RELATIVE_SLACK * abs(separation)
     return Check(ok, max(delta * -1.0, 0.0),
                  f"y.b = {separation:.3g}, min y.g = {delta:.3g}")
 

@@ -249,6 +249,11 @@ def null_basis(generators: np.ndarray) -> np.ndarray:
     >>> null_basis(np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])).round(12).tolist()
     [[0.0], [0.0], [1.0]]
     """
-    values, vectors = np.linalg.eigh(generators @ generators.T)
+    gram = generators @ generators.T
+    (a, b, c), (_, d, e), (_, _, f) = gram.tolist()
+    determinant = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
+    if determinant > 1e3 * RANK_TOLERANCE * (a + d + f) ** 3:   # clearly full rank: no eigh
+        return np.zeros((3, 0))
+    values, vectors = np.linalg.eigh(gram)
     deficient = values <= RANK_TOLERANCE * max(values[-1], 1e-300)
     return vectors[:, deficient]
