@@ -22,7 +22,7 @@ flag (fell_out, jammed, not_at_rest) is raised. A trial is fully described by it
 from __future__ import annotations
 
 import multiprocessing
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -72,7 +72,7 @@ class TrialRecord:
     flags: tuple[str, ...]
     labels: tuple[str | None, ...]
     sim_time_s: float
-    wall_time_s: float
+    wall_time_s: float = field(compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -177,6 +177,12 @@ def _run_packed(args: tuple[Mapping[str, Any], TrialSpec]) -> TrialRecord:
     return run_trial(*args)
 
 
+def _pool_map(plan: Mapping[str, Any], specs: Sequence[TrialSpec], processes: int) -> list[TrialRecord]:
+    """Run trials in a spawn-context pool (safe where fork is not); results in spec order."""
+    with multiprocessing.get_context("spawn").Pool(processes) as pool:
+        return pool.map(_run_packed, [(plan, s) for s in specs], chunksize=1)
+
+
 def mu_band(mu: float, mu_max: float, mu_values: Sequence[float] | None = None) -> str:
     """The mu band a trial is tallied in: the exact value for given ``mu_values``, else the ends
     0 and mu_max and the thirds between them.
@@ -224,11 +230,7 @@ def verify(plan: Mapping[str, Any], trials: int, seed: int, workers: int = 1, mu
     specs = trial_specs(plan, trials, seed, mu_values, include_drops)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SimulationError(f"workers must be a positive integer, got {workers!r}")
-    if workers == 1:
-        records = [run_trial(plan, s) for s in specs]
-    else:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            records = pool.map(_run_packed, [(plan, s) for s in specs], chunksize=1)
+    records = [run_trial(plan, s) for s in specs] if workers == 1 else _pool_map(plan, specs, min(workers, len(specs)))
     view = read_plan(plan)
     by_mu = sorted(_tally(records, lambda r: mu_band(r.spec.mu, view.mu_max, mu_values)),
                    key=lambda t: min(r.spec.mu for r in records if mu_band(r.spec.mu, view.mu_max, mu_values) == t.group))
