@@ -19,17 +19,21 @@ from collections import deque
 import numpy as np
 
 from .motion import RampProfile
-from .world import World
+from .world import MM_PER_M, World
 
 
 class Watchdog:
-    """Per-step checks: ``fell_out`` (the part left the palms) and ``jammed`` (huge contact loads)."""
+    """Checks every ``STRIDE`` steps: ``fell_out`` (the part left the palms) and ``jammed`` (contact
+    impulses above ``jam_impulse_factor`` weights for ``jam_duration_s``, or, while they are that
+    high, a penetration deeper than ``jam_depth_m``)."""
+
+    STRIDE = 5
 
     def __init__(self, world: World) -> None:
         self.world = world
         s = world.settings
-        self.jam_steps_needed = max(1, round(s.jam_duration_s / s.dt))
-        self.over_steps = 0
+        self.jam_checks_needed = max(1, round(s.jam_duration_s / (s.dt * self.STRIDE)))
+        self.over_checks = 0
         self.fell_out = False
         self.jammed = False
         self.peak_load = 0.0
@@ -43,16 +47,25 @@ class Watchdog:
         return self.fell_out or self.jammed
 
     def check(self) -> bool:
-        """Check the last step; True when the run must stop."""
-        _, com = self.world.pose()
-        if com[1] < self._floor or math.hypot(com[0], com[1]) > self._reach:
+        """Look at the last step (every STRIDE-th call); True when the run must stop."""
+        world = self.world
+        if world.steps % self.STRIDE:
+            return self.stopped
+        p = world.body.position
+        x, y = p.x / MM_PER_M, p.y / MM_PER_M
+        if y < self._floor or math.hypot(x, y) > self._reach:
             self.fell_out = True
-        load, depth = self.world.contact_load()
+        factor = world.settings.jam_impulse_factor
+        load, _ = world.contact_load(with_depth=False)
         self.peak_load = max(self.peak_load, load)
-        self.peak_depth_m = max(self.peak_depth_m, depth)
-        self.over_steps = self.over_steps + 1 if load > self.world.settings.jam_impulse_factor else 0
-        if self.over_steps >= self.jam_steps_needed or depth > self.world.settings.jam_depth_m:
-            self.jammed = True
+        if load > factor:
+            self.over_checks += 1
+            depth = world.contact_load(with_depth=True)[1]
+            self.peak_depth_m = max(self.peak_depth_m, depth)
+            if self.over_checks >= self.jam_checks_needed or depth > world.settings.jam_depth_m:
+                self.jammed = True
+        else:
+            self.over_checks = 0
         return self.stopped
 
 

@@ -186,15 +186,17 @@ class World:
         self.steps += 1
         self.time = self.steps * self.settings.dt
 
-    def contact_load(self) -> tuple[float, float]:
+    def contact_load(self, with_depth: bool = True) -> tuple[float, float]:
         """(sum of the contact impulse magnitudes on the part in the last step / weight impulse,
-        deepest penetration in metres). A squeeze shows in the sum of magnitudes, not the net."""
+        deepest penetration in metres, or 0 without ``with_depth``). A squeeze shows in the sum of
+        magnitudes, not in the net impulse."""
         load = [0.0, 0.0]
 
         def visit(arbiter: pymunk.Arbiter) -> None:
             load[0] += arbiter.total_impulse.length
-            for point in arbiter.contact_point_set.points:
-                load[1] = max(load[1], -point.distance)
+            if with_depth:
+                for point in arbiter.contact_point_set.points:
+                    load[1] = max(load[1], -point.distance)
 
         self.body.each_arbiter(visit)
         return (load[0] / self.weight_impulse, load[1] / MM_PER_M)
