@@ -37,7 +37,7 @@ from solver_instances import palm_set, random_set, stress_set  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 COLUMNS = ["method", "problem", "instance_set", "n", "median_us", "p90_us", "agree", "uncertain",
            "wrong", "solver_median_us"]
-EQUILIBRIUM_METHODS = [("cvxpy-fresh", "lp"), ("cvxpy", "lp"), ("clarabel", "lp"),
+EQUILIBRIUM_METHODS = [("cvxpy-fresh", "lp"), ("cvxpy", "lp"), ("clarabel-fresh", "lp"), ("clarabel", "lp"),
                        ("clarabel", "socp"), ("cvxpy:ECOS", "socp"), ("cvxpy:SCS", "lp"),
                        ("cvxpy:HIGHS", "lp"), ("closed_form", "lp")]
 
@@ -129,7 +129,9 @@ def machine() -> dict[str, str]:
     packages = {p: version(p) for p in ("numpy", "scipy", "clarabel", "cvxpy", "ecos", "scs",
                                         "highspy")
                 if _has(p)}
-    return {"cpu": model, "cores": str(os.cpu_count()), "python": platform.python_version(),
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return {"cpu": model, "cores": str(os.cpu_count()), "load average (1, 5, 15 min) at the end": load,
+            "python": platform.python_version(),
             "os": platform.platform(), **packages}
 
 
@@ -166,7 +168,8 @@ def main(argv=None) -> int:
                 notes.append(f"{method} skipped: solver not installed")
                 continue
             times, results = run_single(instances, lambda f: fm.equilibrium(f, method, form))
-            label = f"{method}" + (f" ({form})" if method in ("clarabel", "cvxpy") or form == "socp" else "")
+            label = f"{method}" + (f" ({form})" if method in ("clarabel", "cvxpy", "clarabel-fresh")
+                                   or form == "socp" else "")
             labels[label] = [r.status for r in results]
             rows.append(row(label, "equilibrium", name, times, results, references))
             if method == "clarabel" and form == "lp":
@@ -245,8 +248,11 @@ def report(rows, agreement, notes, args, elapsed, sizes) -> str:
               f"- uncertain band: |margin| <= {DEFAULT_BAND:g} weights, on every backend (closed form "
               "included); certificates checked by formulations (forces: residual and cone violation "
               "<= 1e-7 W; Farkas: see formulations/certificates.py).",
-              "- Clarabel: default tolerances (1e-8), verbose off, a new DefaultSolver per solve on a "
-              "cached CSC pattern (only A.data refilled).",
+              "- Clarabel: default tolerances (1e-8), verbose off, presolve off. `clarabel`: one "
+              "DefaultSolver per problem structure, refilled by `update(A=..., b=...)` on a cached CSC "
+              "pattern (Clarabel's own solve_time is then not meaningful, so it is not reported); "
+              "`clarabel-fresh`: a new DefaultSolver per solve on the cached pattern, whose "
+              "`solve_time` is the solver's reported time used in the first target.",
               "- cvxpy: DPP models with Parameters cached per structure; `cvxpy-fresh` builds a new "
               "Problem with constants per solve (solver Clarabel). SCS: eps_abs = eps_rel = 1e-9, "
               "max_iters 200000. ECOS, HiGHS: defaults.",
@@ -277,8 +283,10 @@ def report(rows, agreement, notes, args, elapsed, sizes) -> str:
               "excluding modes, `uncertain` when no exact witness is found; 'for all mu' with sliding "
               "contacts is never claimed, only refuted.",
               "- Robust margin uses affine recourse: a lower bound on the fully adaptive margin.",
-              "- Clarabel's `solve_time` with a reused solver (`update`) is not reliable here "
-              "(constant ~200 us); formulations therefore builds a new solver per solve."]
+              "- Clarabel's `solve_time` with a reused solver (`update`) is not reliable (it keeps "
+              "reporting ~200-300 us, the first setup); the reused path therefore reports none.",
+              "- The machine is shared (2 cores; another engineer's jobs ran concurrently): see the "
+              "load average above; medians are robust to it, p90 values less so."]
     lines += [f"- {note}" for note in sorted(set(notes))]
     return "\n".join(lines) + "\n"
 
@@ -287,14 +295,17 @@ def targets(rows, agreement) -> list[str]:
     out = []
     for name in ("palm", "random"):
         direct = _get(rows, "clarabel (lp)", "equilibrium", name)
+        own = _get(rows, "clarabel-fresh (lp)", "equilibrium", name)
         core = _get(rows, "clarabel core (build+solve, no checks)", "equilibrium", name)
         fresh_row = _get(rows, "cvxpy-fresh", "equilibrium", name)
-        if direct and fresh_row and direct["solver_median_us"]:
-            ratio = direct["median_us"] / direct["solver_median_us"]
-            core_ratio = core["median_us"] / direct["solver_median_us"]
+        if direct and fresh_row and own and own["solver_median_us"]:
+            reported = own["solver_median_us"]
+            ratio = direct["median_us"] / reported
+            core_ratio = core["median_us"] / reported
             speedup = fresh_row["median_us"] / direct["median_us"]
-            out.append(f"- [{name}] clarabel direct median <= 2x clarabel's reported solve time: "
-                       f"{direct['median_us']:.0f} us vs {direct['solver_median_us']:.0f} us "
+            out.append(f"- [{name}] clarabel direct median (whole call incl. certificate check) <= 2x "
+                       f"clarabel's reported solve time (from clarabel-fresh, the same instances): "
+                       f"{direct['median_us']:.0f} us vs {reported:.0f} us "
                        f"(ratio {ratio:.2f}; build+solve alone {core_ratio:.2f}) -> "
                        f"**{'met' if ratio <= 2 else 'not met'}**"
                        + ("" if ratio <= 2 else f" (build+solve alone: {'met' if core_ratio <= 2 else 'not met'})"))

@@ -1,6 +1,7 @@
 """Backend names and their parsing: one interface over Clarabel, cvxpy (+ solvers) and closed forms.
 
 ``"clarabel"``            Clarabel called directly with cached sparse matrices (the fast path).
+``"clarabel-fresh"``      the same with a new Clarabel solver per solve (reports Clarabel's time).
 ``"cvxpy"``               the readable cvxpy model with Parameters (DPP), solved by Clarabel.
 ``"cvxpy:ECOS"`` etc.     the same model solved by ECOS, SCS or HIGHS (HIGHS: LPs only).
 ``"cvxpy-fresh[:X]"``     a new cvxpy Problem per solve, no Parameters (for benchmarking).
@@ -11,7 +12,7 @@ Backend(family='cvxpy', solver='ECOS', fresh=False)
 >>> parse_backend("gurobi")
 Traceback (most recent call last):
 ...
-formulations.errors.FormulationError: backend must be 'clarabel', 'closed_form', 'cvxpy', 'cvxpy:SOLVER' or 'cvxpy-fresh[:SOLVER]', got 'gurobi'
+formulations.errors.FormulationError: backend must be 'clarabel[-fresh]', 'closed_form', 'cvxpy', 'cvxpy:SOLVER' or 'cvxpy-fresh[:SOLVER]', got 'gurobi'
 """
 
 from __future__ import annotations
@@ -46,9 +47,11 @@ def parse_backend(backend: str) -> Backend:
     """Parse and validate a backend name (raises FormulationError naming it)."""
     if backend in ("clarabel", "closed_form"):
         return Backend(backend, None, False)
+    if backend == "clarabel-fresh":
+        return Backend("clarabel", None, True)
     head, _, solver = str(backend).partition(":")
     if head not in ("cvxpy", "cvxpy-fresh"):
-        raise FormulationError("backend must be 'clarabel', 'closed_form', 'cvxpy', 'cvxpy:SOLVER' "
+        raise FormulationError("backend must be 'clarabel[-fresh]', 'closed_form', 'cvxpy', 'cvxpy:SOLVER' "
                                f"or 'cvxpy-fresh[:SOLVER]', got {backend!r}")
     solver = (solver or "CLARABEL").upper()
     if solver not in CVXPY_SOLVERS:

@@ -2,7 +2,11 @@
 
 The CSC pattern of A (and the empty upper-triangular P) is built once per ``ConeProgram.key``
 together with the permutation from the program's fixed COO entry order to CSC data order; later
-solves only refill ``A.data``. Only ``Solved`` is an answer; ``PrimalInfeasible`` and
+solves only refill ``A.data``. With ``reuse=True`` (the default) one ``DefaultSolver`` per key is
+kept and refilled through ``solver.update(A=..., b=...)`` (presolve off, so the pattern is fixed),
+which saves the ~45 us constructor; Clarabel's own ``solve_time`` is then not meaningful (it keeps
+reporting the first setup), so ``solver_time`` is None. ``reuse=False`` builds a new solver per
+solve and reports Clarabel's time. Only ``Solved`` is an answer; ``PrimalInfeasible`` and
 ``DualInfeasible`` are clean infeasibility reports; every other status (Almost*, MaxIterations,
 MaxTime, NumericalError, InsufficientProgress, ...) is ``unclear`` and becomes ``uncertain``.
 
@@ -36,6 +40,8 @@ class _Pattern:
     P: sp.csc_matrix
     permutation: np.ndarray
     cones: list
+    solver: object = None
+    q: np.ndarray | None = None
 
 
 _PATTERNS: dict[Hashable, _Pattern] = {}
@@ -45,6 +51,7 @@ def settings() -> clarabel.DefaultSettings:
     """Clarabel settings used by formulations: quiet, default tolerances (1e-8)."""
     s = clarabel.DefaultSettings()
     s.verbose = False
+    s.presolve_enable = False        # keeps the pattern fixed, so data updates are allowed
     return s
 
 
@@ -80,17 +87,28 @@ def fill(program: ConeProgram) -> _Pattern:
     return pattern
 
 
-def solve_filled(program: ConeProgram, pattern: _Pattern) -> RawSolution:
+def solve_filled(program: ConeProgram, pattern: _Pattern, reuse: bool = True) -> RawSolution:
     """Run Clarabel on a filled pattern (the solve step)."""
-    solution = clarabel.DefaultSolver(pattern.P, program.q, pattern.A, program.h, pattern.cones,
-                                      _SETTINGS).solve()
+    if reuse and pattern.solver is not None:
+        solver = pattern.solver
+        if pattern.q is not None and np.array_equal(pattern.q, program.q):
+            solver.update(A=pattern.A.data, b=program.h)
+        else:
+            solver.update(A=pattern.A.data, b=program.h, q=program.q)
+            pattern.q = program.q.copy()
+    else:
+        solver = clarabel.DefaultSolver(pattern.P, program.q, pattern.A, program.h, pattern.cones,
+                                        _SETTINGS)
+        if reuse:
+            pattern.solver, pattern.q = solver, program.q.copy()
+    solution = solver.solve()
     raw = str(solution.status)
     outcome = _CLEAN.get(raw, "unclear")
     return RawSolution(outcome, raw, np.asarray(solution.x), np.asarray(solution.z),
-                       float(solution.obj_val), float(solution.solve_time),
+                       float(solution.obj_val), None if reuse else float(solution.solve_time),
                        int(solution.iterations))
 
 
-def solve(program: ConeProgram) -> RawSolution:
+def solve(program: ConeProgram, reuse: bool = True) -> RawSolution:
     """Fill and solve ``program`` with Clarabel."""
-    return solve_filled(program, fill(program))
+    return solve_filled(program, fill(program), reuse)

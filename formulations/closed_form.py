@@ -70,7 +70,7 @@ def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
     [0.5]
     """
     count, size = generators.shape[0], generators.shape[1]
-    gram = np.einsum("nmi,nmj->nij", generators, generators)
+    gram = np.swapaxes(generators, 1, 2) @ generators
     values, vectors = np.linalg.eigh(gram)
     deficient = values <= RANK_TOLERANCE * np.maximum(values[:, -1:], 1e-300)
     vectors_t = np.swapaxes(vectors, 1, 2)                        # (N, 3 eigvecs, 3)
@@ -81,13 +81,13 @@ def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
     pool_norms = np.linalg.norm(pool, axis=2)
     usable = norms > 1e-12 * pool_norms[:, ia] * pool_norms[:, ib]
     ys = ys / np.where(usable, norms, 1.0)[..., None]
-    products = np.einsum("npc,nmc->npm", ys, generators)
-    slack = VALIDITY_TOLERANCE * np.linalg.norm(generators, axis=2)[:, None, :]
-    sign = np.where(np.all(products >= -slack, axis=2), 1.0,
-                    np.where(np.all(products <= slack, axis=2), -1.0, 0.0))
+    unit_generators = generators / np.linalg.norm(generators, axis=2)[..., None]
+    products = ys @ np.swapaxes(unit_generators, 1, 2)
+    low, high = products.min(axis=2), products.max(axis=2)
+    sign = np.where(low >= -VALIDITY_TOLERANCE, 1.0, np.where(high <= VALIDITY_TOLERANCE, -1.0, 0.0))
     ys = ys * sign[..., None]
-    yd = np.einsum("npc,nc->np", ys, d)
-    yb = np.einsum("npc,nc->np", ys, b)
+    yd = (ys @ d[:, :, None])[..., 0]
+    yb = (ys @ b[:, :, None])[..., 0]
     use = usable & (sign != 0) & (yd > 1e-12 * np.linalg.norm(d, axis=1)[:, None])
     ratio = np.where(use, yb / np.where(use, yd, 1.0), np.inf)
     best = np.argmin(ratio, axis=1)

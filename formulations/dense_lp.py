@@ -56,7 +56,7 @@ def solve_dense_lp(lp: DenseLP, backend: str, tag: str = "dense") -> tuple[RawSo
     """Solve; returns the raw solution and x (None unless solved)."""
     spec = parse_backend(backend)
     if spec.family == "clarabel":
-        raw = clarabel_backend.solve(_program(lp, tag))
+        raw = clarabel_backend.solve(_program(lp, tag), reuse=not spec.fresh)
         return raw, (raw.x if raw.outcome == "solved" else None)
     if spec.family != "cvxpy":
         from formulations.errors import FormulationError

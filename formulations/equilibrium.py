@@ -47,7 +47,7 @@ from scipy.optimize import nnls
 
 from formulations import clarabel_backend
 from formulations.backends import Backend, parse_backend, require_conic
-from formulations.certificates import FORCE_CAP, check_farkas, check_forces
+from formulations.certificates import FORCE_CAP, Check, check_farkas, check_forces
 from formulations.closed_form import DEFAULT_BAND, MARGIN_CAP, margin_batch
 from formulations.cone_program import ConeProgram, RawSolution
 from formulations.cvxpy_backend import solve_model
@@ -174,15 +174,18 @@ def _forces_from_x(formation: ContactFormation, program: ConeProgram, x: np.ndar
 
 
 # --- the decision shared by all backends --------------------------------------------------------
-def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """A Farkas wrench that passes :func:`check_farkas`, from a raw dual ``y`` if possible.
+def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, Check]:
+    """A Farkas wrench that passes :func:`check_farkas` (and its check), from a raw dual ``y``.
 
     Tries y, -y, then the planes through pairs of the generators most nearly active for y, then
-    y's component outside the span of the generators.
+    y's component outside the span of the generators; returns y and its failed check otherwise.
     """
+    first = None
     for candidate in (y, -y):
-        if check_farkas(formation, candidate, mu).ok:
-            return candidate / np.linalg.norm(candidate)
+        check = check_farkas(formation, candidate, mu)
+        first = first or check
+        if check.ok:
+            return candidate / np.linalg.norm(candidate), check
     candidates = []
     generators = formation.generators(mu)
     unit = generators / np.maximum(np.linalg.norm(generators, axis=0), 1e-300)
@@ -196,9 +199,10 @@ def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) ->
         if null.size:
             candidates += [null @ (null.T @ y)]
     for candidate in candidates:
-        if check_farkas(formation, candidate, mu).ok:
-            return candidate / np.linalg.norm(candidate)
-    return y
+        check = check_farkas(formation, candidate, mu)
+        if check.ok:
+            return candidate / np.linalg.norm(candidate), check
+    return y, first
 
 
 def decide(formation: ContactFormation, problem: str, backend: str, margin: float,
@@ -216,9 +220,8 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
         check = check_forces(formation, certificate.forces, mu)
         ok, why = check.ok, check.detail
     if margin < 0 and not ok and farkas is not None:
-        y = polish_farkas(formation, farkas, mu)
+        y, check = polish_farkas(formation, farkas, mu)
         certificate = Certificate("farkas", wrench=y)
-        check = check_farkas(formation, y, mu)
         ok, why = check.ok, check.detail
     capped = forces_scaled is not None and \
         float((forces_scaled * formation.normals).sum(axis=1).max()) >= CAP_ACTIVE
@@ -235,16 +238,16 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
 
 
 # --- backends -------------------------------------------------------------------------------
-def _clarabel(formation, form, mu, band, problem):
+def _clarabel(formation, form, mu, band, problem, spec: Backend, name: str):
     start = time.perf_counter()
     program = margin_program(formation, form, mu)
     pattern = clarabel_backend.fill(program)
     built = time.perf_counter()
-    raw = clarabel_backend.solve_filled(program, pattern)
+    raw = clarabel_backend.solve_filled(program, pattern, reuse=not spec.fresh)
     solved = time.perf_counter()
     margin = raw.x[-1] if raw.outcome == "solved" else np.nan
     forces = _forces_from_x(formation, program, raw.x) if margin >= -band else None
-    return decide(formation, problem, "clarabel", float(margin), forces, raw.z[:3], raw,
+    return decide(formation, problem, name, float(margin), forces, raw.z[:3], raw,
                   built - start, solved - built, band, program.meta["mu"])
 
 
@@ -363,7 +366,7 @@ def equilibrium_margin(formation: ContactFormation, backend: str = "clarabel", f
             raise FormulationError(f"mu must be >= 0, got {np.asarray(mu).tolist()}")
     spec = parse_backend(backend)
     if spec.family == "clarabel":
-        return _clarabel(formation, form, mu, band, problem)
+        return _clarabel(formation, form, mu, band, problem, spec, backend)
     if spec.family == "closed_form":
         return _closed_form(formation, mu, band, problem)
     require_conic(spec, form, problem)

@@ -34,7 +34,7 @@ import numpy as np
 
 from formulations import clarabel_backend
 from formulations.backends import parse_backend, require_conic
-from formulations.certificates import FORCE_CAP, FORCE_TOLERANCE, Check, check_farkas
+from formulations.certificates import FORCE_CAP, FORCE_TOLERANCE, Check
 from formulations.closed_form import DEFAULT_BAND
 from formulations.cone_program import ConeProgram
 from formulations.cvxpy_backend import solve_model
@@ -161,7 +161,7 @@ def robust_margin(formation: ContactFormation, torque: bool = True, backend: str
         program = robust_program(formation, torque)
         pattern = clarabel_backend.fill(program)
         built = time.perf_counter()
-        raw = clarabel_backend.solve_filled(program, pattern)
+        raw = clarabel_backend.solve_filled(program, pattern, reuse=not spec.fresh)
         solved = time.perf_counter()
         x = raw.x
         parts = {"lam0": x[:M], "U": np.c_[x[M:2 * M], x[2 * M:3 * M]],
@@ -182,8 +182,7 @@ def robust_margin(formation: ContactFormation, torque: bool = True, backend: str
     common = dict(backend=backend, build_time=build_time, solve_time=solve_time,
                   solver_time=raw.solver_time, iterations=raw.iterations)
     if raw.outcome == "primal_infeasible" and farkas is not None:
-        y = polish_farkas(formation, farkas, formation.mu)
-        check = check_farkas(formation, y)
+        y, check = polish_farkas(formation, farkas, formation.mu)
         return Result("robust_margin", "infeasible" if check.ok else "uncertain", -np.inf,
                       certificate=Certificate("farkas", wrench=y), certificate_ok=check.ok,
                       message="nominal equilibrium infeasible", **common)

@@ -126,3 +126,11 @@ def test_force_closure_saturates_the_margin_at_one_weight():
     for backend in ("clarabel", "closed_form"):
         r = fm.equilibrium_margin(f, backend)
         assert r.status == "feasible" and r.value == pytest.approx(1.0, abs=1e-6)
+
+
+def test_reused_clarabel_solver_answers_like_a_fresh_one():
+    for formation in FIXED:
+        reused, fresh = fm.equilibrium(formation, "clarabel"), fm.equilibrium(formation, "clarabel-fresh")
+        assert reused.status == fresh.status
+        assert reused.value == pytest.approx(fresh.value, abs=1e-7)
+        assert fresh.solver_time is not None and reused.solver_time is None
