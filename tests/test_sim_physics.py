@@ -90,7 +90,7 @@ def tipping_angle(mu: float, lo: float = 25.5, hi: float = 27.5, iterations: int
 
 @pytest.mark.parametrize("mu", [0.0, 0.3])
 def test_tipping_angle_matches_closed_form(mu, record_property):
-    """Measured: [26.523, 26.539] at mu = 0 and 0.3 (closed form 26.565): tips ~0.03 deg early.
+    """Measured: [26.516, 26.531] at mu = 0, [26.531, 26.547] at mu = 0.3 (closed form 26.565): ~0.03 deg early.
     Friction does not move it: the pivot, vertex 0, is held in the hinge corner and cannot slide."""
     lo, hi = tipping_angle(mu)
     record_property(f"tipping bracket mu={mu}", f"[{lo:.4f}, {hi:.4f}] vs {TIP_DEG:.4f}")
