@@ -32,8 +32,8 @@ import numpy as np
 
 from .device import Configuration, Device
 from .errors import MechanicsError
-from .potential import PotentialCurve, wrap
-from .states import State, find_state, minima
+from .potential import PotentialCurve, wedged_hulls, wrap
+from .states import State, find_state, is_kink_minimum, kink_state, minima
 
 EventKind = Literal["transition", "formation change", "left the palms", "uncertain"]
 Outcome = Literal["resting", "left the palms", "uncertain"]
@@ -104,7 +104,7 @@ class _Segment:
         return m if m is not None and m.on_palms else None
 
 
-def _descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State | None, EventKind, str]:
+def descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State | None, EventKind, str]:
     """Where the part comes to rest sliding down U from ``theta`` at the curve's configuration.
 
     Returns the state (None if there is none), the kind of event and, for a failure, why.
@@ -118,23 +118,25 @@ def _descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State
         direction = +1
     else:
         return None, "uncertain", f"no downhill direction at theta {math.degrees(theta):.6f} deg (slopes {left:.3g}, {right:.3g})"
-    found = minima(curve, device)
-    if not found:
+    kinks = [k for k in range(len(curve.breakpoints))
+             if is_kink_minimum(*curve.slopes_at_breakpoint(k), curve.part.diameter)]
+    if not kinks:
         return None, "uncertain", "no minimum of U to descend to"
-    ahead = [(wrap(direction * (s.theta - theta)), s) for s in found]
-    ahead = [(d, s) for d, s in ahead if d > SAME_MINIMUM_RAD]
+    ahead = [(wrap(direction * (curve.breakpoints[k].theta - theta)), k) for k in kinks]
+    ahead = [(d, k) for d, k in ahead if d > SAME_MINIMUM_RAD]
     if not ahead:
         return None, "uncertain", "no minimum of U ahead in the downhill direction"
-    distance, target = min(ahead, key=lambda x: x[0])
+    distance, nearest = min(ahead)
+    target = kink_state(curve, device, nearest)
+    assert target is not None
     # every contact on the way must stay on the palms
-    for th in theta + direction * np.linspace(0.0, distance, 65):
-        t, _ = curve.pose(float(th))
-        pts = t + curve.part.hull_points @ np.array([[math.cos(th), math.sin(th)], [-math.sin(th), math.cos(th)]])
-        for palm in ("L", "R"):
-            n, u = curve.config.palm_normal(palm), curve.config.palm_direction(palm)
-            touching = pts[np.abs(pts @ n) <= 1e-9 * curve.part.diameter]
-            if len(touching) and float(np.max(touching @ u)) > device.palm_length:
-                return None, "left the palms", f"a contact passes the end of palm {palm} while the part descends"
+    hulls = wedged_hulls(curve.part, curve.config, theta + direction * np.linspace(0.0, distance, 65))
+    for palm in ("L", "R"):
+        n, u = curve.config.palm_normal(palm), curve.config.palm_direction(palm)
+        support = np.argmin(hulls @ n, axis=1)
+        reach = (hulls @ u)[np.arange(len(hulls)), support]
+        if float(reach.max()) > device.palm_length:
+            return None, "left the palms", f"a contact passes the end of palm {palm} while the part descends"
     if not target.on_palms:
         return None, "left the palms", f"the part would come to rest in {target.formation} with a contact beyond a palm end"
     return target, "transition", ""
@@ -224,7 +226,7 @@ def _resolve(seg: _Segment, device: Device, tracked: State, s: float) -> Event:
             return Event("formation change", at, tracked, m)
     s_past = min(1.0, s + 1e-9)
     curve = seg.curve(s_past)
-    target, kind, why = _descend(curve, device, tracked.theta)
+    target, kind, why = descend(curve, device, tracked.theta)
     if target is None:
         return Event(kind, at, tracked, None, reason=why)
     return Event("transition", at, tracked, target, tracked.potential - target.potential)

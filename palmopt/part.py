@@ -16,6 +16,7 @@ palmopt.errors.PartError: a part needs at least 3 distinct vertices, got 2
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -222,7 +223,7 @@ class Part:
         """Area of the outline, m^2."""
         return abs(signed_area(self.vertices))
 
-    @property
+    @functools.cached_property
     def diameter(self) -> float:
         """Largest distance between two vertices, m."""
         v = self.vertices

@@ -69,6 +69,18 @@ def wedged_position(part: Part, config: Configuration, theta: float) -> FloatArr
     return np.linalg.solve(n, b)
 
 
+def wedged_hulls(part: Part, config: Configuration, thetas: FloatArray) -> FloatArray:
+    """World positions of the hull corners of the wedged part at many orientations, (N, h, 2)."""
+    n = _normal_matrix(config)
+    th = np.asarray(thetas, dtype=float)
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    v = part.hull_points
+    rotated = np.stack([c * v[None, :, 0] - s * v[None, :, 1], s * v[None, :, 0] + c * v[None, :, 1]], -1)
+    b = -np.min(rotated @ n.T, axis=1)  # (N, 2): per palm
+    t = np.linalg.solve(n, b.T).T
+    return rotated + t[:, None, :]
+
+
 def com_world(part: Part, config: Configuration, theta: float) -> FloatArray:
     """World position of the centre of mass of the wedged part at ``theta``."""
     return wedged_position(part, config, theta) + rotation(theta) @ part.center_of_mass

@@ -163,11 +163,20 @@ def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict
                  contacts, identities, stability, on_palms, curve.config)
 
 
+def is_kink_minimum(before, after, diameter: float):
+    """Whether one-sided slopes (m/rad) make a kink a minimum; works on numbers and arrays.
+
+    Slopes within ``SLOPE_TOLERANCE * diameter`` of zero count as zero, and one zero side still
+    makes a minimum (the state is on its region's boundary): the one rule for every caller.
+    """
+    tol = SLOPE_TOLERANCE * diameter
+    return (before <= tol) & (after >= -tol) & ((before < -tol) | (after > tol))
+
+
 def kink_state(curve: PotentialCurve, device: Device, k: int) -> State | None:
     """The state at breakpoint ``k`` if U has a minimum there, else None."""
-    tol = SLOPE_TOLERANCE * curve.part.diameter
     before, after = curve.slopes_at_breakpoint(k)
-    if not (before <= tol and after >= -tol and (before < -tol or after > tol)):
+    if not is_kink_minimum(before, after, curve.part.diameter):
         return None
     b = curve.breakpoints[k]
     edges = {p: b.edge_on(p) for p in PALMS}
