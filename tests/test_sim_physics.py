@@ -11,7 +11,8 @@ import pytest
 
 from palmopt.device import Device
 from palmopt.part import Part
-from palmopt.sim import DROP, Pose, execute, one_waypoint_plan, verify
+from palmopt.sim import DROP, Pose, classify_pose, execute, one_waypoint_plan, verify
+from palmopt.sim.placement import transport
 
 DEVICE = Device()
 SQUARE = Part.from_vertices([[-0.01, -0.01], [0.01, -0.01], [0.01, 0.01], [-0.01, 0.01]], mu_max=0.5, name="square")
@@ -117,6 +118,22 @@ def test_waypoint_on_a_tipping_boundary_is_caught_by_verify():
             assert t.final_label == ("R:0-1" if d_left > 0 else "L:3-0"), (d_left, t.final_label)
     robust = verify(box_plan(TIP_DEG + 8.0, calibration_deg=1.0), trials=6, seed=11, include_drops=False)
     assert robust.successes == 6, robust.table()
+
+
+def test_claimed_start_is_carried_over_to_miscalibrated_palms():
+    """The claimed L:3-0 pose at (20, 5) overlaps palms standing at (20.886, 4.633). Lifting it out
+    and dropping it released more energy than the 0.05 mm barrier of this shallow state and, at
+    mu = 0, it rolled over into R:3-0; carried over (same orientation relative to the left palm,
+    touching both) it stays."""
+    label, theta, com = box_on_short_edge(BOX_START[0])
+    actual = (20.886, 4.633)
+    theta2, com2 = transport(BOX, theta, com, label, BOX_START, actual, 5e-4)
+    assert theta2 == pytest.approx(theta - 0.886)
+    c = classify_pose(BOX, 0.3, math.radians(actual[0]), math.radians(actual[1]), math.radians(theta2), com2)
+    assert c.formation == "L:3-0|R:0" and abs(c.gaps["L"]) < 1e-12 and abs(c.gaps["R"]) < 1e-12
+    plan = box_plan(BOX_START[0])
+    r = execute(BOX, DEVICE, plan, 0.0, plan["start"]["states"][0], (0.886, -0.367))
+    assert (r.start_label, r.final_label, r.flags) == ("L:3-0", "L:3-0", [])
 
 
 def test_squeeze_with_friction_jams_and_without_it_lifts_the_part():

@@ -30,7 +30,7 @@ from ..errors import SimulationError
 from ..part import Part
 from .classify import Classification, classify_pose
 from .drive import Watchdog, move, settle
-from .placement import drop, place
+from .placement import drop, place, transport
 from .plan import read_plan
 from .world import SimSettings, World
 
@@ -143,16 +143,17 @@ def _record(world: World, index: int, commanded: tuple[float, float], at_rest: b
                           (float(com[0]), float(com[1])), world.time, at_rest)
 
 
-def _start_pose(start: Start) -> Pose | None:
+def _start_pose(start: Start) -> tuple[Pose | None, str | None]:
+    """(pose, claimed label) of a start: (None, None) for a drop, label None for a bare Pose."""
     if isinstance(start, str):
         if start != DROP:
             raise SimulationError(f"start must be a pose, a plan start state or {DROP!r}, got {start!r}")
-        return None
+        return None, None
     if isinstance(start, Pose):
-        return start
+        return start, None
     if isinstance(start, Mapping) and "theta_deg" in start and "com" in start:
         com = start["com"]
-        return Pose(float(start["theta_deg"]), (float(com[0]), float(com[1])))
+        return Pose(float(start["theta_deg"]), (float(com[0]), float(com[1]))), str(start.get("label", ""))
     raise SimulationError(f"start must be a pose, a plan start state or {DROP!r}, got {start!r}")
 
 
@@ -170,8 +171,10 @@ def execute(part: Part, device: Device, plan: Mapping[str, Any], mu: float, star
     mu
         Friction coefficient between part and palms.
     start
-        A :class:`Pose`, a plan start state (``{"theta_deg", "com", ...}``) or ``"drop"`` for a
-        random drop at the start configuration.
+        A :class:`Pose` (placed as it is, lifted up the V if it overlaps a palm), a plan start state
+        (``{"label", "theta_deg", "com"}``, claimed at the commanded palms and carried over to the
+        actual ones by :func:`palmopt.sim.placement.transport`) or ``"drop"`` for a random drop at
+        the start configuration.
     calibration_offsets_deg
         (dL, dR): the palms stand at commanded + offset, at every waypoint.
     speed_scale
@@ -187,7 +190,7 @@ def execute(part: Part, device: Device, plan: Mapping[str, Any], mu: float, star
     """
     wall = time.perf_counter()
     view = read_plan(plan)
-    pose = _start_pose(start)
+    pose, claimed = _start_pose(start)
     offsets = (float(calibration_offsets_deg[0]), float(calibration_offsets_deg[1]))
     if not all(math.isfinite(o) for o in offsets):
         raise SimulationError(f"calibration offsets must be finite degrees, got {calibration_offsets_deg!r}")
@@ -203,8 +206,11 @@ def execute(part: Part, device: Device, plan: Mapping[str, Any], mu: float, star
     drop_theta = None
     if pose is None:
         drop_theta = drop(world, rng, kick())
-    else:
+    elif claimed is None:
         place(world, pose.theta_deg, pose.com, kick())
+    else:  # a claimed state at the commanded palms, carried over to the actual ones
+        place(world, *transport(part, pose.theta_deg, pose.com, claimed, view.start_deg, world.palm_angles_deg(),
+                                world.settings.touch_distance_tol_m), kick())
     watch = Watchdog(world)
     rested = settle(world, watch)
     first = _record(world, 0, view.start_deg, rested)

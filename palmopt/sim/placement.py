@@ -18,7 +18,8 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import SimulationError
-from .classify import palm_frame
+from ..part import Part
+from .classify import palm_frame, world_vertices
 from .world import World
 
 
@@ -65,6 +66,41 @@ def place(world: World, theta_deg: float, com: Sequence[float], spin: float = 0.
         bisector /= np.linalg.norm(bisector)
         lift = max(float(-g / (n @ bisector)) for g, n in zip(gaps, normals) if g < 0.0)
         _translate(world, lift * bisector)
+
+
+def flush_palm(label: str) -> str | None:
+    """The palm whose edge a state label keeps flush, if exactly one side is an edge.
+
+    >>> flush_palm("L:2-3"), flush_palm("L:3|R:4-0"), flush_palm("L:2-3|R:3-4"), flush_palm("L:3|R:0")
+    ('L', 'R', None, None)
+    """
+    edges = [side[0] for side in label.split("|") if "-" in side[2:]]
+    return edges[0] if len(edges) == 1 else None
+
+
+def transport(part: Part, theta_deg: float, com: Sequence[float], label: str, commanded_deg: tuple[float, float],
+              actual_deg: tuple[float, float], touch_tol_m: float) -> tuple[float, np.ndarray]:
+    """A claimed pose at the commanded palms carried over to the actual (miscalibrated) palms.
+
+    The part keeps its orientation relative to the palm its label keeps an edge flush on (theta + phi_L
+    on the left, theta - phi_R on the right), and its gap to each palm: zero where it touched (within
+    ``touch_tol_m``), the claimed gap elsewhere. It starts in the claimed state at the real palms,
+    instead of falling into it from an overlap (a drop that can release more energy than a shallow
+    state's barrier holds, at mu = 0).
+    """
+    com = np.asarray(com, dtype=float)
+    commanded = tuple(math.radians(a) for a in commanded_deg)
+    actual = tuple(math.radians(a) for a in actual_deg)
+    palm = flush_palm(label)
+    turn = {"L": commanded[0] - actual[0], "R": actual[1] - commanded[1], None: 0.0}[palm]
+    theta = math.radians(theta_deg)
+    claimed = world_vertices(part, theta, com)
+    gaps = [float(np.min(claimed @ palm_frame(p, *commanded)[1])) for p in ("L", "R")]
+    targets = np.array([g if g > touch_tol_m else 0.0 for g in gaps])
+    moved = world_vertices(part, theta + turn, com)
+    normals = np.array([palm_frame(p, *actual)[1] for p in ("L", "R")])
+    now = np.array([float(np.min(moved @ n)) for n in normals])
+    return (math.degrees(theta + turn), com + np.linalg.solve(normals, targets - now))
 
 
 def drop(world: World, rng: np.random.Generator, spin: float = 0.0) -> float:
