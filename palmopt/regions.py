@@ -34,12 +34,12 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from .continuation import descend
+from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device, Palm
 from .flush import flush_state_exists
 from .part import Part
-from .potential import PotentialCurve
-from .states import find_state
+from .potential import PotentialCurve, wrap
+from .states import find_state, kink_state
 
 GRID_STEP_DEG = 1.0
 BOUNDARY_TOLERANCE_DEG = 0.01
@@ -48,14 +48,17 @@ MAX_REFINEMENT_DEPTH = 8
 #: How far beyond the boundary a crossing is judged, degrees.
 CROSSING_STEP_DEG = 1e-6
 
-PieceKind = Literal["transition", "left the palms", "joint limit", "uncertain"]
+PieceKind = Literal["transition", "formation change", "left the palms", "joint limit", "uncertain"]
 
 
 @dataclass(frozen=True)
 class BoundaryPiece:
     """A stretch of a region's boundary with one outcome for crossing it outwards.
 
-    ``line`` is in degrees; ``next_label`` is the state that follows a ``transition``.
+    ``line`` is in degrees; ``next_label`` is the state that follows a ``transition`` (the part
+    moves to another minimum of U) or a ``formation change`` (the same minimum continues under
+    another label, as where a flush edge's state meets a double flush and continues as the other
+    palm's flush edge; no energy is released).
     """
 
     line: LineString
@@ -66,7 +69,7 @@ class BoundaryPiece:
     @property
     def outcome(self) -> str:
         """Short text: the next state's label, or the kind."""
-        return self.next_label if self.kind == "transition" else self.kind
+        return self.next_label if self.next_label is not None else self.kind  # type: ignore[return-value]
 
 
 @dataclass
@@ -303,6 +306,11 @@ def _crossing_outcome(part: Part, device: Device, palm: Palm, edge: tuple[int, i
         return "left the palms", None, f"a contact of {same.formation} passes a palm end"
     # the part's orientation: the edge stays flush on its palm up to the crossing
     breakpoint = next(b.theta for b in curve.breakpoints if b.edge_on(palm) == edge)
+    for k, b in enumerate(curve.breakpoints):  # the same minimum, continued under another label?
+        if abs(wrap(b.theta - breakpoint + math.pi) - math.pi) < SAME_MINIMUM_RAD:
+            other = kink_state(curve, device, k)
+            if other is not None and other.label != label and other.on_palms:
+                return "formation change", other.label, ""
     target, kind, why = descend(curve, device, breakpoint)
     if target is None:
         return kind, None, why  # type: ignore[return-value]
@@ -398,7 +406,7 @@ def _label_boundary(part: Part, device: Device, palm: Palm, edge: tuple[int, int
                     run.append((start + k) % n)
                 line = LineString([coords[run[0]]] + [coords[r + 1] for r in run])
                 kind, label, why = segs[first]
-                pieces.append(BoundaryPiece(line, kind, label, "" if kind == "transition" else why))
+                pieces.append(BoundaryPiece(line, kind, label, "" if label is not None else why))
                 k += 1
     return pieces
 
