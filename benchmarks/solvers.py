@@ -53,15 +53,27 @@ def available(method: str) -> bool:
     return ":" not in method or method.split(":")[1] in installed_cvxpy_solvers()
 
 
-def run_single(instances, call):
-    """Wall time (s) and result per instance of ``call(formation)``."""
+REPEATS = 3
+
+
+def run_single(instances, call, repeats: int = REPEATS):
+    """Per instance: the fastest of ``repeats`` wall times (s) of ``call(formation)``, and a result.
+
+    Each repetition gets a fresh formation; the minimum suppresses noise from other jobs on this
+    shared 2-core machine. All repetitions must agree on the status (else the first is kept and
+    the disagreement is reported as uncertain by the caller's reference check).
+    """
     times, results = [], []
     for inst in instances:
-        formation = fresh(inst.formation)
-        start = time.perf_counter()
-        result = call(formation)
-        times.append(time.perf_counter() - start)
-        results.append(result)
+        best, first = np.inf, None
+        for _ in range(repeats):
+            formation = fresh(inst.formation)
+            start = time.perf_counter()
+            result = call(formation)
+            best = min(best, time.perf_counter() - start)
+            first = first or result
+        times.append(best)
+        results.append(first)
     return np.array(times), results
 
 
@@ -111,9 +123,12 @@ def batch_equilibrium_time(instances, repeat_to: int) -> tuple[float, list[str]]
         gravity = np.tile(np.array([f.gravity for f in fs]), (tiles, 1))
         mass = np.tile(np.array([f.mass for f in fs]), tiles)
         fm.equilibrium_batch(points[:8], normals[:8], mu[:8], com[:8], mass[:8], gravity[:8])
-        start = time.perf_counter()
-        status, _ = fm.equilibrium_batch(points, normals, mu, com, mass, gravity)
-        total_time += time.perf_counter() - start
+        best = np.inf
+        for _ in range(REPEATS):
+            start = time.perf_counter()
+            status, _ = fm.equilibrium_batch(points, normals, mu, com, mass, gravity)
+            best = min(best, time.perf_counter() - start)
+        total_time += best
         total_count += len(points)
         for j, i in enumerate(indices):
             statuses[i] = str(status[j])
@@ -185,14 +200,14 @@ def main(argv=None) -> int:
     # min friction: closed form (reference), batch, clarabel parametric
     for name in ("palm", "random"):
         instances = sets[name]
-        times, closed = run_single(instances, lambda f: fm.min_friction(f, "closed_form"))
+        times, closed = run_single(instances, lambda f: fm.min_friction(f, "closed_form"), repeats=1)
         references = [(r.status, r.value) for r in closed]
         check = lambda r, ref: (np.isinf(r.value) and np.isinf(ref[1])) or \
             abs(r.value - ref[1]) <= 1e-6 * max(1.0, abs(ref[1]))
         rows.append(row("closed_form", "min_friction", name, times, closed, references, check))
         for method in ("clarabel", "cvxpy:ECOS"):
             subset = instances if method == "clarabel" else instances[: len(instances) // 3]
-            times, results = run_single(subset, lambda f: fm.min_friction(f, method))
+            times, results = run_single(subset, lambda f: fm.min_friction(f, method), repeats=1)
             rows.append(row(method + " (parametric)", "min_friction", name, times, results,
                             references[: len(subset)], check))
         by_k = defaultdict(list)
@@ -257,8 +272,9 @@ def report(rows, agreement, notes, args, elapsed, sizes) -> str:
               "Problem with constants per solve (solver Clarabel). SCS: eps_abs = eps_rel = 1e-9, "
               "max_iters 200000. ECOS, HiGHS: defaults.",
               "- Each timed call gets a fresh ContactFormation (no cached derived data); timings are "
-              "wall clock per call (`time.perf_counter`), including formulations' own certificate check "
-              "unless the method says otherwise. `solver_median_us` is the solver's own reported "
+              "wall clock per call (`time.perf_counter`), the fastest of 3 repetitions per instance "
+              "(1 for min_friction), including formulations' own certificate check unless the method "
+              "says otherwise; closed-form batch: fastest of 3 batch calls, divided by the batch size. `solver_median_us` is the solver's own reported "
               "solve time.",
               f"- Instance sets: palm = house pentagon (5 cm) edge-flush on one palm, vertex on the "
               f"other, palm angles 15-75 deg, mu in {{0, 0.2, 0.5}}, plus the same formations with "

@@ -50,6 +50,15 @@ def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cross products of 3-vectors along the last axis (cheaper than np.cross for small stacks)."""
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape))
+    out[..., 0] = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
+    out[..., 1] = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
+    out[..., 2] = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    return out
+
+
 def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
                  cap: float = MARGIN_CAP) -> tuple[np.ndarray, np.ndarray]:
     """Exact margins m* (N,) and separating wrenches y (N, 3) for N instances.
@@ -76,12 +85,12 @@ def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
     vectors_t = np.swapaxes(vectors, 1, 2)                        # (N, 3 eigvecs, 3)
     pool = np.concatenate([generators, vectors_t[:, :2]], axis=1)  # gens + two least eigvecs
     ia, ib = _pairs(size + 2)
-    ys = np.cross(pool[:, ia], pool[:, ib])
-    norms = np.linalg.norm(ys, axis=2)
-    pool_norms = np.linalg.norm(pool, axis=2)
+    ys = _cross(pool[:, ia], pool[:, ib])
+    norms = np.sqrt((ys * ys).sum(axis=2))
+    pool_norms = np.sqrt((pool * pool).sum(axis=2))
     usable = norms > 1e-12 * pool_norms[:, ia] * pool_norms[:, ib]
     ys = ys / np.where(usable, norms, 1.0)[..., None]
-    unit_generators = generators / np.linalg.norm(generators, axis=2)[..., None]
+    unit_generators = generators / np.sqrt((generators * generators).sum(axis=2))[..., None]
     products = ys @ np.swapaxes(unit_generators, 1, 2)
     low, high = products.min(axis=2), products.max(axis=2)
     sign = np.where(low >= -VALIDITY_TOLERANCE, 1.0, np.where(high <= VALIDITY_TOLERANCE, -1.0, 0.0))
