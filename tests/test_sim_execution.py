@@ -138,6 +138,7 @@ def test_spawn_pool_gives_the_in_process_results():
     ({"waypoints": []}, "plan has no waypoints"),
     ({"speed_deg_s": -1}, "plan speed_deg_s must be a positive number, got -1"),
     ({"start": {"phi_left_deg": 45, "phi_right_deg": 45}}, "plan start has no 'states' field"),
+    ({"steps": []}, "plan steps must list one step per waypoint (1), got []"),
 ])
 def test_bad_plans_are_one_line_simulation_errors(change, message):
     plan = {**one_waypoint_plan(SQUARE, DEVICE, (45, 45), [], (40, 50), "x"), **change}

@@ -116,6 +116,7 @@ def test_waypoint_on_a_tipping_boundary_is_caught_by_verify():
         d_left = t.spec.calibration_offsets_deg[0]
         if abs(d_left) > 0.1:  # away from the boundary the outcome is the closed form's
             assert t.final_label == ("R:0-1" if d_left > 0 else "L:3-0"), (d_left, t.final_label)
+        assert t.first_unexpected == (None if t.success else 1)  # the plan's step 1 expects R:0-1 only
     robust = verify(box_plan(TIP_DEG + 8.0, calibration_deg=1.0), trials=6, seed=11, include_drops=False)
     assert robust.successes == 6, robust.table()
 

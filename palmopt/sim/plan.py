@@ -56,6 +56,7 @@ class PlanView:
     start_states: tuple[StartState, ...]
     waypoints_deg: tuple[tuple[float, float], ...]
     final_label: str
+    expected: tuple[frozenset[str], ...] | None = None  # per waypoint, from plan["steps"], if given
 
 
 def _number(value: Any, what: str, kind: str = "finite") -> float:
@@ -113,11 +114,17 @@ def read_plan(plan: Mapping[str, Any]) -> PlanView:
     if not waypoints:
         raise SimulationError("plan has no waypoints")
     final = _field(plan, "final")
+    expected = None
+    steps = plan.get("steps")
+    if steps is not None:
+        if not isinstance(steps, Sequence) or len(steps) != len(waypoints):
+            raise SimulationError(f"plan steps must list one step per waypoint ({len(waypoints)}), got {steps!r:.80}")
+        expected = tuple(frozenset(str(x) for x in _field(step, "expected", f"plan step {k}")) for k, step in enumerate(steps))
     return PlanView(part, device, _number(_field(plan, "mu_max"), "mu_max", "non-negative"),
                     _number(_field(plan, "calibration_deg"), "calibration_deg", "non-negative"),
                     _number(_field(plan, "speed_deg_s"), "speed_deg_s", "positive"),
                     _config(device, start, "start"), tuple(states), waypoints,
-                    str(_field(final, "label", "plan final")))
+                    str(_field(final, "label", "plan final")), expected)
 
 
 def one_waypoint_plan(part: Part, device: Device, start_deg: tuple[float, float],

@@ -71,6 +71,7 @@ class TrialRecord:
     final_label: str | None
     flags: tuple[str, ...]
     labels: tuple[str | None, ...]
+    first_unexpected: int | None  # 1-based waypoint whose label the plan's steps did not expect
     sim_time_s: float
     wall_time_s: float = field(compare=False)
 
@@ -169,8 +170,12 @@ def run_trial(plan: Mapping[str, Any], spec: TrialSpec | Mapping[str, Any]) -> T
     start: Any = DROP if spec.start < 0 else plan["start"]["states"][spec.start]
     result: ExecutionResult = execute(view.part, view.device, plan, spec.mu, start, spec.calibration_offsets_deg,
                                       spec.speed_scale, spec.seed)
+    unexpected = None
+    if view.expected is not None:
+        unexpected = next((k + 1 for k, (label, allowed) in enumerate(zip(result.labels, view.expected))
+                           if label not in allowed), None)
     return TrialRecord(spec, result.ok(view.final_label), result.start_label, result.final_label,
-                       tuple(result.flags), tuple(result.labels), result.sim_time_s, result.wall_time_s)
+                       tuple(result.flags), tuple(result.labels), unexpected, result.sim_time_s, result.wall_time_s)
 
 
 def _run_packed(args: tuple[Mapping[str, Any], TrialSpec]) -> TrialRecord:
@@ -232,6 +237,6 @@ def verify(plan: Mapping[str, Any], trials: int, seed: int, workers: int = 1, mu
         raise SimulationError(f"workers must be a positive integer, got {workers!r}")
     records = [run_trial(plan, s) for s in specs] if workers == 1 else _pool_map(plan, specs, min(workers, len(specs)))
     view = read_plan(plan)
-    by_mu = sorted(_tally(records, lambda r: mu_band(r.spec.mu, view.mu_max, mu_values)),
-                   key=lambda t: min(r.spec.mu for r in records if mu_band(r.spec.mu, view.mu_max, mu_values) == t.group))
-    return VerifyReport(view.final_label, seed, tuple(records), _tally(records, lambda r: r.spec.start_label), tuple(by_mu))
+    ordered = sorted(records, key=lambda r: r.spec.mu)  # bands in increasing mu
+    by_mu = _tally(ordered, lambda r: mu_band(r.spec.mu, view.mu_max, mu_values))
+    return VerifyReport(view.final_label, seed, tuple(records), _tally(records, lambda r: r.spec.start_label), by_mu)

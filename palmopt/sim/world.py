@@ -30,6 +30,7 @@ import pymunk
 from ..device import Device
 from ..errors import SimulationError
 from ..part import Part
+from .classify import world_vertices
 from .shapes import convex_pieces
 
 #: Simulator length units per metre.
@@ -169,13 +170,10 @@ class World:
         self.body.angular_velocity = float(spin)
         self.space.reindex_shapes_for_body(self.body)
 
-    def world_points(self, indices: np.ndarray | list[int] | None = None) -> np.ndarray:
-        """World positions (metres) of part vertices (all, or the given indices)."""
+    def world_points(self) -> np.ndarray:
+        """World positions (metres) of every part vertex."""
         theta, com = self.pose()
-        c, s = math.cos(theta), math.sin(theta)
-        v = self.part.vertices if indices is None else self.part.vertices[np.asarray(indices)]
-        local = v - self.part.center_of_mass
-        return com + local @ np.array([[c, s], [-s, c]])
+        return world_vertices(self.part, theta, com)
 
     # stepping -------------------------------------------------------------------------------
     def step(self, rate_left: float, rate_right: float) -> None:
