@@ -44,6 +44,7 @@ def main() -> None:
     device = Device()
     plan = one_waypoint_plan(part, device, (45, 45), [], WAYPOINTS[0], "", speed_deg_s=SPEED_DEG_S)
     plan["waypoints"] = [{"phi_left_deg": a, "phi_right_deg": b} for a, b in WAYPOINTS]
+    del plan["steps"]  # no per-step claims: this measures speed only
     rows = []
     for k in range(args.runs):
         mu = (0.0, 0.15, 0.3)[k % 3]
