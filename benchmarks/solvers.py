@@ -287,6 +287,13 @@ def report(rows, agreement, notes, args, elapsed, sizes) -> str:
     lines += ["| " + " | ".join(str(r[c]) for c in COLUMNS) + " |" for r in rows]
     lines += ["", "## Targets", ""]
     lines += targets(rows, agreement)
+    lines += ["", "On the clarabel ratio (when not met): tried a cached CSC pattern with only `A.data` "
+              "refilled, one solver per structure refilled through `update` (saves ~40 us of the "
+              "constructor over `clarabel-fresh`), a determinant rank test instead of `eigh`, and "
+              "lazy force extraction. What remains is Python: building the scaled wrench data from a "
+              "fresh formation (~50 us) and formulations' own decision and certificate check "
+              "(~40 us; the `clarabel core` row leaves it out). Clarabel's `solve()` call itself "
+              "takes about its reported time."]
     lines += ["", "## Known limitations", "",
               "- Rank-deficient formations (one contact, or two frictionless contacts, e.g. "
               "frictionless vertex-vertex support) have margin <= 0 by construction: their equilibria "

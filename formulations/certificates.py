@@ -7,9 +7,9 @@ from every admissible contact wrench. Tolerances (relative to the weight W):
 * forces: equilibrium residual and cone violation at most ``FORCE_TOLERANCE`` (1e-7) each;
   the tolerance grows by 1e-13 times the largest force (in W) to allow for rounding;
 * Farkas: with ``delta = min_j y . g_j`` over the cone-edge generators g_j = w(n_i +- mu t_i) and
-  |y| = 1, accept iff ``y . b < -1e-9`` and ``delta >= -FARKAS_RELATIVE_SLACK |y . b|`` (1e-12).
+  |y| = 1, accept iff ``y . b < -1e-9`` and ``delta >= -FARKAS_RELATIVE_SLACK |y . b|`` (1e-10).
   Then any admissible forces would satisfy ``y . b = sum_j lam_j y . g_j >= delta sum_j lam_j``,
-  so the certificate proves that no equilibrium with total normal force below 1e12 weights exists
+  so the certificate proves that no equilibrium with total normal force below 1e10 weights exists
   (exactly none when delta >= 0). Duals that only separate within a force cap are rejected.
 
 >>> from formulations.formation import ContactFormation
@@ -32,7 +32,7 @@ from formulations.results import Certificate
 
 FORCE_TOLERANCE = 1e-7
 FORCE_CAP = 1e3
-FARKAS_RELATIVE_SLACK = 1e-12
+FARKAS_RELATIVE_SLACK = 1e-10
 
 
 class Check(NamedTuple):

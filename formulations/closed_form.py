@@ -43,6 +43,7 @@ VALIDITY_TOLERANCE = 1e-13
 ROOT_TOLERANCE = 1e-9
 ROOT_OFFSET = 1e-9
 DEFAULT_BAND = 1e-6
+MU_LIMIT = 1e6            # friction coefficients above this count as "no mu suffices"
 
 
 def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -231,7 +232,8 @@ def candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.nd
         ray = -np.einsum("npc,npc->np", cn, ct) / np.einsum("npc,npc->np", ct, ct)
     candidates = np.concatenate([np.zeros((count, 1)), roots, ray, _flattening_mus(base, tang),
                                  _antipodal_mus(normals, arms)], axis=1)
-    return np.where(np.isfinite(candidates) & (candidates >= 0), candidates, np.inf)
+    usable = np.isfinite(candidates) & (candidates >= 0) & (candidates <= MU_LIMIT)
+    return np.where(usable, candidates, np.inf)
 
 
 def _antipodal_mus(normals: np.ndarray, arms: np.ndarray) -> np.ndarray:

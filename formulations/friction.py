@@ -38,12 +38,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from formulations.certificates import check_certificate
-from formulations.closed_form import candidate_mus, min_friction_arrays
+from formulations.closed_form import MU_LIMIT, candidate_mus, min_friction_arrays
 from formulations.equilibrium import equilibrium_margin
 from formulations.formation import ContactFormation
 from formulations.results import Certificate, Result
 
-MU_LIMIT = 1e6
 BRACKET_WIDTHS = (1e-6, 1e-5, 1e-4)
 POLISH_TOLERANCE = 1e-6
 
