@@ -32,6 +32,7 @@ import numpy as np
 
 from .device import Configuration, Device
 from .errors import MechanicsError
+from .flush import flush_state_exists
 from .potential import PotentialCurve, wedged_hulls, wrap
 from .states import State, find_state, is_kink_minimum, kink_state, minima
 
@@ -98,6 +99,24 @@ class _Segment:
 
     def minima(self, s: float) -> list[State]:
         return minima(self.curve(s), self.device)
+
+    def first_failure(self, tracked: State, k: int, steps: int) -> int:
+        """The first step index >= k at which the scan finds none of the tracked state's flush
+        edges holding (the last step if all hold). A fast pre-scan: every step it reports is
+        re-examined exactly by :meth:`holds`."""
+        ks = np.arange(k, steps + 1)
+        if len(ks) <= 1:
+            return k
+        s = ks / steps
+        phi_l = np.degrees(self.a.phi_left + s * (self.b.phi_left - self.a.phi_left))
+        phi_r = np.degrees(self.a.phi_right + s * (self.b.phi_right - self.a.phi_right))
+        ok = np.zeros(len(ks), dtype=bool)
+        for identity in tracked.identities:
+            palm, edge = identity.split(":")
+            i, j = (int(x) for x in edge.split("-"))
+            ok |= flush_state_exists(self.part, self.device, palm, (i, j), phi_l, phi_r)  # type: ignore[arg-type]
+        bad = np.flatnonzero(~ok)
+        return int(ks[bad[0]]) if len(bad) else steps
 
     def holds(self, s: float, tracked: State) -> State | None:
         m = find_state(self.curve(s), self.device, tracked.identities)
@@ -188,6 +207,9 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
         s_prev = 0.0
         k = 1
         while k <= steps:
+            skip_to = seg.first_failure(tracked, k, steps)  # a vectorised scan skips the steps that hold
+            if skip_to > k:
+                k, s_prev = skip_to, (skip_to - 1) / steps
             s = k / steps
             nxt = seg.holds(s, tracked)
             if nxt is not None:

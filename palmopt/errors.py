@@ -28,3 +28,11 @@ class MechanicsError(PalmoptError):
 
 class SimulationError(PalmoptError):
     """The physics simulation (palmopt.sim) cannot run a plan or placement as given."""
+
+
+class PlanningError(PalmoptError, ValueError):
+    """A planning request is not acceptable (unknown goal or start label, bad mu_max or calibration)."""
+
+
+class NoPlanError(PalmoptError):
+    """No robust plan exists for the request; the message says why (the CLI exits with code 3)."""

@@ -86,18 +86,29 @@ class Region:
     def is_empty(self) -> bool:
         return self.geometry.is_empty
 
+    @functools.cached_property
+    def boundary(self) -> BaseGeometry:
+        """The region's boundary (cached and prepared for repeated queries)."""
+        b = self.geometry.boundary
+        shapely.prepare(b)
+        return b
+
+    @functools.cached_property
+    def _prepared(self) -> BaseGeometry:
+        g = shapely.Polygon(self.geometry) if isinstance(self.geometry, Polygon) else shapely.MultiPolygon(self.geometry) if not self.geometry.is_empty else self.geometry
+        shapely.prepare(g)
+        return g
+
     def contains(self, phi_left_deg: float, phi_right_deg: float, margin_deg: float = 0.0) -> bool:
         """Whether the configuration lies inside the region, at least ``margin_deg`` from its boundary."""
-        p = Point(phi_left_deg, phi_right_deg)
-        if not self.geometry.contains(p):
+        if not shapely.contains_xy(self._prepared, phi_left_deg, phi_right_deg):
             return False
-        return margin_deg <= 0.0 or self.geometry.boundary.distance(p) >= margin_deg
+        return margin_deg <= 0.0 or self.boundary.distance(Point(phi_left_deg, phi_right_deg)) >= margin_deg
 
     def depth(self, phi_left_deg: float, phi_right_deg: float) -> float:
         """Signed distance (degrees) from the boundary: positive inside, negative outside."""
-        p = Point(phi_left_deg, phi_right_deg)
-        d = self.geometry.boundary.distance(p)
-        return d if self.geometry.contains(p) else -d
+        d = self.boundary.distance(Point(phi_left_deg, phi_right_deg))
+        return d if shapely.contains_xy(self._prepared, phi_left_deg, phi_right_deg) else -d
 
     def piece_at(self, phi_left_deg: float, phi_right_deg: float) -> BoundaryPiece | None:
         """The boundary piece nearest to a configuration."""

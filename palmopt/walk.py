@@ -65,7 +65,9 @@ class Walk:
 def _exit_fraction(region: Region, a: np.ndarray, b: np.ndarray, after: float) -> float | None:
     """Smallest fraction > ``after`` at which the segment a->b leaves the region, or None."""
     seg = LineString([a, b])
-    hits = seg.intersection(region.geometry.boundary)
+    if not region.boundary.intersects(seg):
+        return None
+    hits = seg.intersection(region.boundary)
     if hits.is_empty:
         return None
     points = [hits] if isinstance(hits, Point) else [g for g in getattr(hits, "geoms", [hits])]
@@ -77,7 +79,7 @@ def _exit_fraction(region: Region, a: np.ndarray, b: np.ndarray, after: float) -
             if f > after:
                 # only a point where the motion goes from inside to outside is an exit
                 probe = a + min(1.0, f + STEP_PAST_DEG / length) * (b - a)
-                if not region.geometry.contains(Point(*probe)):
+                if not region.contains(*probe):
                     fractions.append(f)
     return min(fractions) if fractions else None
 
@@ -116,7 +118,7 @@ def walk(region_map: dict[str, Region], start_label: str, start_deg: tuple[float
         if length == 0.0:
             break
         here = a + fraction * (b - a)
-        if fraction == 0.0 and not region.geometry.buffer(1e-9).contains(Point(*here)):
+        if fraction == 0.0 and region.depth(*here) < -1e-9:
             result.outcome, result.reason = "uncertain", f"state {label} does not exist at {tuple(here.round(6))}"
             return result
         f = _exit_fraction(region, a, b, fraction)

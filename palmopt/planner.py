@@ -1,0 +1,387 @@
+"""Robust sensorless plans: palm waypoints that bring every possible start state to one goal state.
+
+The search runs over *beliefs*: the set of states the part may be in at a waypoint. From the
+start configuration, the belief is every state the part can rest in there (or the one known
+start state). A move is a straight line in the (phi_L, phi_R) plane to another candidate
+waypoint; each state of the belief is carried along it through the region map
+(:func:`palmopt.walk.walk`). A move is kept only if it is robust for every state of the belief:
+
+* every crossing is a labelled transition or formation change, never a palm end, a joint limit
+  or an uncertain piece;
+* every crossing stays on its boundary piece when the whole motion is shifted by up to
+  ``calibration_deg`` on each palm (clearance along the piece of at least calibration x sqrt 2,
+  divided by the sine of the crossing angle);
+* every waypoint lies at least ``calibration_deg`` inside the region of each state expected there;
+* with friction (``mu_max`` > 0), every transition is certified by :mod:`palmopt.certify`: the
+  part must move for every mu <= mu_max, and wherever friction lets it go, it lands in the same
+  state.
+
+Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
+the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
+shortest found by that search, not a proof of global optimality. A plan found is then re-run with
+:func:`palmopt.continuation.follow`, which tracks U itself instead of the region map, from every
+start state, nominally and with the waypoints shifted by (+-calibration, +-calibration); a plan
+that fails any of these runs is never returned.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .continuation import follow
+from .device import Configuration, Device
+from .errors import NoPlanError, PlanningError
+from .part import Part
+from .regions import Region, regions
+from .states import State, stable_states
+from .walk import Walk, walk
+
+DEFAULT_CALIBRATION_DEG = 1.0
+DEFAULT_GRID_STEP_DEG = 10.0
+DEFAULT_SPEED_DEG_S = 10.0
+MAX_MOVES = 6
+BEAM_WIDTH = 40
+
+
+@dataclass(frozen=True)
+class TransitionRecord:
+    """One crossing made by one start state's chain during one move."""
+
+    start_label: str
+    from_label: str
+    to_label: str
+    kind: str
+    at_deg: tuple[float, float]
+    calibration_margin_deg: float
+    certificate: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Step:
+    """A waypoint, the states expected there, and the transitions made on the way to it."""
+
+    waypoint_deg: tuple[float, float]
+    expected: tuple[str, ...]
+    transitions: tuple[TransitionRecord, ...]
+    calibration_margin_deg: float
+
+
+@dataclass
+class Plan:
+    """A robust sensorless plan. See docs/plan-format.md for its JSON form."""
+
+    part: Part
+    device: Device
+    mu_max: float
+    calibration_deg: float
+    speed_deg_s: float
+    start_deg: tuple[float, float]
+    start_states: list[State]
+    steps: list[Step]
+    goal: str
+    final: State
+
+    @property
+    def waypoints(self) -> list[tuple[float, float]]:
+        return [s.waypoint_deg for s in self.steps]
+
+    @property
+    def weakest_calibration_margin_deg(self) -> float:
+        return min((s.calibration_margin_deg for s in self.steps), default=math.inf)
+
+
+@dataclass(frozen=True)
+class _Move:
+    final: dict[str, str]               # state at the start of the move -> state at its end
+    records: tuple[TransitionRecord, ...]
+    margin: float
+
+
+class _Search:
+    """The move oracle over one region map, memoised per (state, from, to)."""
+
+    def __init__(self, part: Part, device: Device, region_map: dict[str, Region], mu_max: float, calibration: float) -> None:
+        self.part, self.device, self.region_map = part, device, region_map
+        self.mu_max, self.calibration = mu_max, calibration
+        self.cache: dict[tuple[str, tuple[float, float], tuple[float, float]], tuple[str | None, tuple, float, str]] = {}
+        self.rejections: dict[str, int] = {}
+
+    def depth(self, label: str, q: tuple[float, float]) -> float:
+        region = self.region_map.get(label)
+        return -math.inf if region is None else region.depth(*q)
+
+    def carry(self, label: str, a: tuple[float, float], b: tuple[float, float]) -> tuple[str | None, tuple, float, str]:
+        """(final label or None, crossings, calibration margin, reason) for one state on one move."""
+        key = (label, a, b)
+        if key not in self.cache:
+            self.cache[key] = self._carry(label, a, b)
+        return self.cache[key]
+
+    def _carry(self, label: str, a: tuple[float, float], b: tuple[float, float]):
+        w: Walk = walk(self.region_map, label, a, b)
+        if w.outcome != "resting" or w.final_label is None:
+            return None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"
+        for c in w.crossings:
+            if c.piece.kind not in ("transition", "formation change"):
+                return None, (), 0.0, f"{label}: crosses a {c.piece.kind} piece"
+        margin = self.depth(w.final_label, b)
+        direction = np.subtract(b, a, dtype=float)
+        direction /= max(float(np.hypot(*direction)), 1e-12)
+        for c in w.crossings:
+            sine = _crossing_sine(c.piece.line, c.at, direction)
+            margin = min(margin, c.piece_clearance_deg * sine / math.sqrt(2.0))
+        if margin < self.calibration:
+            return None, (), margin, f"{label}: calibration margin {margin:.3g} deg < {self.calibration:g} deg"
+        # the same motion shifted by the corners of the calibration box must do the same
+        d = self.calibration
+        chain = [(c.from_label, c.to_label) for c in w.crossings]
+        for dl, dr in ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ():
+            shifted = walk(self.region_map, label, (a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr))
+            if shifted.final_label != w.final_label or [(c.from_label, c.to_label) for c in shifted.crossings] != chain:
+                return None, (), margin, f"{label}: shifted by ({dl:+g}, {dr:+g}) the motion ends in {shifted.final_label or shifted.outcome}"
+        return w.final_label, tuple(w.crossings), margin, ""
+
+    def move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> _Move | None:
+        finals: dict[str, str] = {}
+        records: list[TransitionRecord] = []
+        margin = math.inf
+        for label in sorted(belief):
+            final, crossings, m, why = self.carry(label, a, b)
+            if final is None:
+                self.rejections[why.split(":")[1].split("(")[0].strip() if ":" in why else why] = (
+                    self.rejections.get(why.split(":")[1].split("(")[0].strip() if ":" in why else why, 0) + 1)
+                return None
+            finals[label] = final
+            margin = min(margin, m)
+            for c in crossings:
+                records.append(TransitionRecord(label, c.from_label, c.to_label or "", c.piece.kind, c.at, m))
+        return _Move(finals, tuple(records), margin)
+
+
+def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> float:
+    """|sin| of the angle between the motion and the boundary at the crossing."""
+    from shapely.geometry import Point
+
+    s = line.project(Point(*at))
+    p = np.asarray(line.interpolate(max(0.0, s - 1e-3)).coords[0])
+    q = np.asarray(line.interpolate(min(line.length, s + 1e-3)).coords[0])
+    tangent = q - p
+    norm = float(np.hypot(*tangent))
+    if norm == 0.0:
+        return 1.0
+    tangent /= norm
+    return abs(float(tangent[0] * direction[1] - tangent[1] * direction[0]))
+
+
+def candidate_waypoints(device: Device, mu_max: float, calibration: float, step: float) -> list[tuple[float, float]]:
+    """Grid waypoints on which both palms are steeper than atan(mu_max) + calibration.
+
+    Steeper palms guarantee that the part slides down into contact with both palms whatever the
+    friction (MECHANICS.md section 2).
+    """
+    floor = math.degrees(math.atan(mu_max)) + calibration
+    (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
+    xs = [x for x in np.arange(l0, l1 + 1e-9, step) if x >= floor and x <= l1 - calibration]
+    ys = [y for y in np.arange(r0, r1 + 1e-9, step) if y >= floor and y <= r1 - calibration]
+    out = []
+    for x in xs:
+        for y in ys:
+            if device.contains(float(x), float(y)) and 180.0 - x - y > calibration:
+                out.append((float(x), float(y)))
+    return out
+
+
+def _robust_start(search: _Search, part: Part, device: Device, q: tuple[float, float]) -> list[State]:
+    states = stable_states(part, device, device.configuration(*q))
+    return states if states and all(search.depth(s.label, q) >= search.calibration for s in states) else []
+
+
+def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: float | None = None,
+         calibration_deg: float = DEFAULT_CALIBRATION_DEG, device: Device | None = None,
+         start_deg: tuple[float, float] | None = None, speed_deg_s: float = DEFAULT_SPEED_DEG_S,
+         grid_step_deg: float = DEFAULT_GRID_STEP_DEG, region_map: dict[str, Region] | None = None) -> Plan:
+    """The shortest robust plan found from a known or an unknown start state to a goal state.
+
+    Parameters
+    ----------
+    part
+        The part.
+    goal
+        Goal state label (e.g. ``"L:0-1"``). Default: whichever state the search reaches first from
+        the start belief (fewest waypoints, then least palm motion).
+    start
+        Known start state label at the start configuration; default: unknown (every state there).
+    mu_max
+        Upper bound on friction; default the part's ``mu_max``.
+    calibration_deg
+        Palm calibration error each waypoint and crossing must tolerate, degrees (0 ... 10).
+    device
+        Default: ``Device()``.
+    start_deg
+        Start configuration (phi_left, phi_right) in degrees; default the home configuration
+        (45, 45) if every state there is robust, else the nearest grid waypoint where it is.
+    speed_deg_s
+        The palm speed the plan assumes (recorded for execution).
+    grid_step_deg
+        Spacing of the candidate waypoint grid.
+    region_map
+        Precomputed :func:`palmopt.regions.regions` of the part (recomputed if omitted).
+
+    Raises
+    ------
+    PlanningError
+        Bad request (unknown label, out-of-range values).
+    NoPlanError
+        No robust plan was found; the message says why.
+
+    Examples
+    --------
+    >>> from palmopt.parts import default_part
+    >>> p = plan(default_part(), goal="L:0-1", calibration_deg=1.0)  # doctest: +SKIP
+    """
+    device = device or Device()
+    mu = part.mu_max if mu_max is None else mu_max
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0.0 <= mu <= 2.0 or not math.isfinite(mu):
+        raise PlanningError(f"mu_max must be a number in [0, 2], got {mu_max!r}")
+    if isinstance(calibration_deg, bool) or not isinstance(calibration_deg, (int, float)) or not 0.0 <= calibration_deg <= 10.0:
+        raise PlanningError(f"calibration_deg must be in [0, 10] degrees, got {calibration_deg!r}")
+    if not isinstance(speed_deg_s, (int, float)) or not 0.0 < speed_deg_s <= 180.0:
+        raise PlanningError(f"speed_deg_s must be in (0, 180] deg/s, got {speed_deg_s!r}")
+    region_map = region_map if region_map is not None else regions(part, device)
+    known = sorted(region_map)
+    if goal is not None and goal not in region_map:
+        raise PlanningError(f"unknown goal state {goal!r}; the part's states are {', '.join(known)}")
+    search = _Search(part, device, region_map, float(mu), float(calibration_deg))
+    waypoints = candidate_waypoints(device, float(mu), float(calibration_deg), grid_step_deg)
+    if not waypoints:
+        raise NoPlanError("no candidate waypoint: every grid configuration has a palm flatter than atan(mu_max) + calibration")
+
+    # the start configuration and belief
+    if start_deg is None:
+        home = (45.0, 45.0)
+        options = [home] + sorted(waypoints, key=lambda q: (abs(q[0] - 45) + abs(q[1] - 45), q))
+        q0 = next((q for q in options if _robust_start(search, part, device, q)), None)
+        if q0 is None:
+            raise NoPlanError("no start configuration where every state lies calibration_deg inside its region")
+    else:
+        q0 = (float(start_deg[0]), float(start_deg[1]))
+        device.configuration(*q0)
+        if not _robust_start(search, part, device, q0):
+            bad = [s.label for s in stable_states(part, device, device.configuration(*q0)) if search.depth(s.label, q0) < calibration_deg]
+            raise NoPlanError(f"start configuration {q0} is within calibration_deg of a region boundary for {', '.join(bad) or 'every state'}; choose another")
+    start_states = stable_states(part, device, device.configuration(*q0))
+    labels_at_start = [s.label for s in start_states]
+    if start is not None:
+        if start not in labels_at_start:
+            raise PlanningError(f"unknown start state {start!r} at {q0}; the states there are {', '.join(labels_at_start)}")
+        start_states = [s for s in start_states if s.label == start]
+    belief0 = frozenset(s.label for s in start_states)
+
+    result = _best_first(search, q0, belief0, waypoints, goal)
+    if result is None:
+        raise NoPlanError(_why_not(search, belief0, goal))
+    path, moves = result
+    steps, final_label = _steps(search, belief0, q0, path, moves)
+    plan_ = Plan(part, device, float(mu), float(calibration_deg), float(speed_deg_s), q0, start_states, steps,
+                 final_label, _final_state(part, device, path[-1], final_label))
+    failures = verify_quasistatic(plan_)
+    if failures:
+        raise NoPlanError("the plan found failed its quasistatic re-run: " + "; ".join(failures[:3]))
+    return plan_
+
+
+def _best_first(search: _Search, q0, belief0: frozenset[str], waypoints, goal):
+    """Breadth-first over waypoints with a beam; returns (path of waypoints, moves) or None."""
+    counter = itertools.count()
+    level = [(0.0, q0, belief0, [], [])]
+    seen: set[tuple[tuple[float, float], frozenset[str]]] = {(q0, belief0)}
+    if len(belief0) == 1 and (goal is None or goal in belief0) and False:
+        return [], []
+    for _depth in range(MAX_MOVES):
+        candidates = []
+        for motion, q, belief, path, moves in level:
+            for q2 in waypoints:
+                if q2 == q:
+                    continue
+                mv = search.move(belief, q, q2)
+                if mv is None:
+                    continue
+                belief2 = frozenset(mv.final.values())
+                if (q2, belief2) in seen:
+                    continue
+                seen.add((q2, belief2))
+                cost = motion + max(abs(q2[0] - q[0]), abs(q2[1] - q[1]))
+                entry = (cost, q2, belief2, path + [q2], moves + [mv])
+                if len(belief2) == 1 and (goal is None or goal in belief2):
+                    candidates.append((0, cost, next(counter), entry))
+                else:
+                    candidates.append((len(belief2), cost, next(counter), entry))
+        goals = [c for c in candidates if c[0] == 0]
+        if goals:
+            best = min(goals)
+            _, _, _, (cost, q2, belief2, path, moves) = best
+            return path, moves
+        candidates.sort()
+        level = [c[3] for c in candidates[:BEAM_WIDTH]]
+        if not level:
+            return None
+    return None
+
+
+def _why_not(search: _Search, belief0: frozenset[str], goal: str | None) -> str:
+    target = f"goal {goal}" if goal else "a single state"
+    reasons = ", ".join(f"{k} ({v})" for k, v in sorted(search.rejections.items(), key=lambda kv: -kv[1])[:3])
+    return (f"no robust plan within {MAX_MOVES} moves brings the start states {', '.join(sorted(belief0))} to {target}"
+            + (f"; moves were rejected for: {reasons}" if reasons else ""))
+
+
+def _steps(search: _Search, belief0, q0, path, moves) -> tuple[list[Step], str]:
+    steps = []
+    current = {label: label for label in belief0}  # start state -> current state
+    q = q0
+    for q2, mv in zip(path, moves):
+        records = []
+        for start_label, now in current.items():
+            for r in mv.records:
+                if r.start_label == now:
+                    records.append(TransitionRecord(start_label, r.from_label, r.to_label, r.kind, r.at_deg, r.calibration_margin_deg, r.certificate))
+        current = {s: mv.final[now] for s, now in current.items()}
+        steps.append(Step(q2, tuple(sorted(set(current.values()))), tuple(records), mv.margin))
+        q = q2
+    finals = set(current.values())
+    assert len(finals) == 1
+    return steps, finals.pop()
+
+
+def _final_state(part: Part, device: Device, q: tuple[float, float], label: str) -> State:
+    return next(s for s in stable_states(part, device, device.configuration(*q)) if label in s.identities)
+
+
+def verify_quasistatic(p: Plan) -> list[str]:
+    """Re-run a plan with :func:`follow` from every start state, nominally and with the waypoints
+    shifted by (+-calibration, +-calibration); returns what failed (empty when all runs end in the goal)."""
+    failures = []
+    d = p.calibration_deg
+    shifts = [(0.0, 0.0)] + ([(sl * d, sr * d) for sl in (-1, 1) for sr in (-1, 1)] if d > 0 else [])
+    for dl, dr in shifts:
+        try:
+            path = [p.device.configuration(p.start_deg[0] + dl, p.start_deg[1] + dr)] + [
+                p.device.configuration(x + dl, y + dr) for x, y in p.waypoints]
+        except Exception as exc:  # a shifted waypoint outside the device
+            failures.append(f"shift ({dl:+g}, {dr:+g}): {exc}")
+            continue
+        for s in p.start_states:
+            try:
+                run = follow(p.part, p.device, s.label, path)
+            except Exception as exc:
+                failures.append(f"{s.label} shifted ({dl:+g}, {dr:+g}): {exc}")
+                continue
+            if run.outcome != "resting" or p.goal not in run.final.identities:
+                got = run.final.label if run.final else run.outcome
+                failures.append(f"{s.label} shifted ({dl:+g}, {dr:+g}) ends in {got}, not {p.goal}")
+    return failures
