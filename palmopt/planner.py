@@ -11,10 +11,12 @@ waypoint; each state of the belief is carried along it through the region map
 * every crossing stays on its boundary piece when the whole motion is shifted by up to
   ``calibration_deg`` on each palm (clearance along the piece of at least calibration x sqrt 2,
   divided by the sine of the crossing angle);
-* every waypoint lies at least ``calibration_deg`` inside the region of each state expected there;
-* with friction (``mu_max`` > 0), every transition is certified by :mod:`palmopt.certify`: the
-  part must move for every mu <= mu_max, and wherever friction lets it go, it lands in the same
-  state.
+* every waypoint lies at least ``calibration_deg`` x sqrt 2 inside the region of each state expected
+  there (the corners of the calibration box stay inside);
+* every transition is certified by :mod:`palmopt.certify` for every mu in [0, mu_max]: the part
+  must move, wherever friction lets it go it lands in the same state, and no pivot or lift-off is
+  consistent. Certification is lazy: a candidate plan's transitions are certified after the
+  search finds it; a move with an uncertified transition is excluded and the search repeated.
 
 Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
 the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .certify import TransitionCertificate, certify_transition, quick_reject
 from .continuation import follow
 from .device import Configuration, Device
 from .errors import NoPlanError, PlanningError
@@ -46,13 +49,20 @@ DEFAULT_GRID_STEP_DEG = 10.0
 DEFAULT_SPEED_DEG_S = 10.0
 MAX_MOVES = 6
 BEAM_WIDTH = 40
+BEAM_PER_BELIEF = 4
+MAX_CERTIFICATION_ROUNDS = 30
 
 
 @dataclass(frozen=True)
 class TransitionRecord:
-    """One crossing made by one start state's chain during one move."""
+    """One crossing made by one start state's chain during one move.
+
+    ``start_label`` is the plan's start state whose chain this is; ``move_label`` the state it was
+    in when the move began; ``certificate`` the friction certification (:mod:`palmopt.certify`).
+    """
 
     start_label: str
+    move_label: str
     from_label: str
     to_label: str
     kind: str
@@ -110,6 +120,8 @@ class _Search:
         self.mu_max, self.calibration = mu_max, calibration
         self.cache: dict[tuple[str, tuple[float, float], tuple[float, float]], tuple[str | None, tuple, float, str]] = {}
         self.rejections: dict[str, int] = {}
+        self.uncertified: dict[tuple[str, tuple[float, float], tuple[float, float]], str] = {}
+        self.certificates: dict[tuple, TransitionCertificate] = {}
 
     def depth(self, label: str, q: tuple[float, float]) -> float:
         region = self.region_map.get(label)
@@ -118,6 +130,8 @@ class _Search:
     def carry(self, label: str, a: tuple[float, float], b: tuple[float, float]) -> tuple[str | None, tuple, float, str]:
         """(final label or None, crossings, calibration margin, reason) for one state on one move."""
         key = (label, a, b)
+        if key in self.uncertified:
+            return None, (), 0.0, f"{label}: {self.uncertified[key]}"
         if key not in self.cache:
             self.cache[key] = self._carry(label, a, b)
         return self.cache[key]
@@ -129,7 +143,8 @@ class _Search:
         for c in w.crossings:
             if c.piece.kind not in ("transition", "formation change"):
                 return None, (), 0.0, f"{label}: crosses a {c.piece.kind} piece"
-        margin = self.depth(w.final_label, b)
+        # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
+        margin = self.depth(w.final_label, b) / math.sqrt(2.0)
         direction = np.subtract(b, a, dtype=float)
         direction /= max(float(np.hypot(*direction)), 1e-12)
         for c in w.crossings:
@@ -137,6 +152,11 @@ class _Search:
             margin = min(margin, c.piece_clearance_deg * sine / math.sqrt(2.0))
         if margin < self.calibration:
             return None, (), margin, f"{label}: calibration margin {margin:.3g} deg < {self.calibration:g} deg"
+        for c, until in _until(w.crossings, b):
+            if c.piece.kind == "transition":
+                why = quick_reject(self.part, self.device, self.mu_max, c.from_label, c.at, until, self.calibration)
+                if why:
+                    return None, (), margin, f"{label}: {why}"
         # the same motion shifted by the corners of the calibration box must do the same
         d = self.calibration
         chain = [(c.from_label, c.to_label) for c in w.crossings]
@@ -153,13 +173,13 @@ class _Search:
         for label in sorted(belief):
             final, crossings, m, why = self.carry(label, a, b)
             if final is None:
-                self.rejections[why.split(":")[1].split("(")[0].strip() if ":" in why else why] = (
-                    self.rejections.get(why.split(":")[1].split("(")[0].strip() if ":" in why else why, 0) + 1)
+                cause = why.split(": ", 1)[-1].split(" (")[0]
+                self.rejections[cause] = self.rejections.get(cause, 0) + 1
                 return None
             finals[label] = final
             margin = min(margin, m)
             for c in crossings:
-                records.append(TransitionRecord(label, c.from_label, c.to_label or "", c.piece.kind, c.at, m))
+                records.append(TransitionRecord(label, label, c.from_label, c.to_label or "", c.piece.kind, c.at, m))
         return _Move(finals, tuple(records), margin)
 
 
@@ -178,27 +198,28 @@ def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> floa
     return abs(float(tangent[0] * direction[1] - tangent[1] * direction[0]))
 
 
-def candidate_waypoints(device: Device, mu_max: float, calibration: float, step: float) -> list[tuple[float, float]]:
-    """Grid waypoints on which both palms are steeper than atan(mu_max) + calibration.
+def candidate_waypoints(device: Device, calibration: float, step: float) -> list[tuple[float, float]]:
+    """Grid waypoints at least calibration x sqrt 2 inside the joint limits, with an opening too.
 
-    Steeper palms guarantee that the part slides down into contact with both palms whatever the
-    friction (MECHANICS.md section 2).
+    Palms flatter than atan(mu_max) are allowed at waypoints: a state at rest there is a
+    frictionless equilibrium; what friction may do on a flat palm matters only where the part
+    moves, and :mod:`palmopt.certify` requires both palms to be steeper there.
     """
-    floor = math.degrees(math.atan(mu_max)) + calibration
+    edge = calibration * math.sqrt(2.0)
     (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
-    xs = [x for x in np.arange(l0, l1 + 1e-9, step) if x >= floor and x <= l1 - calibration]
-    ys = [y for y in np.arange(r0, r1 + 1e-9, step) if y >= floor and y <= r1 - calibration]
+    xs = [x for x in np.arange(l0, l1 + 1e-9, step) if l0 + edge <= x <= l1 - edge] or [0.5 * (l0 + l1)]
+    ys = [y for y in np.arange(r0, r1 + 1e-9, step) if r0 + edge <= y <= r1 - edge] or [0.5 * (r0 + r1)]
     out = []
     for x in xs:
         for y in ys:
-            if device.contains(float(x), float(y)) and 180.0 - x - y > calibration:
+            if device.contains(float(x), float(y)) and edge < 180.0 - x - y < 180.0 - edge:
                 out.append((float(x), float(y)))
     return out
 
 
 def _robust_start(search: _Search, part: Part, device: Device, q: tuple[float, float]) -> list[State]:
     states = stable_states(part, device, device.configuration(*q))
-    return states if states and all(search.depth(s.label, q) >= search.calibration for s in states) else []
+    return states if states and all(search.depth(s.label, q) >= search.calibration * math.sqrt(2.0) for s in states) else []
 
 
 def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: float | None = None,
@@ -257,9 +278,9 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
     if goal is not None and goal not in region_map:
         raise PlanningError(f"unknown goal state {goal!r}; the part's states are {', '.join(known)}")
     search = _Search(part, device, region_map, float(mu), float(calibration_deg))
-    waypoints = candidate_waypoints(device, float(mu), float(calibration_deg), grid_step_deg)
+    waypoints = candidate_waypoints(device, float(calibration_deg), grid_step_deg)
     if not waypoints:
-        raise NoPlanError("no candidate waypoint: every grid configuration has a palm flatter than atan(mu_max) + calibration")
+        raise NoPlanError(f"no candidate waypoint: the joint limits leave no room for calibration_deg = {calibration_deg:g}")
 
     # the start configuration and belief
     if start_deg is None:
@@ -272,7 +293,7 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
         q0 = (float(start_deg[0]), float(start_deg[1]))
         device.configuration(*q0)
         if not _robust_start(search, part, device, q0):
-            bad = [s.label for s in stable_states(part, device, device.configuration(*q0)) if search.depth(s.label, q0) < calibration_deg]
+            bad = [s.label for s in stable_states(part, device, device.configuration(*q0)) if search.depth(s.label, q0) < calibration_deg * math.sqrt(2.0)]
             raise NoPlanError(f"start configuration {q0} is within calibration_deg of a region boundary for {', '.join(bad) or 'every state'}; choose another")
     start_states = stable_states(part, device, device.configuration(*q0))
     labels_at_start = [s.label for s in start_states]
@@ -282,10 +303,16 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
         start_states = [s for s in start_states if s.label == start]
     belief0 = frozenset(s.label for s in start_states)
 
-    result = _best_first(search, q0, belief0, waypoints, goal)
-    if result is None:
-        raise NoPlanError(_why_not(search, belief0, goal))
-    path, moves = result
+    for _round in range(MAX_CERTIFICATION_ROUNDS):
+        result = _best_first(search, q0, belief0, waypoints, goal)
+        if result is None:
+            raise NoPlanError(_why_not(search, belief0, goal))
+        path, moves = result
+        if _certify_moves(search, q0, path, moves):
+            break
+    else:
+        raise NoPlanError(_why_not(search, belief0, goal) + f"; {MAX_CERTIFICATION_ROUNDS} candidate plans had uncertified transitions")
+    moves = [_with_certificates(search, mv, a, b) for mv, a, b in zip(moves, [q0] + path[:-1], path)]
     steps, final_label = _steps(search, belief0, q0, path, moves)
     plan_ = Plan(part, device, float(mu), float(calibration_deg), float(speed_deg_s), q0, start_states, steps,
                  final_label, _final_state(part, device, path[-1], final_label))
@@ -300,8 +327,6 @@ def _best_first(search: _Search, q0, belief0: frozenset[str], waypoints, goal):
     counter = itertools.count()
     level = [(0.0, q0, belief0, [], [])]
     seen: set[tuple[tuple[float, float], frozenset[str]]] = {(q0, belief0)}
-    if len(belief0) == 1 and (goal is None or goal in belief0) and False:
-        return [], []
     for _depth in range(MAX_MOVES):
         candidates = []
         for motion, q, belief, path, moves in level:
@@ -327,10 +352,72 @@ def _best_first(search: _Search, q0, belief0: frozenset[str], waypoints, goal):
             _, _, _, (cost, q2, belief2, path, moves) = best
             return path, moves
         candidates.sort()
-        level = [c[3] for c in candidates[:BEAM_WIDTH]]
+        level = _diverse(candidates)
         if not level:
             return None
     return None
+
+
+def _diverse(candidates: list) -> list:
+    """The beam: the smallest beliefs first, at most BEAM_PER_BELIEF waypoints for each belief."""
+    per_belief: dict[frozenset[str], int] = {}
+    out = []
+    for c in candidates:
+        belief = c[3][2]
+        if per_belief.get(belief, 0) >= BEAM_PER_BELIEF:
+            continue
+        per_belief[belief] = per_belief.get(belief, 0) + 1
+        out.append(c[3])
+        if len(out) >= BEAM_WIDTH:
+            break
+    return out
+
+
+def _certify_moves(search: _Search, q0, path, moves) -> bool:
+    """Certify every transition of a candidate plan; blacklist the moves that fail. True if all pass."""
+    ok = True
+    for a, b, mv in zip([q0] + path[:-1], path, moves):
+        for r, until in _until(mv.records, b):
+            if r.kind != "transition":
+                continue
+            key = (r.from_label, r.at_deg, until)
+            if key not in search.certificates:
+                search.certificates[key] = certify_transition(search.part, search.device, search.mu_max,
+                                                              r.from_label, r.to_label, r.at_deg, until,
+                                                              search.calibration)
+            cert = search.certificates[key]
+            if not cert.certified:
+                search.uncertified[(r.move_label, a, b)] = cert.reason
+                search.cache.pop((r.move_label, a, b), None)
+                ok = False
+    return ok
+
+
+def _at(record) -> tuple[float, float]:
+    return record.at_deg if hasattr(record, "at_deg") else record.at
+
+
+def _until(records, b):
+    """Each record with the point its landing state is relied on until: the chain's next crossing
+    (backed off by a millionth of the stretch) or the end of the move."""
+    out = []
+    chain = lambda r: getattr(r, "move_label", None)  # noqa: E731  (crossings of one walk: one chain)
+    for k, r in enumerate(records):
+        nxt = next((n for n in records[k + 1:] if chain(n) == chain(r)), None)
+        if nxt is None:
+            out.append((r, tuple(b)))
+        else:
+            x, y = np.asarray(_at(r)), np.asarray(_at(nxt))
+            out.append((r, tuple(float(v) for v in (y - 1e-6 * (y - x)))))
+    return out
+
+
+def _with_certificates(search: _Search, mv: _Move, a, b) -> _Move:
+    records = tuple(
+        TransitionRecord(r.start_label, r.move_label, r.from_label, r.to_label, r.kind, r.at_deg, r.calibration_margin_deg,
+                         search.certificates[(r.from_label, r.at_deg, until)].to_dict() if r.kind == "transition" else {})
+        for r, until in _until(mv.records, b))
+    return _Move(mv.final, records, mv.margin)
 
 
 def _why_not(search: _Search, belief0: frozenset[str], goal: str | None) -> str:
@@ -349,7 +436,8 @@ def _steps(search: _Search, belief0, q0, path, moves) -> tuple[list[Step], str]:
         for start_label, now in current.items():
             for r in mv.records:
                 if r.start_label == now:
-                    records.append(TransitionRecord(start_label, r.from_label, r.to_label, r.kind, r.at_deg, r.calibration_margin_deg, r.certificate))
+                    records.append(TransitionRecord(start_label, r.move_label, r.from_label, r.to_label, r.kind, r.at_deg,
+                                                    r.calibration_margin_deg, r.certificate))
         current = {s: mv.final[now] for s, now in current.items()}
         steps.append(Step(q2, tuple(sorted(set(current.values()))), tuple(records), mv.margin))
         q = q2

@@ -11,8 +11,8 @@ the two agree.
 >>> from palmopt.regions import regions
 >>> m = regions(default_part(), Device())
 >>> w = walk(m, "L:1-2", (20.0, 40.0), (80.0, 40.0))
->>> w.outcome, [c.to_label for c in w.crossings][:1]
-('resting', ['R:1-2'])
+>>> w.outcome, [(c.to_label, round(c.at[0], 3)) for c in w.crossings]   # tips over onto the roof
+('resting', [('R:3-4', 67.162)])
 """
 
 from __future__ import annotations

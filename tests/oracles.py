@@ -58,3 +58,18 @@ def mirror_label(label: str) -> str:
                 item = f"{j}-{i}"
             out.append(f"{palm}:{item}")
     return "|".join(out)
+
+
+def max_contact_distance(part: Part, config: Configuration, theta: float) -> float:
+    """Largest distance from the hinge, along its palm, of a vertex touching a palm (direct solve)."""
+    n = np.array([[math.sin(config.phi_left), math.cos(config.phi_left)],
+                  [-math.sin(config.phi_right), math.cos(config.phi_right)]])
+    u = np.array([[-math.cos(config.phi_left), math.sin(config.phi_left)],
+                  [math.cos(config.phi_right), math.sin(config.phi_right)]])
+    c, s = math.cos(theta), math.sin(theta)
+    pts = part.vertices @ np.array([[c, s], [-s, c]])
+    b = -np.min(pts @ n.T, axis=0)
+    pts = pts + np.linalg.solve(n, b)
+    heights = pts @ n.T
+    touching = heights <= heights.min(axis=0) + 1e-9 * part.diameter
+    return float(max((pts[touching[:, k]] @ u[k]).max() for k in range(2)))

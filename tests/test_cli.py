@@ -10,7 +10,7 @@ import sys
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from oracles import angular_gap, sampled_minima, wedged_heights
+from oracles import angular_gap, max_contact_distance, sampled_minima, wedged_heights
 from palmopt.cli import main
 from palmopt.device import Device
 from palmopt.part_io import part_to_dict, save_part
@@ -54,10 +54,11 @@ def test_states_json_agrees_with_dense_sampling(tmp_path_factory, capsys, part, 
         height = wedged_heights(part, config, np.array([theta]))[0]
         assert s["com"][1] == pytest.approx(height, abs=1e-12)
         assert s["potential_j"] == pytest.approx(part.mass * 9.81 * height, rel=1e-9)
-    # every sampled minimum whose contacts are on the (long) palms is listed
+    # every sampled minimum whose contacts are on the palms (0.3 m, clear of the ends) is listed
     listed = [math.radians(s["theta_deg"]) for s in states]
     for theta in sampled:
-        assert min((angular_gap(theta, t) for t in listed), default=9) <= 2 * step
+        if max_contact_distance(part, config, float(theta)) < 0.3 - 1e-3:
+            assert min((angular_gap(theta, t) for t in listed), default=9) <= 2 * step
 
 
 @pytest.mark.parametrize("argv,message", [

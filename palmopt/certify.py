@@ -1,0 +1,212 @@
+"""Certifying a transition for every friction coefficient mu in [0, mu_max], through formulations.
+
+A frictionless crossing says where the state's minimum of U vanishes. With friction the part may
+stay in the old formation beyond that point, until friction up to mu can no longer hold it. For a
+move from ``a`` to ``b`` whose crossing leaves state ``s`` at ``X``, the transition is *certified*
+when
+
+1. **the part must move**: at ``b`` the formation of ``s`` admits no static equilibrium with
+   mu_max (clarabel, with a Farkas certificate checked by formulations). The *friction margin* is
+   mu_min(b) - mu_max, with mu_min the exact least friction that could hold the formation there;
+2. **wherever it lets go, it lands in the same state**: the release point lies between ``X``
+   (mu = 0) and ``X_mu``, the first point where mu_max no longer holds it; at sampled release
+   points on that stretch the frictionless descent ends in the same state;
+3. **both palms are steeper than atan(mu_max)** (plus the calibration error) wherever the part may
+   be released, so that it slides down into contact with both palms again (MECHANICS.md section 2);
+4. **the motion is the modelled one**: at those release points every contact mode consistent
+   from rest for some mu in [0, mu_max] (formulations' mode enumeration, sound for exclusion)
+   either sticks (the part is still held) or keeps both palms' support contacts sliding, the
+   motion the low-energy model follows; a consistent pivot or lift-off from a palm makes the
+   transition uncertified, because its landing is not predicted.
+
+The landing state is stable at mu = 0 by construction (a frictionless minimum). The energy margin
+(the barrier beyond the landing state minus the energy the transition releases) is reported, not
+required: the low-energy model assumes the released energy is dissipated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import formulations as fm
+
+from .continuation import descend
+from .device import Device, Palm
+from .formation import flush_formation
+from .part import Part
+from .potential import GRAVITY, PotentialCurve, wrap
+from .states import maxima
+
+RELEASE_SAMPLES = 4
+BISECTION_STEPS = 30
+
+
+@dataclass
+class TransitionCertificate:
+    """What a transition's certification found (see the module docstring)."""
+
+    certified: bool
+    reason: str = ""
+    must_move_status: str = ""
+    farkas_wrench: list[float] | None = None
+    friction_margin: float | None = None
+    release_span_deg: tuple[tuple[float, float], tuple[float, float]] | None = None
+    landing: str | None = None
+    modes: list[str] = field(default_factory=list)
+    released_energy_j: float | None = None
+    barrier_j: float | None = None
+
+    @property
+    def energy_margin_j(self) -> float | None:
+        if self.released_energy_j is None or self.barrier_j is None:
+            return None
+        return self.barrier_j - self.released_energy_j
+
+    def to_dict(self) -> dict:
+        return {
+            "certified": self.certified,
+            "reason": self.reason,
+            "must_move": {"status": self.must_move_status, "farkas_wrench": self.farkas_wrench},
+            "friction_margin": self.friction_margin,
+            "release_span_deg": [list(p) for p in self.release_span_deg] if self.release_span_deg else None,
+            "landing": self.landing,
+            "modes": self.modes,
+            "released_energy_j": self.released_energy_j,
+            "barrier_j": self.barrier_j,
+            "energy_margin_j": self.energy_margin_j,
+        }
+
+
+def _palm_edge(label: str) -> tuple[Palm, tuple[int, int]]:
+    palm, edge = label.split(":")
+    i, j = edge.split("-")
+    return palm, (int(i), int(j))  # type: ignore[return-value]
+
+
+def _held(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> fm.Result:
+    palm, edge = _palm_edge(label)
+    f = flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge)
+    return fm.equilibrium(f.contact_formation(part, mu))
+
+
+def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing_deg: tuple[float, float],
+                 until_deg: tuple[float, float], calibration_deg: float = 0.0) -> str:
+    """Necessary conditions of :func:`certify_transition`, cheap enough for the search: the
+    crossing has both palms steep enough, and the closed form says mu_max cannot hold the old
+    formation at ``until_deg``. Returns why the transition cannot be certified ("" if it may be)."""
+    if mu_max <= 0:
+        return ""
+    steep = math.degrees(math.atan(mu_max)) + calibration_deg
+    if min(crossing_deg) < steep:
+        return f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {label} moves"
+    palm, edge = _palm_edge(label)
+    f = flush_formation(part, device.configuration(float(until_deg[0]), float(until_deg[1])), palm, edge)
+    status, _ = fm.equilibrium_batch(f.points[None], f.normals[None], np.array([mu_max]), f.com[None], part.mass,
+                                     length_scale=part.diameter)
+    if status[0] != "infeasible":
+        return f"friction up to mu_max = {mu_max:g} may hold {label} at {tuple(round(v, 3) for v in until_deg)}"
+    return ""
+
+
+def _both_palms_slide(mode: tuple[str, ...], labels: tuple[str, ...], support: set[str]) -> bool:
+    """Whether a mode is the modelled motion: the support contacts slide, none sticks."""
+    for m, lab in zip(mode, labels):
+        if m == "stick":
+            return False
+        if lab in support and m == "separate":
+            return False
+    return True
+
+
+def certify_transition(part: Part, device: Device, mu_max: float, label: str, expected: str,
+                       crossing_deg: tuple[float, float], end_deg: tuple[float, float],
+                       calibration_deg: float = 0.0) -> TransitionCertificate:
+    """Certify that state ``label``, crossing its boundary at ``crossing_deg`` on the way to
+    ``end_deg``, ends in ``expected`` for every mu in [0, mu_max] (see the module docstring)."""
+    x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
+    palm, edge = _palm_edge(label)
+    cert = TransitionCertificate(False)
+    # 1. must move by the end of the move
+    at_end = _held(part, device, label, b, mu_max)
+    cert.must_move_status = at_end.status
+    if at_end.status != "infeasible" or not at_end.certificate_ok:
+        cert.reason = (f"friction up to mu_max = {mu_max:g} can hold {label} at {tuple(b.round(3))}" if at_end.status == "feasible"
+                       else f"whether friction holds {label} at {tuple(b.round(3))} is uncertain")
+        return cert
+    if at_end.certificate is not None and at_end.certificate.wrench is not None:
+        cert.farkas_wrench = [float(v) for v in at_end.certificate.wrench]
+    palm_, edge_ = palm, edge
+    f_end = flush_formation(part, device.configuration(*map(float, b)), palm_, edge_)
+    mu_min = fm.min_friction(f_end.contact_formation(part, mu_max))
+    if mu_min.status == "feasible" and mu_min.value is not None and math.isfinite(mu_min.value):
+        cert.friction_margin = float(mu_min.value) - mu_max
+    # 2. the release stretch [X, X_mu]
+    if mu_max > 0:
+        lo, hi = 0.0, 1.0  # along x -> b: held at lo (mu_max), not at hi
+        for _ in range(BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            if _held(part, device, label, x + mid * (b - x), mu_max).status == "feasible":
+                lo = mid
+            else:
+                hi = mid
+        x_mu = x + hi * (b - x)
+    else:
+        x_mu = x
+    cert.release_span_deg = ((float(x[0]), float(x[1])), (float(x_mu[0]), float(x_mu[1])))
+    steep = math.degrees(math.atan(mu_max)) + calibration_deg
+    if mu_max > 0 and min(x[0], x[1], x_mu[0], x_mu[1]) < steep:
+        cert.reason = (f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {label} may be released "
+                       f"(between {tuple(x.round(3))} and {tuple(x_mu.round(3))}); the part could stop anywhere on it")
+        return cert
+    step_past = 1e-6 * (b - x) / max(float(np.hypot(*(b - x))), 1e-12)
+    releases = [x + step_past + t * (x_mu - x) for t in np.linspace(0.0, 1.0, RELEASE_SAMPLES)] if mu_max > 0 else [x + step_past]
+    modes_seen: set[str] = set()
+    for q in releases:
+        config = device.configuration(float(q[0]), float(q[1]))
+        curve = PotentialCurve(part, config)
+        theta = next(bp.theta for bp in curve.breakpoints if bp.edge_on(palm) == edge)
+        target, kind, why = descend(curve, device, theta)
+        if target is None or expected not in target.identities:
+            cert.reason = f"released at {tuple(np.round(q, 3))} {label} ends in {target.label if target else kind}, not {expected}"
+            return cert
+        if cert.landing is None:
+            cert.landing = target.label
+            before = part.mass * GRAVITY * curve.height(theta)
+            cert.released_energy_j = float(before - target.potential)
+            cert.barrier_j = _barrier(curve, target.theta, theta, part) 
+        # 3. the consistent modes from rest
+        if mu_max > 0:
+            f = flush_formation(part, config, palm, edge)
+            analysis = fm.enumerate_modes(f.contact_formation(part, mu_max), mu=(0.0, mu_max))
+            other = "R" if palm == "L" else "L"
+            # the edge end that stays on the palm: i if the part descends towards larger theta
+            k = next(n for n, bp in enumerate(curve.breakpoints) if bp.edge_on(palm) == edge)
+            before, _ = curve.slopes_at_breakpoint(k)
+            staying = edge[0] if before < 0 else edge[1]
+            support = {lab for lab in f.labels if lab.startswith(other)} | {f"{palm}:{staying}"}
+            for mode in analysis.possible + analysis.doubtful:
+                modes_seen.add(" ".join(f"{lab}={m}" for lab, m in zip(f.labels, mode)))
+                if all(m == "stick" for m in mode):
+                    continue
+                if not _both_palms_slide(mode, f.labels, support):
+                    cert.modes = sorted(modes_seen)
+                    cert.reason = (f"released at {tuple(np.round(q, 3))} friction admits the mode "
+                                   f"{' '.join(f'{lab}={m}' for lab, m in zip(f.labels, mode))}, whose landing is not modelled")
+                    return cert
+    cert.modes = sorted(modes_seen)
+    cert.certified = True
+    return cert
+
+
+def _barrier(curve: PotentialCurve, landing_theta: float, from_theta: float, part: Part) -> float:
+    """Height (J) of the next barrier beyond the landing state, in the direction the part arrives."""
+    direction = 1.0 if wrap(landing_theta - from_theta) < math.pi else -1.0
+    tops = maxima(curve)
+    if not tops:
+        return math.inf
+    ahead = min(tops, key=lambda m: wrap(direction * (m.theta - landing_theta)))
+    landing_height = curve.height(landing_theta)
+    return float(part.mass * GRAVITY * (ahead.height - landing_height))
