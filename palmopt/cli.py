@@ -12,13 +12,14 @@ import sys
 from typing import Sequence
 
 from .device import HOME_DEG, Device
-from .errors import PalmoptError
+from .errors import NoPlanError, PalmoptError
 from .part import Part
 from .part_io import load_part
 from .parts import default_part
 from .states import State, stable_states
 
 EXIT_USAGE = 2
+EXIT_NO_PLAN = 3
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -55,6 +56,42 @@ def _cmd_states(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .plan_io import save_plan
+    from .planner import plan
+
+    part = _part(args.part)
+    p = plan(part, goal=args.goal, start=args.start, mu_max=args.mu_max, calibration_deg=args.calibration_deg)
+    out = args.json or f"{part.name}.plan.json"
+    save_plan(p, out)
+    print(f"{part.name}: plan to {p.goal} from {'start state ' + args.start if args.start else 'an unknown start'} "
+          f"at ({p.start_deg[0]:g}, {p.start_deg[1]:g}) deg; mu_max {p.mu_max:g}, calibration {p.calibration_deg:g} deg")
+    print(f"start states: {', '.join(s.label for s in p.start_states)}")
+    rows = [("step", "phi_left", "phi_right", "expected state(s)", "calibration margin", "friction margin")]
+    for k, s in enumerate(p.steps, 1):
+        fm = [r.certificate.get("friction_margin") for r in s.transitions if r.certificate.get("friction_margin") is not None]
+        rows.append((str(k), f"{s.waypoint_deg[0]:g}", f"{s.waypoint_deg[1]:g}", ", ".join(s.expected),
+                     f"{s.calibration_margin_deg:.2f} deg", f"{min(fm):.3f}" if fm else "-"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_regions(args: argparse.Namespace) -> int:
+    from .regions import regions
+
+    part = _part(args.part)
+    region_map = regions(part, Device())
+    for label, r in region_map.items():
+        print(f"{label}: area {r.geometry.area:.1f} deg^2, {len(r.pieces)} boundary piece(s)")
+        for piece in r.pieces:
+            a, b = piece.line.coords[0], piece.line.coords[-1]
+            print(f"    {piece.outcome:<16} {piece.line.length:7.2f} deg  from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="palmopt", description="Sensorless two-palm parts orienting.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
@@ -64,6 +101,20 @@ def build_parser() -> argparse.ArgumentParser:
     states.add_argument("--phi-right", type=float, default=HOME_DEG[1], metavar="B", help="right palm angle, degrees (default 45)")
     states.add_argument("--json", action="store_true", help="print JSON instead of a table")
     states.set_defaults(run=_cmd_states)
+    planp = sub.add_parser("plan", help="a robust sensorless plan to a goal state")
+    planp.add_argument("part", nargs="?", metavar="PART.json", help="part file (default: the built-in house)")
+    planp.add_argument("--goal", metavar="LABEL", help="goal state (default: the first the search reaches)")
+    planp.add_argument("--start", metavar="LABEL", help="known start state (default: unknown)")
+    planp.add_argument("--mu-max", type=float, metavar="M", help="friction bound (default: the part's mu_max)")
+    planp.add_argument("--calibration-deg", type=float, default=1.0, metavar="D", help="palm calibration error, degrees (default 1)")
+    planp.add_argument("--json", metavar="PLAN.json", help="where to write the plan (default: NAME.plan.json)")
+    planp.set_defaults(run=_cmd_plan)
+    regionsp = sub.add_parser("regions", help="the equivalence regions and their boundary pieces")
+    regionsp.add_argument("part", nargs="?", metavar="PART.json", help="part file (default: the built-in house)")
+    regionsp.set_defaults(run=_cmd_regions)
+    from .sim.cli_verify import configure_verify_parser
+
+    configure_verify_parser(sub.add_parser("verify", help="execute a plan in the physics simulation (Monte Carlo)"))
     return parser
 
 
@@ -73,9 +124,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
+    except NoPlanError as exc:
+        print(f"palmopt: no robust plan: {exc}", file=sys.stderr)
+        return EXIT_NO_PLAN
     except PalmoptError as exc:
         print(f"palmopt: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("palmopt: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -104,6 +104,23 @@ class Plan:
     def weakest_calibration_margin_deg(self) -> float:
         return min((s.calibration_margin_deg for s in self.steps), default=math.inf)
 
+    def to_json(self) -> str:
+        """The plan file's text (``palmopt-plan/1``, docs/plan-format.md)."""
+        import json
+
+        from .plan_io import plan_to_dict
+
+        return json.dumps(plan_to_dict(self), indent=2)
+
+    @classmethod
+    def from_json(cls, text: str) -> "Plan":
+        """Read a plan from the text of a plan file."""
+        import json
+
+        from .plan_io import plan_from_dict
+
+        return plan_from_dict(json.loads(text))
+
 
 @dataclass(frozen=True)
 class _Move:
