@@ -94,3 +94,20 @@ def test_states_table_for_an_example_part(capsys):
     assert lines[0].startswith("l-bracket: 9 stable state(s)")
     assert lines[1].split() == ["label", "formation", "kind", "theta", "deg", "com", "x", "m", "com", "y", "m", "potential", "J"]
     assert any(line.startswith("L:2-4 ") for line in lines)  # the hull edge over the notch
+
+
+def test_regions_lists_labelled_boundary_pieces(capsys):
+    code, out, err = _run(capsys, "regions", "examples/parts/long-rectangle.json")
+    assert code == 0, err
+    heads = [line for line in out.splitlines() if not line.startswith(" ")]
+    assert heads and all(h.split(":")[0] in "LR" for h in heads)
+    assert "joint limit" in out and any(line.strip().split()[0].startswith(("L:", "R:")) for line in out.splitlines() if line.startswith(" "))
+
+
+def test_plan_without_a_robust_plan_exits_3_with_the_reason(capsys, tmp_path):
+    square = tmp_path / "square.json"
+    square.write_text(json.dumps({"format": "palmopt-part/1", "name": "square",
+                                  "vertices": [[-0.01, -0.01], [0.01, -0.01], [0.01, 0.01], [-0.01, 0.01]]}))
+    code, out, err = _run(capsys, "plan", str(square), "--mu-max", "0")
+    assert code == 3
+    assert err.startswith("palmopt: no robust plan: no robust plan within") and err.count("\n") == 1

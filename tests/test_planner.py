@@ -97,3 +97,30 @@ def test_a_transition_is_certified_only_where_friction_cannot_hold_the_part():
     (x0, _), (x1, _) = cert.release_span_deg
     assert x0 == pytest.approx(67.1624) and 79.0 < x1 < 80.0  # friction may hold it ~12.7 deg further
     assert cert.landing == "R:3-4"
+
+
+def test_a_plan_file_round_trips_and_the_simulator_reads_it(tmp_path):
+    import json
+
+    from palmopt.plan_io import load_plan, plan_to_dict, save_plan
+    from palmopt.sim import read_plan
+
+    p = _frictionless_plan()
+    path = tmp_path / "house.plan.json"
+    save_plan(p, path)
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "palmopt-plan/1"
+    assert [list(w.values()) for w in doc["waypoints"]] == [list(w) for w in p.waypoints]
+    assert {s["label"] for s in doc["start"]["states"]} == {s.label for s in p.start_states}
+    assert doc["final"]["label"] == p.goal
+    for step in doc["steps"]:
+        for t in step["transitions"]:
+            if t["kind"] == "transition":
+                assert t["certificate"]["certified"] is True
+                assert t["certificate"]["must_move"]["status"] == "infeasible"
+    back = load_plan(path)
+    assert back.waypoints == p.waypoints and back.goal == p.goal
+    assert back.final.theta_deg == pytest.approx(p.final.theta_deg, abs=1e-9)
+    assert plan_to_dict(back)["final"] == doc["final"]
+    view = read_plan(doc)  # the independent judge accepts the file
+    assert view.final_label == p.goal and len(view.waypoints_deg) == len(p.waypoints)
