@@ -1,0 +1,100 @@
+"""The transition graph: states as nodes, boundary crossings as edges (networkx ``DiGraph``).
+
+Each node is a state label carrying its :class:`~palmopt.regions.Region`. Each edge ``s -> t``
+stands for the boundary pieces of s's region whose crossing leads to t (a ``transition`` or a
+``formation change``); it carries the pieces, and for a transition the friction certification of
+one representative crossing: the middle of the longest piece, crossed along its outward normal
+to one ``probe_deg`` step beyond the first step where mu_max can no longer hold the old formation. Pieces that lead off the palms, to a joint limit or to an uncertain
+outcome appear as edges to the pseudo-nodes ``"left the palms"``, ``"joint limit"`` and
+``"uncertain"``, marked ``usable = False`` with the reason. The planner itself certifies every
+transition it uses at the exact crossing of its moves (:mod:`palmopt.planner`); the graph is the
+map and the report.
+
+>>> from palmopt.parts import default_part
+>>> from palmopt.device import Device
+>>> g = transition_graph(default_part(), Device(), mu_max=0.0)        # doctest: +SKIP
+>>> sorted(g.successors("L:0-1"))                                     # doctest: +SKIP
+['R:1-2', 'joint limit', 'left the palms']
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+from shapely.geometry import Point
+
+from .certify import _held, certify_transition
+from .device import Device
+from .part import Part
+from .regions import Region, regions
+
+PSEUDO_NODES = ("left the palms", "joint limit", "uncertain")
+
+
+def _probe(region: Region, piece, beyond: float) -> tuple[tuple[float, float], np.ndarray] | None:
+    """(crossing point at the middle of a piece, outward unit normal there), or None."""
+    line = piece.line
+    mid = line.interpolate(0.5, normalized=True)
+    a = np.asarray(line.interpolate(max(0.0, 0.5 * line.length - 0.05)).coords[0])
+    b = np.asarray(line.interpolate(min(line.length, 0.5 * line.length + 0.05)).coords[0])
+    t = b - a
+    if not np.hypot(*t):
+        return None
+    normal = np.array([t[1], -t[0]]) / np.hypot(*t)
+    m = np.asarray(mid.coords[0])
+    if region.geometry.contains(Point(*(m + 1e-3 * normal))):
+        normal = -normal
+    return (float(m[0]), float(m[1])), normal
+
+
+def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[float, float], normal: np.ndarray,
+                   step: float) -> tuple[float, float] | None:
+    """The first point along the outward normal, in steps of ``step`` degrees, where mu cannot
+    hold the old formation (one more step beyond it), or None if the device ends first."""
+    for k in range(1, int(60 / step) + 1):
+        q = np.asarray(at) + k * step * normal
+        if not device.contains(float(q[0]), float(q[1])):
+            return None
+        if _held(part, device, label, q, mu).status == "infeasible":
+            q = q + step * normal
+            return (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
+    return None
+
+
+def transition_graph(part: Part, device: Device | None = None, mu_max: float | None = None,
+                     region_map: dict[str, Region] | None = None, probe_deg: float = 2.0,
+                     calibration_deg: float = 0.0) -> nx.DiGraph:
+    """The part's transition graph with edges labelled by friction certification (see module)."""
+    device = device or Device()
+    mu = part.mu_max if mu_max is None else float(mu_max)
+    region_map = region_map if region_map is not None else regions(part, device)
+    g = nx.DiGraph(part=part.name, mu_max=mu)
+    for label, region in region_map.items():
+        g.add_node(label, region=region, area_deg2=float(region.geometry.area))
+    for node in PSEUDO_NODES:
+        g.add_node(node, region=None)
+    for label, region in region_map.items():
+        by_target: dict[str, list] = {}
+        for piece in region.pieces:
+            target = piece.next_label if piece.next_label is not None else piece.kind
+            by_target.setdefault(target, []).append(piece)
+        for target, pieces in by_target.items():
+            kinds = {p.kind for p in pieces}
+            attrs = {"pieces": pieces, "length_deg": float(sum(p.line.length for p in pieces)), "kinds": sorted(kinds)}
+            if target in PSEUDO_NODES:
+                attrs.update(usable=False, reason=pieces[0].reason or target)
+            elif kinds == {"formation change"}:
+                attrs.update(usable=True, reason="the same minimum continues (no motion)")
+            else:
+                longest = max((p for p in pieces if p.kind == "transition"), key=lambda p: p.line.length)
+                probe = _probe(region, longest, probe_deg)
+                cert = None
+                if probe is not None:
+                    end = _release_point(part, device, mu, label, probe[0], probe[1], probe_deg)
+                    if end is not None:
+                        cert = certify_transition(part, device, mu, label, target, probe[0], end, calibration_deg)
+                attrs.update(usable=bool(cert and cert.certified),
+                             reason=(cert.reason if cert else "the probe beyond the piece leaves the device"),
+                             certificate=cert.to_dict() if cert else None)
+            g.add_edge(label, target, **attrs)
+    return g
