@@ -10,11 +10,12 @@ outcome appear as edges to the pseudo-nodes ``"left the palms"``, ``"joint limit
 transition it uses at the exact crossing of its moves (:mod:`palmopt.planner`); the graph is the
 map and the report.
 
->>> from palmopt.parts import default_part
->>> from palmopt.device import Device
->>> g = transition_graph(default_part(), Device(), mu_max=0.0)        # doctest: +SKIP
->>> sorted(g.successors("L:0-1"))                                     # doctest: +SKIP
-['R:1-2', 'joint limit', 'left the palms']
+Example (a few seconds, so not run as a doctest)::
+
+    from palmopt.parts import default_part
+    from palmopt.device import Device
+    g = transition_graph(default_part(), Device(), mu_max=0.0)
+    [(v, d["usable"]) for v, d in g["L:0-1"].items()]   # R:0-1, R:1-2, R:2-3 usable; limits not
 """
 
 from __future__ import annotations

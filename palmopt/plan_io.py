@@ -1,10 +1,11 @@
 """Plans as JSON files, format ``palmopt-plan/1`` (docs/plan-format.md).
 
->>> from palmopt.parts import default_part
->>> from palmopt.planner import plan
->>> p = plan(default_part(), mu_max=0.0)                                  # doctest: +SKIP
->>> plan_from_dict(plan_to_dict(p)).waypoints == p.waypoints              # doctest: +SKIP
-True
+Example (planning takes seconds, so not run as a doctest; tests/test_planner.py does this)::
+
+    from palmopt.parts import default_part
+    from palmopt.planner import plan
+    p = plan(default_part(), mu_max=0.0)
+    assert plan_from_dict(plan_to_dict(p)).waypoints == p.waypoints
 """
 
 from __future__ import annotations

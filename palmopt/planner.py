@@ -279,8 +279,11 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
 
     Examples
     --------
-    >>> from palmopt.parts import default_part
-    >>> p = plan(default_part(), goal="L:0-1", calibration_deg=1.0)  # doctest: +SKIP
+    Planning takes seconds, so this is not run as a doctest (tests/test_planner.py runs it)::
+
+        from palmopt.parts import default_part
+        p = plan(default_part(), mu_max=0.0, calibration_deg=1.0)
+        p.goal, p.waypoints        # 'R:4-0', [(10.0, 20.0), (60.0, 60.0), (20.0, 10.0)]
     """
     device = device or Device()
     mu = part.mu_max if mu_max is None else mu_max
