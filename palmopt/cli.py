@@ -12,7 +12,7 @@ import sys
 from typing import Sequence
 
 from .device import HOME_DEG, Device
-from .errors import NoPlanError, PalmoptError
+from .errors import NoPlanError, PalmoptError, PlanningError
 from .part import Part
 from .part_io import load_part
 from .parts import default_part
@@ -48,11 +48,24 @@ def _cmd_states(args: argparse.Namespace) -> int:
     device = Device()
     config = device.configuration(args.phi_left, args.phi_right)
     states = stable_states(part, device, config)
+    held = []
+    if args.mu_max is not None:
+        from .friction_held import friction_held
+
+        if not 0.0 <= args.mu_max <= 2.0:
+            raise PlanningError(f"--mu-max must be in [0, 2], got {args.mu_max:g}")
+        held = friction_held(part, device, config, args.mu_max)
     if args.json:
         print(json.dumps({"part": part.name, "phi_left_deg": args.phi_left, "phi_right_deg": args.phi_right,
-                          "states": [s.to_dict() for s in states]}, indent=2))
+                          "states": [s.to_dict() for s in states] + [h.to_dict() for h in held]}, indent=2))
     else:
         print(_states_table(part, states, (args.phi_left, args.phi_right)))
+        if args.mu_max is not None:
+            print(f"friction-held with mu <= {args.mu_max:g}: {len(held)} configuration(s)")
+            for h in held:
+                lo, hi = h.theta_range_deg
+                span = f"theta {lo:.3f} .. {hi:.3f} deg" if hi > lo else f"theta {h.theta_deg:.3f} deg"
+                print(f"  {h.label:<12} {h.kind:<14} {span}")
     return 0
 
 
@@ -99,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     states.add_argument("part", nargs="?", metavar="PART.json", help="part file (default: the built-in house)")
     states.add_argument("--phi-left", type=float, default=HOME_DEG[0], metavar="A", help="left palm angle, degrees (default 45)")
     states.add_argument("--phi-right", type=float, default=HOME_DEG[1], metavar="B", help="right palm angle, degrees (default 45)")
+    states.add_argument("--mu-max", type=float, metavar="M", help="also list the configurations friction up to M can hold")
     states.add_argument("--json", action="store_true", help="print JSON instead of a table")
     states.set_defaults(run=_cmd_states)
     planp = sub.add_parser("plan", help="a robust sensorless plan to a goal state")
