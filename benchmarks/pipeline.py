@@ -54,7 +54,9 @@ def machine() -> dict[str, str]:
         pass
     import clarabel, cvxpy, shapely  # noqa: E401
 
-    return {"cpu": model, "cores": str(os.cpu_count()), "python": platform.python_version(),
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return {"cpu": model, "cores": str(os.cpu_count()), "load average (1, 5, 15 min) at the end": load,
+            "python": platform.python_version(),
             "numpy": np.__version__, "shapely": shapely.__version__, "clarabel": clarabel.__version__,
             "cvxpy": cvxpy.__version__}
 
