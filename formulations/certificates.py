@@ -22,6 +22,7 @@ False
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -49,6 +50,17 @@ def _mu(formation: ContactFormation, mu: float | np.ndarray | None) -> np.ndarra
     return np.broadcast_to(np.asarray(mu, float), (formation.k,))
 
 
+def _largest(values, floor: float) -> float:
+    """max(floor, *values), but NaN as soon as a value is NaN (as numpy's max)."""
+    out = floor
+    for value in values:
+        if value != value:
+            return value
+        if value > out:
+            out = value
+    return out
+
+
 def check_forces(formation: ContactFormation, forces: np.ndarray | list,
                  mu: float | np.ndarray | None = None,
                  tolerance: float = FORCE_TOLERANCE) -> Check:
@@ -64,16 +76,29 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
     forces = np.asarray(forces, dtype=float)
     if forces.shape != (formation.k, 2):
         raise FormulationError(f"forces must have shape ({formation.k}, 2), got {forces.shape}")
-    if not np.all(np.isfinite(forces)):
+    # plain floats: k is tiny, numpy's per-call overhead would dominate
+    plain = formation.plain
+    unit = plain.force_unit
+    values = forces.tolist()
+    if not all(math.isfinite(v) for pair in values for v in pair):
         return Check(False, float("inf"), "forces are not finite")
-    scaled = forces / formation.force_unit
-    fn = (scaled * formation.normals).sum(axis=1)
-    ft = (scaled * formation.tangents).sum(axis=1)
-    balance = formation.normal_wrenches @ fn + formation.tangent_wrenches @ ft - formation.load_scaled
-    cone = np.maximum(np.abs(ft) - _mu(formation, mu) * fn, -fn)
-    worst_balance = float(np.abs(balance).max())
-    worst_cone = max(float(cone.max()), 0.0)
-    tolerance = tolerance + 1e-13 * float(np.abs(scaled).max())
+    mus = plain.mu if mu is None or mu is formation.mu else _mu(formation, mu).tolist()
+    b0, b1, b2 = plain.load
+    balance0, balance1, balance2 = -b0, -b1, -b2
+    cones, largest = [], 0.0
+    for (fx, fy), (nx, ny), (n0, n1, n2), (t0, t1, t2), m in zip(
+            values, plain.normals, plain.normal_wrenches, plain.tangent_wrenches, mus):
+        sx, sy = fx / unit, fy / unit
+        fn = sx * nx + sy * ny
+        ft = sx * -ny + sy * nx
+        balance0 += n0 * fn + t0 * ft
+        balance1 += n1 * fn + t1 * ft
+        balance2 += n2 * fn + t2 * ft
+        cones.append(_largest((abs(ft) - m * fn, -fn), -math.inf))
+        largest = max(largest, abs(sx), abs(sy))
+    worst_balance = _largest((abs(balance0), abs(balance1), abs(balance2)), 0.0)
+    worst_cone = _largest(cones, 0.0)
+    tolerance = tolerance + 1e-13 * largest
     ok = worst_balance <= tolerance and worst_cone <= tolerance
     return Check(ok, max(worst_balance, worst_cone),
                  f"balance residual {worst_balance:.3g} W, cone violation {worst_cone:.3g} W")
@@ -93,12 +118,16 @@ def check_farkas(formation: ContactFormation, wrench: np.ndarray | list,
     y = np.asarray(wrench, dtype=float)
     if y.shape != (3,):
         raise FormulationError(f"Farkas wrench must have shape (3,), got {y.shape}")
-    norm = float(np.linalg.norm(y))
-    if not np.isfinite(norm) or norm == 0.0:
+    y0, y1, y2 = y.tolist()
+    norm = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)      # as np.linalg.norm: NaN/inf propagate
+    if not math.isfinite(norm) or norm == 0.0:
         return Check(False, float("inf"), "Farkas wrench is zero or not finite")
-    y = y / norm
-    delta = float((y @ formation.generators(_mu(formation, mu))).min())
-    separation = float(y @ formation.load_scaled)
+    y0, y1, y2 = y0 / norm, y1 / norm, y2 / norm
+    mus = None if mu is None or mu is formation.mu else _mu(formation, mu).tolist()
+    delta = -_largest([-(y0 * g0 + y1 * g1 + y2 * g2)
+                       for g0, g1, g2 in formation.plain_generators(mus)], -math.inf)
+    b0, b1, b2 = formation.plain.load
+    separation = y0 * b0 + y1 * b1 + y2 * b2
     ok = separation < -1e-9 and delta >= -FARKAS_RELATIVE_SLACK * abs(separation)
     return Check(ok, max(delta * -1.0, 0.0),
                  f"y.b = {separation:.3g}, min y.g = {delta:.3g}")

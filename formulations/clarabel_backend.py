@@ -42,6 +42,9 @@ class _Pattern:
     cones: list
     solver: object = None
     q: np.ndarray | None = None
+    slots: np.ndarray | None = None      # A.data positions of the value-dependent entries (template)
+    template_q: np.ndarray | None = None
+    template_h: np.ndarray | None = None
 
 
 _PATTERNS: dict[Hashable, _Pattern] = {}
@@ -87,26 +90,64 @@ def fill(program: ConeProgram) -> _Pattern:
     return pattern
 
 
-def solve_filled(program: ConeProgram, pattern: _Pattern, reuse: bool = True) -> RawSolution:
-    """Run Clarabel on a filled pattern (the solve step)."""
+def template(program: ConeProgram, variable: int) -> _Pattern:
+    """The filled pattern of ``program``, set up for :func:`solve_values`.
+
+    The first ``variable`` entries of ``program.values`` are the ones that depend on the data; the
+    rest, like q and all of h but its head, depend only on ``program.key``.
+    """
+    pattern = fill(program)
+    if pattern.slots is None or pattern.slots.size != variable:
+        inverse = np.empty_like(pattern.permutation)
+        inverse[pattern.permutation] = np.arange(inverse.size)
+        pattern.slots = inverse[:variable]
+        pattern.template_q, pattern.template_h = program.q.copy(), program.h.copy()
+    return pattern
+
+
+def cached(key: Hashable) -> _Pattern | None:
+    """The pattern cached under ``key`` if :func:`template` set it up, else None."""
+    pattern = _PATTERNS.get(key)
+    return pattern if pattern is not None and pattern.slots is not None else None
+
+
+def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
     if reuse and pattern.solver is not None:
         solver = pattern.solver
-        if pattern.q is not None and np.array_equal(pattern.q, program.q):
-            solver.update(A=pattern.A.data, b=program.h)
+        if pattern.q is q or (pattern.q is not None and np.array_equal(pattern.q, q)):
+            solver.update(A=pattern.A.data, b=h)
         else:
-            solver.update(A=pattern.A.data, b=program.h, q=program.q)
-            pattern.q = program.q.copy()
+            solver.update(A=pattern.A.data, b=h, q=q)
+            pattern.q = q if q is pattern.template_q else q.copy()
     else:
-        solver = clarabel.DefaultSolver(pattern.P, program.q, pattern.A, program.h, pattern.cones,
-                                        _SETTINGS)
+        solver = clarabel.DefaultSolver(pattern.P, q, pattern.A, h, pattern.cones, _SETTINGS)
         if reuse:
-            pattern.solver, pattern.q = solver, program.q.copy()
-    solution = solver.solve()
+            pattern.solver, pattern.q = solver, q if q is pattern.template_q else q.copy()
+    return solver.solve()
+
+
+def _raw(solution, reuse: bool, convert=np.asarray) -> RawSolution:
     raw = str(solution.status)
-    outcome = _CLEAN.get(raw, "unclear")
-    return RawSolution(outcome, raw, np.asarray(solution.x), np.asarray(solution.z),
+    return RawSolution(_CLEAN.get(raw, "unclear"), raw, convert(solution.x), convert(solution.z),
                        float(solution.obj_val), None if reuse else float(solution.solve_time),
                        int(solution.iterations))
+
+
+def solve_filled(program: ConeProgram, pattern: _Pattern, reuse: bool = True) -> RawSolution:
+    """Run Clarabel on a filled pattern (the solve step)."""
+    return _raw(_run(pattern, program.q, program.h, reuse), reuse)
+
+
+def solve_values(pattern: _Pattern, values: list[float], h_head: tuple[float, ...],
+                 reuse: bool = True) -> RawSolution:
+    """Refill a :func:`template` pattern's variable entries and the head of h, and solve.
+
+    ``x`` and ``z`` of the result are plain lists (the small-k hot path avoids numpy on them).
+    """
+    pattern.A.data[pattern.slots] = values
+    h = pattern.template_h
+    h[: len(h_head)] = h_head
+    return _raw(_run(pattern, pattern.template_q, h, reuse), reuse, list)
 
 
 def solve(program: ConeProgram, reuse: bool = True) -> RawSolution:

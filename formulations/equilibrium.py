@@ -120,11 +120,39 @@ def _structure(k: int, null: int, form: str, frictionless: tuple[bool, ...]):
                     socp_rows += [row, row, row + 1]; socp_cols += [i, n - 1, k + i]; row += 2
                     cones.append(("soc", 2))
             h = np.r_[h, np.zeros(row - eq - nonneg)]
-        all_rows = np.r_[eq_rows, extra_rows, rows, socp_rows].astype(np.int64)
-        all_cols = np.r_[eq_cols, extra_cols, cols, socp_cols].astype(np.int64)
-        _STRUCTURE[key] = (key, n, eq, q, h, all_rows, all_cols, vals, len(extra_rows),
+        # entry order: the data-dependent ones (wrench rows, cone rows) first, then the constants
+        all_rows = np.r_[eq_rows, socp_rows, extra_rows, rows].astype(np.int64)
+        all_cols = np.r_[eq_cols, socp_cols, extra_cols, cols].astype(np.int64)
+        _STRUCTURE[key] = (key, n, eq, q, h, all_rows, all_cols, np.r_[np.ones(len(extra_rows)), vals],
                            tuple(cones))
     return _STRUCTURE[key]
+
+
+def _margin_values(formation: ContactFormation, form: str, mu: list[float]):
+    """Structure key, data-dependent entries of A (in :func:`margin_program`'s order) and null basis."""
+    plain = formation.plain
+    generators = formation.plain_generators(mu)
+    null = formation.plain_null_basis(mu, generators)
+    null_rows = null.tolist()
+    if form == "lp":
+        d = [sum(column) for column in zip(*plain.normal_wrenches)]
+        values = []
+        for r in range(3):
+            values += [g[r] for g in generators]
+            values += null_rows[r]
+            values.append(d[r])
+        frictionless = ()
+    else:
+        values = []
+        for r in range(3):
+            values += [w[r] for w in plain.normal_wrenches]
+            values += [w[r] for w in plain.tangent_wrenches]
+            values += null_rows[r]
+        frictionless = tuple(m == 0.0 for m in mu)
+        for m in mu:
+            if m != 0.0:
+                values += [-m, m, -1.0]
+    return (formation.k, null.shape[1], form, frictionless), values, null
 
 
 def margin_program(formation: ContactFormation, form: str = "lp",
@@ -141,36 +169,31 @@ def margin_program(formation: ContactFormation, form: str = "lp",
     """
     if form not in FORMS:
         raise FormulationError(f"form must be 'lp' or 'socp', got {form!r}")
-    mu = formation.mu if mu is None else mu
-    generators = formation.generators(mu)
-    null = formation.null_basis(mu)
-    k = formation.k
-    frictionless = tuple((mu == 0.0).tolist())
-    key, n, eq, q, h, rows, cols, const_vals, n_extra, cones = _structure(
-        k, null.shape[1], form, frictionless)
-    d = formation.normal_wrench_sum
-    if form == "lp":
-        dense = np.hstack([generators, null, d[:, None]])
-    else:
-        dense = np.hstack([formation.normal_wrenches, formation.tangent_wrenches, null])
-    parts = [dense.reshape(-1), np.ones(n_extra), const_vals]
-    if form == "socp":
-        soc = [(-mu[i], mu[i], -1.0) for i in range(k) if not frictionless[i]]
-        parts.append(np.array(soc).reshape(-1) if soc else np.zeros(0))
+    mu = formation.mu if mu is None else np.broadcast_to(np.asarray(mu, float), (formation.k,))
+    program, _ = _margin_program(formation, form, mu)
+    return program
+
+
+def _margin_program(formation: ContactFormation, form: str, mu: np.ndarray):
+    """:func:`margin_program` and the number of its data-dependent entries."""
+    key, values, null = _margin_values(formation, form, mu.tolist())
+    key, n, eq, q, h, rows, cols, const_vals, cones = _structure(*key)
     h = h.copy()
-    h[:3] = formation.load_scaled
-    return ConeProgram(("margin",) + key, q, rows, cols, np.concatenate(parts), h, cones,
-                       {"form": form, "null": null, "mu": mu})
+    h[:3] = formation.plain.load
+    return ConeProgram(("margin",) + key, q, rows, cols, np.r_[values, const_vals], h, cones,
+                       {"form": form, "null": null, "mu": mu}), len(values)
 
 
-def _forces_from_x(formation: ContactFormation, program: ConeProgram, x: np.ndarray) -> np.ndarray:
+def _forces_from_x(formation: ContactFormation, form: str, mu: list[float], x: list[float]) -> np.ndarray:
     """Scaled forces (k, 2) from a primal solution of :func:`margin_program`."""
-    k, mu = formation.k, program.meta["mu"]
-    if program.meta["form"] == "lp":
-        lam, m = x[: 2 * k].reshape(k, 2), x[-1]
-        n, t = formation.normals, formation.tangents
-        return (m + lam[:, :1] + lam[:, 1:]) * n + mu[:, None] * (lam[:, :1] - lam[:, 1:]) * t
-    return x[:k, None] * formation.normals + x[k: 2 * k, None] * formation.tangents
+    k = formation.k
+    if form == "lp":
+        m = x[-1]
+        pairs = [(m + x[2 * i] + x[2 * i + 1], mu[i] * (x[2 * i] - x[2 * i + 1])) for i in range(k)]
+    else:
+        pairs = zip(x[:k], x[k: 2 * k])
+    return np.array([(fn * nx + ft * -ny, fn * ny + ft * nx)
+                     for (fn, ft), (nx, ny) in zip(pairs, formation.plain.normals)])
 
 
 # --- the decision shared by all backends --------------------------------------------------------
@@ -220,11 +243,12 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
         check = check_forces(formation, certificate.forces, mu)
         ok, why = check.ok, check.detail
     if margin < 0 and not ok and farkas is not None:
-        y, check = polish_farkas(formation, farkas, mu)
+        y, check = polish_farkas(formation, np.asarray(farkas, dtype=float), mu)
         certificate = Certificate("farkas", wrench=y)
         ok, why = check.ok, check.detail
-    capped = forces_scaled is not None and \
-        float((forces_scaled * formation.normals).sum(axis=1).max()) >= CAP_ACTIVE
+    capped = forces_scaled is not None and max(
+        fx * nx + fy * ny for (fx, fy), (nx, ny) in zip(forces_scaled.tolist(),
+                                                        formation.plain.normals)) >= CAP_ACTIVE
     if abs(margin) <= band:
         status, message = "uncertain", f"margin {margin:.3g} within band {band:g}"
     elif capped and margin <= band:
@@ -240,15 +264,19 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
 # --- backends -------------------------------------------------------------------------------
 def _clarabel(formation, form, mu, band, problem, spec: Backend, name: str):
     start = time.perf_counter()
-    program = margin_program(formation, form, mu)
-    pattern = clarabel_backend.fill(program)
+    mu_list = formation.plain.mu if mu is formation.mu else mu.tolist()
+    key, values, _ = _margin_values(formation, form, mu_list)
+    pattern = clarabel_backend.cached(("margin",) + key)
+    if pattern is None:                                   # first of its structure: set up the cache
+        program, variable = _margin_program(formation, form, mu)
+        pattern = clarabel_backend.template(program, variable)
     built = time.perf_counter()
-    raw = clarabel_backend.solve_filled(program, pattern, reuse=not spec.fresh)
+    raw = clarabel_backend.solve_values(pattern, values, formation.plain.load, reuse=not spec.fresh)
     solved = time.perf_counter()
     margin = raw.x[-1] if raw.outcome == "solved" else np.nan
-    forces = _forces_from_x(formation, program, raw.x) if margin >= -band else None
+    forces = _forces_from_x(formation, form, mu_list, raw.x) if margin >= -band else None
     return decide(formation, problem, name, float(margin), forces, raw.z[:3], raw,
-                  built - start, solved - built, band, program.meta["mu"])
+                  built - start, solved - built, band, mu)
 
 
 def _cvxpy_margin_model(form: str, null: int):

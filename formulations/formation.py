@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -68,6 +69,21 @@ def perpendicular(v: np.ndarray) -> np.ndarray:
     [-0.0, 1.0]
     """
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+class PlainData(NamedTuple):
+    """The scaled data of a formation as plain Python floats, per contact (no numpy per element).
+
+    For the small-k hot paths (k <= 4 in practice), where numpy's call overhead dominates; the same
+    formulas, in the same order of operations, as the numpy properties of :class:`ContactFormation`.
+    """
+
+    normals: list[tuple[float, float]]            # n_i (the tangent is (-n_iy, n_ix))
+    mu: list[float]
+    normal_wrenches: list[tuple[float, float, float]]     # w(n_i), per contact
+    tangent_wrenches: list[tuple[float, float, float]]    # w(t_i), per contact
+    load: tuple[float, float, float]              # b, as ``load_scaled``
+    force_unit: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,6 +186,42 @@ class ContactFormation:
         return self._force_unit  # type: ignore[attr-defined]
 
     @cached_property
+    def plain(self) -> PlainData:
+        """:class:`PlainData`: normals, mu, w(n_i), w(t_i) and b as Python floats (cached)."""
+        cx, cy = self.center_of_mass.tolist()
+        length = self.length_scale
+        normals = [tuple(n) for n in self.normals.tolist()]
+        normal_wrenches, tangent_wrenches = [], []
+        for (px, py), (nx, ny) in zip(self.points.tolist(), normals):
+            ax, ay = (px - cx) / length, (py - cy) / length
+            normal_wrenches.append((nx, ny, ax * ny - ay * nx))
+            tangent_wrenches.append((-ny, nx, ax * nx - ay * -ny))
+        (gx, gy), (ex, ey, et) = self.gravity.tolist(), self.external_wrench.tolist()
+        unit, mass = self.force_unit, self.mass
+        load = (-(mass * gx + ex) / unit, -(mass * gy + ey) / unit, -(et / length) / unit)
+        return PlainData(normals, self.mu.tolist(), normal_wrenches, tangent_wrenches, load, unit)
+
+    def plain_generators(self, mu: list[float] | None = None) -> list[tuple[float, float, float]]:
+        """:meth:`generators` as 2k plain (x, y, torque) tuples: n_i + mu_i t_i, n_i - mu_i t_i, ..."""
+        plain = self.plain
+        out = []
+        for (a, b, c), (d, e, f), m in zip(plain.normal_wrenches, plain.tangent_wrenches,
+                                           plain.mu if mu is None else mu):
+            out += [(a + m * d, b + m * e, c + m * f), (a - m * d, b - m * e, c - m * f)]
+        return out
+
+    def plain_null_basis(self, mu: list[float] | None = None,
+                         generators: list[tuple[float, float, float]] | None = None) -> np.ndarray:
+        """:meth:`null_basis` from plain generators: no numpy unless clearly rank-deficient."""
+        generators = self.plain_generators(mu) if generators is None else generators
+        a = b = c = d = e = f = 0.0
+        for x, y, z in generators:
+            a += x * x; b += x * y; c += x * z; d += y * y; e += y * z; f += z * z
+        if _clearly_full_rank(a, b, c, d, e, f):
+            return _NO_NULL
+        return self.null_basis(None if mu is None else np.array(mu))
+
+    @cached_property
     def tangents(self) -> np.ndarray:
         """(k, 2) unit tangents, the normals turned +90 degrees."""
         return perpendicular(self.normals)
@@ -241,6 +293,16 @@ class ContactFormation:
                                 self.inertia, self.gravity, self.external_wrench, self.length_scale)
 
 
+_NO_NULL = np.zeros((3, 0))
+_NO_NULL.flags.writeable = False
+
+
+def _clearly_full_rank(a: float, b: float, c: float, d: float, e: float, f: float) -> bool:
+    """Is the symmetric 3x3 Gram matrix [[a, b, c], [b, d, e], [c, e, f]] clearly non-singular?"""
+    determinant = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
+    return determinant > 1e3 * RANK_TOLERANCE * (a + d + f) ** 3
+
+
 def null_basis(generators: np.ndarray) -> np.ndarray:
     """Orthonormal basis (3, 3 - r) of the complement of the span of ``generators`` (3, m).
 
@@ -251,8 +313,7 @@ def null_basis(generators: np.ndarray) -> np.ndarray:
     """
     gram = generators @ generators.T
     (a, b, c), (_, d, e), (_, _, f) = gram.tolist()
-    determinant = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
-    if determinant > 1e3 * RANK_TOLERANCE * (a + d + f) ** 3:   # clearly full rank: no eigh
+    if _clearly_full_rank(a, b, c, d, e, f):   # no eigh
         return np.zeros((3, 0))
     values, vectors = np.linalg.eigh(gram)
     deficient = values <= RANK_TOLERANCE * max(values[-1], 1e-300)
