@@ -80,14 +80,13 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
     plain = formation.plain
     unit = plain.force_unit
     values = forces.tolist()
-    if not all(math.isfinite(v) for pair in values for v in pair):
-        return Check(False, float("inf"), "forces are not finite")
     mus = plain.mu if mu is None or mu is formation.mu else _mu(formation, mu).tolist()
     b0, b1, b2 = plain.load
     balance0, balance1, balance2 = -b0, -b1, -b2
-    cones, largest = [], 0.0
+    cones, largest, probe = [], 0.0, 0.0
     for (fx, fy), (nx, ny), (n0, n1, n2), (t0, t1, t2), m in zip(
             values, plain.normals, plain.normal_wrenches, plain.tangent_wrenches, mus):
+        probe += (fx - fx) + (fy - fy)                  # NaN iff some force is not finite
         sx, sy = fx / unit, fy / unit
         fn = sx * nx + sy * ny
         ft = sx * -ny + sy * nx
@@ -96,6 +95,8 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
         balance2 += n2 * fn + t2 * ft
         cones.append(_largest((abs(ft) - m * fn, -fn), -math.inf))
         largest = max(largest, abs(sx), abs(sy))
+    if probe != 0.0:
+        return Check(False, float("inf"), "forces are not finite")
     worst_balance = _largest((abs(balance0), abs(balance1), abs(balance2)), 0.0)
     worst_cone = _largest(cones, 0.0)
     tolerance = tolerance + 1e-13 * largest
