@@ -34,13 +34,12 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 
 def polygon_30() -> Part:
-    """A 30-gon, 2 cm across, slightly irregular (fixed seed), centre of mass off the centroid."""
+    """A convex 30-gon: 30 points on an ellipse 4 x 2.8 cm at jittered angles (fixed seed), with the
+    centre of mass off the centroid, so that every vertex is a hull corner."""
     rng = np.random.default_rng(30)
-    angles = np.sort(rng.uniform(0, 2 * math.pi, 30))
-    radii = 0.02 * (1 + 0.15 * rng.uniform(-1, 1, 30))
-    pts = np.stack([radii * np.cos(angles), radii * np.sin(angles)], 1)
-    part = Part.from_vertices(pts, name="30-gon")
-    return Part.from_vertices(part.hull_points, center_of_mass=[0.002, -0.001], name="30-gon")
+    angles = np.linspace(0, 2 * math.pi, 30, endpoint=False) + rng.uniform(-0.04, 0.04, 30)
+    pts = np.stack([0.02 * np.cos(angles), 0.014 * np.sin(angles)], 1)
+    return Part.from_vertices(pts, center_of_mass=[0.002, -0.001], name="30-gon")
 
 
 def machine() -> dict[str, str]:

@@ -15,9 +15,9 @@ when
    be released, so that it slides down into contact with both palms again (MECHANICS.md section 2);
 4. **the motion is the modelled one**: at those release points every contact mode consistent
    from rest for some mu in [0, mu_max] (formulations' mode enumeration, sound for exclusion)
-   either sticks (the part is still held) or keeps both palms' support contacts sliding, the
-   motion the low-energy model follows; a consistent pivot or lift-off from a palm makes the
-   transition uncertified, because its landing is not predicted.
+   either sticks (the part is still held) or is the motion the low-energy model follows
+   (:func:`is_modelled_motion`); a consistent pivot or lift-off from a palm makes the transition
+   uncertified, because its landing is not predicted.
 
 The landing state is stable at mu = 0 by construction (a frictionless minimum). The energy margin
 (the barrier beyond the landing state minus the energy the transition releases) is reported, not
@@ -38,7 +38,8 @@ from .device import Device, Palm
 from .formation import flush_formation
 from .part import Part
 from .potential import GRAVITY, PotentialCurve, wrap
-from .states import maxima
+from .states import find_state, maxima, stable_states
+from .walk import walk
 
 RELEASE_SAMPLES = 4
 BISECTION_STEPS = 30
@@ -111,19 +112,31 @@ def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing
     return ""
 
 
-def _both_palms_slide(mode: tuple[str, ...], labels: tuple[str, ...], support: set[str]) -> bool:
-    """Whether a mode is the modelled motion: the support contacts slide, none sticks."""
-    for m, lab in zip(mode, labels):
-        if m == "stick":
-            return False
-        if lab in support and m == "separate":
-            return False
-    return True
+def is_modelled_motion(mode: tuple[str, ...], labels: tuple[str, ...], support: set[str]) -> bool:
+    """Whether a contact mode is the motion the low-energy model follows.
+
+    The support contacts (the flush edge's end that stays on its palm, and the vertex on the other
+    palm) keep contact and slide; no contact sticks, except when the support vertex is the same
+    vertex on both palms (in the hinge): then rolling about it, with both of its contacts sticking,
+    is exactly the modelled rotation.
+
+    >>> is_modelled_motion(("separate", "slide+", "slide-"), ("L:1", "L:2", "R:3"), {"L:2", "R:3"})
+    True
+    >>> is_modelled_motion(("separate", "stick", "separate"), ("L:1", "L:2", "R:3"), {"L:2", "R:3"})
+    False
+    >>> is_modelled_motion(("separate", "stick", "stick"), ("L:0", "L:1", "R:1"), {"L:1", "R:1"})
+    True
+    """
+    hinge_vertex = len({lab.split(":")[1] for lab in support}) == 1
+    sticking = {lab for m, lab in zip(mode, labels) if m == "stick"}
+    if sticking and not (hinge_vertex and sticking == support):
+        return False
+    return all(not (lab in support and m == "separate") for m, lab in zip(mode, labels))
 
 
 def certify_transition(part: Part, device: Device, mu_max: float, label: str, expected: str,
                        crossing_deg: tuple[float, float], end_deg: tuple[float, float],
-                       calibration_deg: float = 0.0) -> TransitionCertificate:
+                       calibration_deg: float = 0.0, region_map: dict | None = None) -> TransitionCertificate:
     """Certify that state ``label``, crossing its boundary at ``crossing_deg`` on the way to
     ``end_deg``, ends in ``expected`` for every mu in [0, mu_max] (see the module docstring)."""
     x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
@@ -168,7 +181,19 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         config = device.configuration(float(q[0]), float(q[1]))
         curve = PotentialCurve(part, config)
         theta = next(bp.theta for bp in curve.breakpoints if bp.edge_on(palm) == edge)
+        still = find_state(curve, device, frozenset({label}))
+        if still is not None and still.on_palms:
+            continue  # the region map's crossing is within its 0.01-degree tolerance: not past it yet
         target, kind, why = descend(curve, device, theta)
+        if target is not None and region_map is not None and expected not in target.identities:
+            # released later, the part may land where the expected state has continued under
+            # another label (a formation change): compare where both are at the end
+            ahead = walk(region_map, target.label, (float(q[0]), float(q[1])), (float(b[0]), float(b[1])))
+            nominal = walk(region_map, expected, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
+            if ahead.final_label is not None and ahead.final_label == nominal.final_label:
+                target = next((s for s in stable_states(part, device, device.configuration(*map(float, b)))
+                               if s.label == nominal.final_label), target)
+                expected = target.label
         if target is None or expected not in target.identities:
             cert.reason = f"released at {tuple(np.round(q, 3))} {label} ends in {target.label if target else kind}, not {expected}"
             return cert
@@ -191,7 +216,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
                 modes_seen.add(" ".join(f"{lab}={m}" for lab, m in zip(f.labels, mode)))
                 if all(m == "stick" for m in mode):
                     continue
-                if not _both_palms_slide(mode, f.labels, support):
+                if not is_modelled_motion(mode, f.labels, support):
                     cert.modes = sorted(modes_seen)
                     cert.reason = (f"released at {tuple(np.round(q, 3))} friction admits the mode "
                                    f"{' '.join(f'{lab}={m}' for lab, m in zip(f.labels, mode))}, whose landing is not modelled")

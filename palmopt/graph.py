@@ -93,7 +93,7 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
                 if probe is not None:
                     end = _release_point(part, device, mu, label, probe[0], probe[1], probe_deg)
                     if end is not None:
-                        cert = certify_transition(part, device, mu, label, target, probe[0], end, calibration_deg)
+                        cert = certify_transition(part, device, mu, label, target, probe[0], end, calibration_deg, region_map)
                 attrs.update(usable=bool(cert and cert.certified),
                              reason=(cert.reason if cert else "the probe beyond the piece leaves the device"),
                              certificate=cert.to_dict() if cert else None)

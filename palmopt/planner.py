@@ -216,7 +216,7 @@ def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> floa
 
 
 def candidate_waypoints(device: Device, calibration: float, step: float) -> list[tuple[float, float]]:
-    """Grid waypoints at least calibration x sqrt 2 inside the joint limits, with an opening too.
+    """Grid waypoints (and the extremes) at least calibration x sqrt 2 inside the joint limits.
 
     Palms flatter than atan(mu_max) are allowed at waypoints: a state at rest there is a
     frictionless equilibrium; what friction may do on a flat palm matters only where the part
@@ -224,8 +224,13 @@ def candidate_waypoints(device: Device, calibration: float, step: float) -> list
     """
     edge = calibration * math.sqrt(2.0)
     (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
-    xs = [x for x in np.arange(l0, l1 + 1e-9, step) if l0 + edge <= x <= l1 - edge] or [0.5 * (l0 + l1)]
-    ys = [y for y in np.arange(r0, r1 + 1e-9, step) if r0 + edge <= y <= r1 - edge] or [0.5 * (r0 + r1)]
+
+    def axis(lo: float, hi: float) -> list[float]:
+        # the grid, plus the extremes the calibration allows (forcing a part out often needs them)
+        inner = [float(x) for x in np.arange(lo, hi + 1e-9, step) if lo + edge <= x <= hi - edge]
+        return sorted(set(inner + [round(lo + edge, 6), round(hi - edge, 6)])) if hi - lo > 2 * edge else [0.5 * (lo + hi)]
+
+    xs, ys = axis(l0, l1), axis(r0, r1)
     out = []
     for x in xs:
         for y in ys:
@@ -404,7 +409,7 @@ def _certify_moves(search: _Search, q0, path, moves) -> bool:
             if key not in search.certificates:
                 search.certificates[key] = certify_transition(search.part, search.device, search.mu_max,
                                                               r.from_label, r.to_label, r.at_deg, until,
-                                                              search.calibration)
+                                                              search.calibration, search.region_map)
             cert = search.certificates[key]
             if not cert.certified:
                 search.uncertified[(r.move_label, a, b)] = cert.reason
