@@ -66,7 +66,7 @@ def run(part: Part, mu: float) -> dict:
     t0 = time.perf_counter()
     stable_states(part, device, device.home())
     t1 = time.perf_counter()
-    region_map = regions(part, device)
+    region_map = regions(part, device, workers=2)
     t2 = time.perf_counter()
     graph = transition_graph(part, device, mu, region_map)
     t3 = time.perf_counter()
@@ -120,8 +120,8 @@ def main() -> None:
         worst = max(r["total_s"] for r in thirty)
         lines.append(f"- 30-vertex part <= 10 s: {'met' if worst <= 10 else 'NOT met'} (worst {worst:.1f} s)")
     lines += ["", "## Known limitations", "",
-              "- Regions are refined per state with batched numpy bisections; the boundary labelling runs one",
-              "  descent of U per sampled chord, which dominates the region time.",
+              "- Regions are refined per state with batched numpy bisections, two states at a time (2 processes);",
+              "  the boundary labelling runs one descent of U per sampled chord, about half the region time.",
               "- The plan search is a beam search over a 10-degree waypoint grid; each candidate plan is then",
               "  certified through clarabel and re-run with the quasistatic model (nominal and shifted).",
               "- Timings move with the load of the shared 2-core machine."]

@@ -65,36 +65,37 @@ def flush_margins(part: Part, palm: Palm, edge: tuple[int, int], phi_left_deg: F
     shape = np.broadcast(phi_l, phi_r).shape
     phi_l, phi_r = np.broadcast_to(phi_l, shape).ravel(), np.broadcast_to(phi_r, shape).ravel()
     other: Palm = "R" if palm == "L" else "L"
-    u = {"L": _frames(phi_l, "L")[0], "R": _frames(phi_r, "R")[0]}
-    n = {"L": _frames(phi_l, "L")[1], "R": _frames(phi_r, "R")[1]}
+    (u_l, n_l), (u_r, n_r) = _frames(phi_l, "L"), _frames(phi_r, "R")
+    u, n = {"L": u_l, "R": u_r}, {"L": n_l, "R": n_r}
     i, j = edge
     v = part.vertices
     d = v[j] - v[i]
     outward = math.atan2(-d[0], d[1])
-    into = -n[palm]
-    theta = np.arctan2(into[:, 1], into[:, 0]) - outward
-    c, s = np.cos(theta), np.sin(theta)
-    hull = part.hull_points
-
-    def world(points: FloatArray) -> FloatArray:  # (N, k, 2) rotated, before translation
-        return np.stack([c[:, None] * points[None, :, 0] - s[:, None] * points[None, :, 1],
-                         s[:, None] * points[None, :, 0] + c[:, None] * points[None, :, 1]], -1)
-
-    rot_hull = world(hull)
-    heights = {p: np.einsum("nkd,nd->nk", rot_hull, n[p]) for p in ("L", "R")}
-    b_l, b_r = -heights["L"].min(axis=1), -heights["R"].min(axis=1)
+    # the edge's outward normal turned onto -n_P: angle(-n_L) = -pi/2 - phi_L, angle(-n_R) = phi_R - pi/2
+    theta = (-0.5 * math.pi - phi_l if palm == "L" else phi_r - 0.5 * math.pi) - outward
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    hull_index = {int(k): m for m, k in enumerate(part.hull)}
+    body = np.vstack([part.hull_points, part.center_of_mass[None, :]])  # hull corners, then the com
+    rx = c * body[None, :, 0] - s * body[None, :, 1]
+    ry = s * body[None, :, 0] + c * body[None, :, 1]
+    h = len(part.hull)
+    heights_l = rx[:, :h] * n_l[:, :1] + ry[:, :h] * n_l[:, 1:]
+    heights_r = rx[:, :h] * n_r[:, :1] + ry[:, :h] * n_r[:, 1:]
+    b_l, b_r = -heights_l.min(axis=1), -heights_r.min(axis=1)
     # t solves [n_L; n_R] t = [b_L, b_R]
-    det = _cross(n["L"], n["R"])
+    det = _cross(n_l, n_r)
     valid = np.abs(det) > 1e-12
     det = np.where(valid, det, 1.0)
     cross_palms = np.where(valid, _cross(n[palm], n[other]), 1.0)
-    t = np.stack([(b_l * n["R"][:, 1] - b_r * n["L"][:, 1]) / det, (n["L"][:, 0] * b_r - n["R"][:, 0] * b_l) / det], -1)
-    w_index = part.hull[np.argmin(heights[other], axis=1)]
-    p_i = t + world(v[[i]])[:, 0]
-    p_j = t + world(v[[j]])[:, 0]
-    vw = v[w_index]
-    p_w = t + np.stack([c * vw[:, 0] - s * vw[:, 1], s * vw[:, 0] + c * vw[:, 1]], -1)
-    com = t + world(part.center_of_mass[None, :])[:, 0]
+    tx = (b_l * n_r[:, 1] - b_r * n_l[:, 1]) / det
+    ty = (n_l[:, 0] * b_r - n_r[:, 0] * b_l) / det
+    rows = np.arange(len(tx))
+    w_col = np.argmin(heights_r if other == "R" else heights_l, axis=1)
+
+    def at(col) -> FloatArray:
+        return np.stack([tx + rx[rows, col], ty + ry[rows, col]], -1)
+
+    p_i, p_j, p_w, com = at(hull_index[i]), at(hull_index[j]), at(w_col), at(h)
 
     def centre_x(p_a: FloatArray) -> FloatArray:
         """x of the meeting point of P's normal line through p_a and Q's normal line through p_w."""

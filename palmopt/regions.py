@@ -43,7 +43,7 @@ from .states import find_state, kink_state
 
 GRID_STEP_DEG = 1.0
 BOUNDARY_TOLERANCE_DEG = 0.01
-BISECTION_STEPS = 30  # from a 1-degree bracket: 1e-9 degrees
+BISECTION_STEPS = 26  # from a 1-degree bracket: 1.5e-8 degrees
 MAX_REFINEMENT_DEPTH = 8
 #: How far beyond the boundary a crossing is judged, degrees.
 CROSSING_STEP_DEG = 1e-6
@@ -330,7 +330,7 @@ def _crossing_outcome(part: Part, device: Device, palm: Palm, edge: tuple[int, i
 
 #: Boundary outcomes are computed at least every this many degrees of boundary, and exactly at
 #: every change between two such samples (binary search over the chords in between).
-LABEL_SPACING_DEG = 1.0
+LABEL_SPACING_DEG = 2.0
 
 
 def _probes(exists: _Existence, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -430,12 +430,22 @@ def region(part: Part, device: Device, palm: Palm, edge: tuple[int, int], step_d
     return Region(f"{palm}:{edge[0]}-{edge[1]}", palm, edge, geometry, pieces)
 
 
-def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG) -> dict[str, Region]:
-    """Every non-empty equivalence region of the part, keyed by state label."""
-    out = {}
-    for palm in PALMS:
-        for edge in part.hull_edges():
-            r = region(part, device, palm, edge, step_deg)
-            if not r.is_empty:
-                out[r.label] = r
-    return out
+def _region_task(args: tuple) -> Region:
+    return region(*args)
+
+
+def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers: int = 1) -> dict[str, Region]:
+    """Every non-empty equivalence region of the part, keyed by state label.
+
+    ``workers`` > 1 computes the regions in that many forked processes (each region is independent).
+    """
+    tasks = [(part, device, palm, edge, step_deg) for palm in PALMS for edge in part.hull_edges()]
+    if workers > 1 and len(tasks) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            found = list(pool.map(_region_task, tasks))
+    else:
+        found = [region(*t) for t in tasks]
+    return {r.label: r for r in found if not r.is_empty}

@@ -85,3 +85,12 @@ def test_boundary_piece_labels_agree_with_continuation():
             assert run.final.label == w.final_label or w.final_label in run.final.identities, (state.label, a, b)
             checked += 1
     assert checked > 25
+
+
+def test_regions_computed_in_two_processes_are_the_same():
+    part, serial = _map("box")
+    parallel = regions(part, DEVICE, workers=2)
+    assert set(parallel) == set(serial)
+    for label in serial:
+        assert parallel[label].geometry.equals_exact(serial[label].geometry, 1e-12)
+        assert [p.outcome for p in parallel[label].pieces] == [p.outcome for p in serial[label].pieces]
