@@ -83,7 +83,7 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
     mus = plain.mu if mu is None or mu is formation.mu else _mu(formation, mu).tolist()
     b0, b1, b2 = plain.load
     balance0, balance1, balance2 = -b0, -b1, -b2
-    cones, largest, probe = [], 0.0, 0.0
+    worst_cone, largest, probe = 0.0, 0.0, 0.0
     for (fx, fy), (nx, ny), (n0, n1, n2), (t0, t1, t2), m in zip(
             values, plain.normals, plain.normal_wrenches, plain.tangent_wrenches, mus):
         probe += (fx - fx) + (fy - fy)                  # NaN iff some force is not finite
@@ -93,12 +93,15 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
         balance0 += n0 * fn + t0 * ft
         balance1 += n1 * fn + t1 * ft
         balance2 += n2 * fn + t2 * ft
-        cones.append(_largest((abs(ft) - m * fn, -fn), -math.inf))
+        cone = abs(ft) - m * fn
+        if cone < -fn:
+            cone = -fn
+        if (cone > worst_cone or cone != cone) and worst_cone == worst_cone:
+            worst_cone = cone                           # a NaN sticks, as in numpy's max
         largest = max(largest, abs(sx), abs(sy))
     if probe != 0.0:
         return Check(False, float("inf"), "forces are not finite")
     worst_balance = _largest((abs(balance0), abs(balance1), abs(balance2)), 0.0)
-    worst_cone = _largest(cones, 0.0)
     tolerance = tolerance + 1e-13 * largest
     ok = worst_balance <= tolerance and worst_cone <= tolerance
     return Check(ok, max(worst_balance, worst_cone),

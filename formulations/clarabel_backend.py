@@ -116,6 +116,8 @@ def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
         solver = pattern.solver
         if pattern.q is q or (pattern.q is not None and np.array_equal(pattern.q, q)):
             solver.update(A=pattern.A.data, b=h)
+            if q is pattern.template_q:
+                pattern.q = q
         else:
             solver.update(A=pattern.A.data, b=h, q=q)
             pattern.q = q if q is pattern.template_q else q.copy()
@@ -144,9 +146,13 @@ def solve_values(pattern: _Pattern, values: list[float], h_head: tuple[float, ..
 
     ``x`` and ``z`` of the result are plain lists (the small-k hot path avoids numpy on them).
     """
-    pattern.A.data[pattern.slots] = values
     h = pattern.template_h
     h[: len(h_head)] = h_head
+    if reuse and pattern.solver is not None and pattern.q is pattern.template_q:
+        # the solver holds this structure's constants: update only the data-dependent entries
+        pattern.solver.update(A=(pattern.slots, values), b=h)
+        return _raw(pattern.solver.solve(), reuse, list)
+    pattern.A.data[pattern.slots] = values
     return _raw(_run(pattern, pattern.template_q, h, reuse), reuse, list)
 
 

@@ -39,6 +39,7 @@ the three wrench rows (polished onto the active facet when the raw dual fails th
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -208,7 +209,7 @@ def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) ->
         check = check_farkas(formation, candidate, mu)
         first = first or check
         if check.ok:
-            return candidate / np.linalg.norm(candidate), check
+            return _unit(candidate), check
     candidates = []
     generators = formation.generators(mu)
     unit = generators / np.maximum(np.linalg.norm(generators, axis=0), 1e-300)
@@ -224,8 +225,15 @@ def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) ->
     for candidate in candidates:
         check = check_farkas(formation, candidate, mu)
         if check.ok:
-            return candidate / np.linalg.norm(candidate), check
+            return _unit(candidate), check
     return y, first
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """v / |v| for a 3-vector, without numpy's per-call overhead (v is finite and non-zero)."""
+    a, b, c = v.tolist()
+    norm = math.sqrt(a * a + b * b + c * c)
+    return np.array([a / norm, b / norm, c / norm])
 
 
 def decide(formation: ContactFormation, problem: str, backend: str, margin: float,

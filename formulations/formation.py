@@ -78,7 +78,7 @@ class PlainData(NamedTuple):
     formulas, in the same order of operations, as the numpy properties of :class:`ContactFormation`.
     """
 
-    normals: list[tuple[float, float]]            # n_i (the tangent is (-n_iy, n_ix))
+    normals: list[list[float]]                    # n_i (the tangent is (-n_iy, n_ix))
     mu: list[float]
     normal_wrenches: list[tuple[float, float, float]]     # w(n_i), per contact
     tangent_wrenches: list[tuple[float, float, float]]    # w(t_i), per contact
@@ -190,7 +190,7 @@ class ContactFormation:
         """:class:`PlainData`: normals, mu, w(n_i), w(t_i) and b as Python floats (cached)."""
         cx, cy = self.center_of_mass.tolist()
         length = self.length_scale
-        normals = [tuple(n) for n in self.normals.tolist()]
+        normals = self.normals.tolist()
         normal_wrenches, tangent_wrenches = [], []
         for (px, py), (nx, ny) in zip(self.points.tolist(), normals):
             ax, ay = (px - cx) / length, (py - cy) / length
@@ -203,12 +203,18 @@ class ContactFormation:
 
     def plain_generators(self, mu: list[float] | None = None) -> list[tuple[float, float, float]]:
         """:meth:`generators` as 2k plain (x, y, torque) tuples: n_i + mu_i t_i, n_i - mu_i t_i, ..."""
+        if mu is None:
+            return self.own_plain_generators
         plain = self.plain
         out = []
-        for (a, b, c), (d, e, f), m in zip(plain.normal_wrenches, plain.tangent_wrenches,
-                                           plain.mu if mu is None else mu):
+        for (a, b, c), (d, e, f), m in zip(plain.normal_wrenches, plain.tangent_wrenches, mu):
             out += [(a + m * d, b + m * e, c + m * f), (a - m * d, b - m * e, c - m * f)]
         return out
+
+    @cached_property
+    def own_plain_generators(self) -> list[tuple[float, float, float]]:
+        """:meth:`plain_generators` at the formation's own mu (cached)."""
+        return self.plain_generators(self.plain.mu)
 
     def plain_null_basis(self, mu: list[float] | None = None,
                          generators: list[tuple[float, float, float]] | None = None) -> np.ndarray:
