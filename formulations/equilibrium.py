@@ -134,22 +134,16 @@ def _margin_values(formation: ContactFormation, form: str, mu: list[float]):
     plain = formation.plain
     generators = formation.plain_generators(mu)
     null = formation.plain_null_basis(mu, generators)
-    null_rows = null.tolist()
+    null_columns = list(zip(*null.tolist()))
     if form == "lp":
-        d = [sum(column) for column in zip(*plain.normal_wrenches)]
-        values = []
-        for r in range(3):
-            values += [g[r] for g in generators]
-            values += null_rows[r]
-            values.append(d[r])
+        d = tuple(sum(row) for row in zip(*plain.normal_wrenches))
+        columns = generators + null_columns + [d]
         frictionless = ()
     else:
-        values = []
-        for r in range(3):
-            values += [w[r] for w in plain.normal_wrenches]
-            values += [w[r] for w in plain.tangent_wrenches]
-            values += null_rows[r]
+        columns = plain.normal_wrenches + plain.tangent_wrenches + null_columns
         frictionless = tuple(m == 0.0 for m in mu)
+    values = [v for row in zip(*columns) for v in row]             # the dense block, row-major
+    if form == "socp":
         for m in mu:
             if m != 0.0:
                 values += [-m, m, -1.0]
