@@ -6,7 +6,10 @@ solves only refill ``A.data``. With ``reuse=True`` (the default) one ``DefaultSo
 kept and refilled through ``solver.update(A=..., b=...)`` (presolve off, so the pattern is fixed),
 which saves the ~45 us constructor; Clarabel's own ``solve_time`` is then not meaningful (it keeps
 reporting the first setup), so ``solver_time`` is None. ``reuse=False`` builds a new solver per
-solve and reports Clarabel's time. The caches are per process and not thread-safe. Only ``Solved`` is an answer; ``PrimalInfeasible`` and
+solve and reports Clarabel's time. :func:`template` and :func:`solve_values` are the hot path for
+programs rebuilt on every call (the margin LP/SOCP): only the data-dependent entries of A are
+passed, as a partial ``update(A=(slots, values))``, and only the head of h changes. The caches are
+per process and not thread-safe. Only ``Solved`` is an answer; ``PrimalInfeasible`` and
 ``DualInfeasible`` are clean infeasibility reports; every other status (Almost*, MaxIterations,
 MaxTime, NumericalError, InsufficientProgress, ...) is ``unclear`` and becomes ``uncertain``.
 

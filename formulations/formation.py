@@ -187,7 +187,19 @@ class ContactFormation:
 
     @cached_property
     def plain(self) -> PlainData:
-        """:class:`PlainData`: normals, mu, w(n_i), w(t_i) and b as Python floats (cached)."""
+        """:class:`PlainData`: normals, mu, w(n_i), w(t_i) and b as Python floats (cached).
+
+        Bit for bit the numpy properties:
+
+        >>> f = ContactFormation([(-0.5, 0), (0.4, 0.1)], [(0, 1), (0.6, 0.8)], [0.3, 0.5],
+        ...                      (0.1, 0.5), 1.3, external_wrench=(0.2, 0.1, -0.3))
+        >>> p = f.plain
+        >>> (np.array_equal(np.array(p.normal_wrenches).T, f.normal_wrenches),
+        ...  np.array_equal(np.array(p.tangent_wrenches).T, f.tangent_wrenches),
+        ...  np.array_equal(p.load, f.load_scaled),
+        ...  np.array_equal(np.array(f.plain_generators()).T, f.generators()))
+        (True, True, True, True)
+        """
         cx, cy = self.center_of_mass.tolist()
         length = self.length_scale
         normals = self.normals.tolist()
