@@ -59,6 +59,7 @@ class TransitionCertificate:
     modes: list[str] = field(default_factory=list)
     released_energy_j: float | None = None
     barrier_j: float | None = None
+    end_deg: tuple[float, float] | None = None
 
     @property
     def energy_margin_j(self) -> float | None:
@@ -73,6 +74,7 @@ class TransitionCertificate:
             "must_move": {"status": self.must_move_status, "farkas_wrench": self.farkas_wrench},
             "friction_margin": self.friction_margin,
             "release_span_deg": [list(p) for p in self.release_span_deg] if self.release_span_deg else None,
+            "end_deg": list(self.end_deg) if self.end_deg else None,
             "landing": self.landing,
             "modes": self.modes,
             "released_energy_j": self.released_energy_j,
@@ -141,7 +143,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
     ``end_deg``, ends in ``expected`` for every mu in [0, mu_max] (see the module docstring)."""
     x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
     palm, edge = _palm_edge(label)
-    cert = TransitionCertificate(False)
+    cert = TransitionCertificate(False, end_deg=(float(b[0]), float(b[1])))
     # 1. must move by the end of the move
     at_end = _held(part, device, label, b, mu_max)
     cert.must_move_status = at_end.status

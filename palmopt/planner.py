@@ -239,6 +239,24 @@ def candidate_waypoints(device: Device, calibration: float, step: float) -> list
     return out
 
 
+def _forcing_waypoints(part: Part, device: Device, mu: float, region_map: dict[str, Region], calibration: float,
+                       grid: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Waypoints just past where friction must let go, one per certified edge of the transition
+    graph: with friction a fixed grid rarely lands far enough beyond a boundary."""
+    from .graph import transition_graph
+
+    g = transition_graph(part, device, mu, region_map, calibration_deg=calibration)
+    edge = calibration * math.sqrt(2.0)
+    extra = []
+    for _, _, data in g.edges(data=True):
+        cert = data.get("certificate")
+        if data.get("usable") and cert and cert.get("end_deg"):
+            q = (round(cert["end_deg"][0], 3), round(cert["end_deg"][1], 3))
+            if device.contains(q[0] - edge, q[1] - edge) and device.contains(q[0] + edge, q[1] + edge) and q not in grid:
+                extra.append(q)
+    return sorted(set(extra))
+
+
 def _robust_start(search: _Search, part: Part, device: Device, q: tuple[float, float]) -> list[State]:
     states = stable_states(part, device, device.configuration(*q))
     return states if states and all(search.depth(s.label, q) >= search.calibration * math.sqrt(2.0) for s in states) else []
@@ -304,6 +322,8 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
         raise PlanningError(f"unknown goal state {goal!r}; the part's states are {', '.join(known)}")
     search = _Search(part, device, region_map, float(mu), float(calibration_deg))
     waypoints = candidate_waypoints(device, float(calibration_deg), grid_step_deg)
+    if mu > 0:
+        waypoints = waypoints + _forcing_waypoints(part, device, float(mu), region_map, float(calibration_deg), waypoints)
     if not waypoints:
         raise NoPlanError(f"no candidate waypoint: the joint limits leave no room for calibration_deg = {calibration_deg:g}")
 

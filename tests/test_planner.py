@@ -124,3 +124,19 @@ def test_a_plan_file_round_trips_and_the_simulator_reads_it(tmp_path):
     assert plan_to_dict(back)["final"] == doc["final"]
     view = read_plan(doc)  # the independent judge accepts the file
     assert view.final_label == p.goal and len(view.waypoints_deg) == len(p.waypoints)
+
+
+def test_a_friction_certified_plan_holds_in_the_physics_simulation():
+    """Known start R:2-3 (roof edge on the right palm) to L:0-1 at mu_max 0.3: one tilt past where
+    friction must let go. The independent simulator runs it at mu = 0, 0.3 and two draws between,
+    each with its own calibration errors within +-1 degree."""
+    from palmopt.plan_io import plan_to_dict
+    from palmopt.sim import verify
+
+    part, region_map = _house()
+    p = plan(part, goal="L:0-1", start="R:2-3", mu_max=0.3, start_deg=(45.0, 50.0), region_map=region_map)
+    transitions = [r for s in p.steps for r in s.transitions if r.kind == "transition"]
+    assert transitions and all(r.certificate["certified"] for r in transitions)
+    assert all(r.certificate["friction_margin"] > 0 for r in transitions)
+    report = verify(plan_to_dict(p), trials=4, seed=1, include_drops=False)
+    assert report.success_rate == 1.0, report.table()
