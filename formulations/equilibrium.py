@@ -236,8 +236,9 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
     """Turn a backend's margin, forces and dual into a checked :class:`Result`."""
     common = dict(problem=problem, backend=backend, build_time=build_time, solve_time=solve_time,
                   solver_time=raw.solver_time, iterations=raw.iterations)
-    if raw.outcome != "solved" or not np.isfinite(margin):
-        return Result(status="uncertain", value=float(margin), message=f"backend status "
+    margin = float(margin)
+    if raw.outcome != "solved" or not math.isfinite(margin):
+        return Result(status="uncertain", value=margin, message=f"backend status "
                       f"{raw.raw_status}", **common)
     certificate, ok, why = None, False, ""
     if margin >= -band and forces_scaled is not None:
@@ -259,7 +260,7 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
         status, message = "uncertain", f"certificate rejected: {why}"
     else:
         status, message = ("feasible" if margin > 0 else "infeasible"), why
-    return Result(status=status, value=float(margin), certificate=certificate, certificate_ok=ok,
+    return Result(status=status, value=margin, certificate=certificate, certificate_ok=ok,
                   message=message, **common)
 
 
