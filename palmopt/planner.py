@@ -348,6 +348,10 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
         start_states = [s for s in start_states if s.label == start]
     belief0 = frozenset(s.label for s in start_states)
 
+    if len(belief0) == 1 and (goal is None or goal in belief0):  # already there: the empty plan
+        (only,) = belief0
+        return Plan(part, device, float(mu), float(calibration_deg), float(speed_deg_s), q0, start_states, [], only,
+                    _final_state(part, device, q0, only))
     for _round in range(MAX_CERTIFICATION_ROUNDS):
         result = _best_first(search, q0, belief0, waypoints, goal)
         if result is None:

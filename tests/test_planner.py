@@ -140,3 +140,10 @@ def test_a_friction_certified_plan_holds_in_the_physics_simulation():
     assert all(r.certificate["friction_margin"] > 0 for r in transitions)
     report = verify(plan_to_dict(p), trials=4, seed=1, include_drops=False)
     assert report.success_rate == 1.0, report.table()
+
+
+def test_a_known_start_that_is_the_goal_needs_no_motion():
+    part, region_map = _house()
+    p = plan(part, goal="L:0-1", start="L:0-1", mu_max=0.3, start_deg=(45.0, 50.0), region_map=region_map)
+    assert p.waypoints == [] and p.goal == "L:0-1" and p.final.label == "L:0-1"
+    assert verify_quasistatic(p) == []
