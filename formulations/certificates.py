@@ -50,6 +50,11 @@ def _mu(formation: ContactFormation, mu: float | np.ndarray | None) -> np.ndarra
     return np.broadcast_to(np.asarray(mu, float), (formation.k,))
 
 
+def vector_norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a 1-D float array, to the bit (it is sqrt(v . v)), minus its overhead."""
+    return math.sqrt(float(v.dot(v)))
+
+
 def _largest(values, floor: float) -> float:
     """max(floor, *values), but NaN as soon as a value is NaN (as numpy's max)."""
     out = floor
@@ -122,16 +127,14 @@ def check_farkas(formation: ContactFormation, wrench: np.ndarray | list,
     y = np.asarray(wrench, dtype=float)
     if y.shape != (3,):
         raise FormulationError(f"Farkas wrench must have shape (3,), got {y.shape}")
-    y0, y1, y2 = y.tolist()
-    norm = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)      # as np.linalg.norm: NaN/inf propagate
+    # numpy on purpose: polished wrenches lie exactly on a generator's plane (y.g = 0 in exact
+    # arithmetic), so the verdict is decided by rounding and must not depend on the code path
+    norm = vector_norm(y)
     if not math.isfinite(norm) or norm == 0.0:
         return Check(False, float("inf"), "Farkas wrench is zero or not finite")
-    y0, y1, y2 = y0 / norm, y1 / norm, y2 / norm
-    mus = None if mu is None or mu is formation.mu else _mu(formation, mu).tolist()
-    delta = -_largest([-(y0 * g0 + y1 * g1 + y2 * g2)
-                       for g0, g1, g2 in formation.plain_generators(mus)], -math.inf)
-    b0, b1, b2 = formation.plain.load
-    separation = y0 * b0 + y1 * b1 + y2 * b2
+    y = y / norm
+    delta = float(np.minimum.reduce(y @ formation.generators(_mu(formation, mu))))   # = .min()
+    separation = float(y @ formation.load_scaled)
     ok = separation < -1e-9 and delta >= -FARKAS_RELATIVE_SLACK * abs(separation)
     return Check(ok, max(delta * -1.0, 0.0),
                  f"y.b = {separation:.3g}, min y.g = {delta:.3g}")

@@ -48,7 +48,7 @@ from scipy.optimize import nnls
 
 from formulations import clarabel_backend
 from formulations.backends import Backend, parse_backend, require_conic
-from formulations.certificates import FORCE_CAP, Check, check_farkas, check_forces
+from formulations.certificates import FORCE_CAP, Check, check_farkas, check_forces, vector_norm
 from formulations.closed_form import DEFAULT_BAND, MARGIN_CAP, margin_batch
 from formulations.cone_program import ConeProgram, RawSolution
 from formulations.cvxpy_backend import solve_model
@@ -203,7 +203,7 @@ def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) ->
         check = check_farkas(formation, candidate, mu)
         first = first or check
         if check.ok:
-            return _unit(candidate), check
+            return candidate / vector_norm(candidate), check
     candidates = []
     generators = formation.generators(mu)
     unit = generators / np.maximum(np.linalg.norm(generators, axis=0), 1e-300)
@@ -219,15 +219,8 @@ def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) ->
     for candidate in candidates:
         check = check_farkas(formation, candidate, mu)
         if check.ok:
-            return _unit(candidate), check
+            return candidate / vector_norm(candidate), check
     return y, first
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    """v / |v| for a 3-vector, without numpy's per-call overhead (v is finite and non-zero)."""
-    a, b, c = v.tolist()
-    norm = math.sqrt(a * a + b * b + c * c)
-    return np.array([a / norm, b / norm, c / norm])
 
 
 def decide(formation: ContactFormation, problem: str, backend: str, margin: float,

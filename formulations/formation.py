@@ -270,9 +270,7 @@ class ContactFormation:
     @cached_property
     def load_scaled(self) -> np.ndarray:
         """b (3,): the wrench the contacts must supply, ``-(m g + f_ext, tau_ext / L) / W``."""
-        force = self.mass * self.gravity + self.external_wrench[:2]
-        torque = self.external_wrench[2] / self.length_scale
-        return -np.array([force[0], force[1], torque]) / self.force_unit
+        return np.array(self.plain.load)
 
     def generators(self, mu: float | np.ndarray | None = None) -> np.ndarray:
         """Scaled wrenches (3, 2k) of the cone edges: columns 2i, 2i+1 are n_i + mu_i t_i, n_i - mu_i t_i."""
@@ -287,7 +285,7 @@ class ContactFormation:
     @cached_property
     def own_generators(self) -> np.ndarray:
         """:meth:`generators` at the formation's own mu (cached)."""
-        return self.generators(self.mu.copy())
+        return np.ascontiguousarray(np.array(self.own_plain_generators).T)
 
     @cached_property
     def own_null_basis(self) -> np.ndarray:
