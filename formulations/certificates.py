@@ -103,7 +103,10 @@ def check_forces(formation: ContactFormation, forces: np.ndarray | list,
             cone = -fn
         if (cone > worst_cone or cone != cone) and worst_cone == worst_cone:
             worst_cone = cone                           # a NaN sticks, as in numpy's max
-        largest = max(largest, abs(sx), abs(sy))
+        if abs(sx) > largest:
+            largest = abs(sx)
+        if abs(sy) > largest:
+            largest = abs(sy)
     if probe != 0.0:
         return Check(False, float("inf"), "forces are not finite")
     worst_balance = _largest((abs(balance0), abs(balance1), abs(balance2)), 0.0)

@@ -131,6 +131,10 @@ def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
     return solver.solve()
 
 
+def _as_is(values: list) -> list:
+    return values
+
+
 def _raw(solution, reuse: bool, convert=np.asarray) -> RawSolution:
     raw = str(solution.status)
     return RawSolution(_CLEAN.get(raw, "unclear"), raw, convert(solution.x), convert(solution.z),
@@ -154,9 +158,9 @@ def solve_values(pattern: _Pattern, values: list[float], h_head: tuple[float, ..
     if reuse and pattern.solver is not None and pattern.q is pattern.template_q:
         # the solver holds this structure's constants: update only the data-dependent entries
         pattern.solver.update(A=(pattern.slots, values), b=h)
-        return _raw(pattern.solver.solve(), reuse, list)
+        return _raw(pattern.solver.solve(), reuse, _as_is)
     pattern.A.data[pattern.slots] = values
-    return _raw(_run(pattern, pattern.template_q, h, reuse), reuse, list)
+    return _raw(_run(pattern, pattern.template_q, h, reuse), reuse, _as_is)
 
 
 def solve(program: ConeProgram, reuse: bool = True) -> RawSolution:

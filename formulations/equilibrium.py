@@ -179,16 +179,17 @@ def _margin_program(formation: ContactFormation, form: str, mu: np.ndarray):
                        {"form": form, "null": null, "mu": mu}), len(values)
 
 
-def _forces_from_x(formation: ContactFormation, form: str, mu: list[float], x: list[float]) -> np.ndarray:
-    """Scaled forces (k, 2) from a primal solution of :func:`margin_program`."""
+def _forces_from_x(formation: ContactFormation, form: str, mu: list[float],
+                   x: list[float]) -> list[tuple[float, float]]:
+    """Scaled forces (k pairs) from a primal solution of :func:`margin_program`."""
     k = formation.k
     if form == "lp":
         m = x[-1]
         pairs = [(m + x[2 * i] + x[2 * i + 1], mu[i] * (x[2 * i] - x[2 * i + 1])) for i in range(k)]
     else:
         pairs = zip(x[:k], x[k: 2 * k])
-    return np.array([(fn * nx + ft * -ny, fn * ny + ft * nx)
-                     for (fn, ft), (nx, ny) in zip(pairs, formation.plain.normals)])
+    return [(fn * nx + ft * -ny, fn * ny + ft * nx)
+            for (fn, ft), (nx, ny) in zip(pairs, formation.plain.normals)]
 
 
 # --- the decision shared by all backends --------------------------------------------------------
@@ -224,9 +225,9 @@ def polish_farkas(formation: ContactFormation, y: np.ndarray, mu: np.ndarray) ->
 
 
 def decide(formation: ContactFormation, problem: str, backend: str, margin: float,
-           forces_scaled: np.ndarray | None, farkas: np.ndarray | None, raw: RawSolution,
+           forces_scaled: np.ndarray | list | None, farkas: np.ndarray | None, raw: RawSolution,
            build_time: float, solve_time: float, band: float, mu: np.ndarray) -> Result:
-    """Turn a backend's margin, forces and dual into a checked :class:`Result`."""
+    """Turn a backend's margin, forces (k, 2) scaled and dual into a checked :class:`Result`."""
     common = dict(problem=problem, backend=backend, build_time=build_time, solve_time=solve_time,
                   solver_time=raw.solver_time, iterations=raw.iterations)
     margin = float(margin)
@@ -234,8 +235,12 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
         return Result(status="uncertain", value=margin, message=f"backend status "
                       f"{raw.raw_status}", **common)
     certificate, ok, why = None, False, ""
+    if isinstance(forces_scaled, np.ndarray):
+        forces_scaled = forces_scaled.tolist()
     if margin >= -band and forces_scaled is not None:
-        certificate = Certificate("forces", forces=forces_scaled * formation.force_unit)
+        unit = formation.force_unit
+        certificate = Certificate("forces", forces=np.array([(fx * unit, fy * unit)
+                                                             for fx, fy in forces_scaled]))
         check = check_forces(formation, certificate.forces, mu)
         ok, why = check.ok, check.detail
     if margin < 0 and not ok and farkas is not None:
@@ -243,7 +248,7 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
         certificate = Certificate("farkas", wrench=y)
         ok, why = check.ok, check.detail
     capped = forces_scaled is not None and max(
-        fx * nx + fy * ny for (fx, fy), (nx, ny) in zip(forces_scaled.tolist(),
+        fx * nx + fy * ny for (fx, fy), (nx, ny) in zip(forces_scaled,
                                                         formation.plain.normals)) >= CAP_ACTIVE
     if abs(margin) <= band:
         status, message = "uncertain", f"margin {margin:.3g} within band {band:g}"
