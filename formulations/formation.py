@@ -285,7 +285,7 @@ class ContactFormation:
     @cached_property
     def own_generators(self) -> np.ndarray:
         """:meth:`generators` at the formation's own mu (cached)."""
-        return np.ascontiguousarray(np.array(self.own_plain_generators).T)
+        return np.array(list(zip(*self.own_plain_generators)))
 
     @cached_property
     def own_null_basis(self) -> np.ndarray:
