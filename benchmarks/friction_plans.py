@@ -27,7 +27,7 @@ from palmopt.planner import plan  # noqa: E402
 from palmopt.regions import regions  # noqa: E402
 from palmopt.sim import verify  # noqa: E402
 
-PAIRS = [("R:2-3", "L:0-1"), ("L:0-1", "R:2-3"), ("L:0-1", "R:1-2"), ("R:1-2", "R:2-3"), ("L:0-1", "R:0-1")]
+PAIRS = [("R:2-3", "L:0-1"), ("L:0-1", "R:2-3"), ("L:0-1", "R:1-2"), ("R:0-1", "L:4-0"), ("L:1-2", "R:3-4"), ("L:0-1", "R:0-1")]
 MU_MAX = 0.3
 START = (45.0, 50.0)
 
