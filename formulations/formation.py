@@ -22,7 +22,6 @@ centre of mass c is ``(f_x, f_y, (p - c) x f)``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -69,6 +68,23 @@ def perpendicular(v: np.ndarray) -> np.ndarray:
     [-0.0, 1.0]
     """
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+class cached_property:  # noqa: N801 - a drop-in for functools.cached_property
+    """functools.cached_property without its per-first-access lock (Python 3.11 takes one): the
+    value is computed once and stored in the instance ``__dict__``, which then shadows this."""
+
+    def __init__(self, func):
+        self.func, self.__doc__, self.name = func, func.__doc__, func.__name__
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance, owner=None):
+        if instance is None:
+            return self
+        value = instance.__dict__[self.name] = self.func(instance)
+        return value
 
 
 class PlainData(NamedTuple):
