@@ -287,13 +287,17 @@ def report(rows, agreement, notes, args, elapsed, sizes) -> str:
     lines += ["| " + " | ".join(str(r[c]) for c in COLUMNS) + " |" for r in rows]
     lines += ["", "## Targets", ""]
     lines += targets(rows, agreement)
-    lines += ["", "On the clarabel ratio (when not met): tried a cached CSC pattern with only `A.data` "
-              "refilled, one solver per structure refilled through `update` (saves ~40 us of the "
-              "constructor over `clarabel-fresh`), a determinant rank test instead of `eigh`, and "
-              "lazy force extraction. What remains is Python: building the scaled wrench data from a "
-              "fresh formation (~50 us) and formulations' own decision and certificate check "
-              "(~40 us; the `clarabel core` row leaves it out). Clarabel's `solve()` call itself "
-              "takes about its reported time."]
+    lines += ["", "On the clarabel ratio: a cached CSC template of A whose data-dependent entries alone "
+              "are refilled, one solver per structure refilled through `update` (saves ~40 us of the "
+              "constructor over `clarabel-fresh`), a determinant rank test instead of `eigh`, and the "
+              "hot path on plain Python floats (scaled wrench data, A's entries passed as a partial "
+              "`update`, forces and their independent check): with 2-4 contacts numpy's per-call "
+              "overhead dominated. The Farkas check stays on numpy on purpose (polished wrenches "
+              "have y.g = 0 exactly, so rounding decides and must not change), which makes "
+              "infeasible instances ~10 us dearer. Above Clarabel's `solve()` (about its reported "
+              "time) remain `update` (~4-6 us), ~12 us building from a fresh formation and ~20 us "
+              "extraction, decision and certificate check; on a disturbed machine this Python part "
+              "slows down more than Clarabel's reported time."]
     lines += ["", "## Known limitations", "",
               "- Rank-deficient formations (one contact, or two frictionless contacts, e.g. "
               "frictionless vertex-vertex support) have margin <= 0 by construction: their equilibria "
