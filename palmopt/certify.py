@@ -89,7 +89,9 @@ def _palm_edge(label: str) -> tuple[Palm, tuple[int, int]]:
     return palm, (int(i), int(j))  # type: ignore[return-value]
 
 
-def _held(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> fm.Result:
+def formation_held(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> fm.Result:
+    """Can friction ``mu`` hold the formation of flush state ``label`` at configuration ``q`` (degrees)?
+    clarabel's answer with its checked certificate."""
     palm, edge = _palm_edge(label)
     f = flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge)
     return fm.equilibrium(f.contact_formation(part, mu))
@@ -145,7 +147,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
     palm, edge = _palm_edge(label)
     cert = TransitionCertificate(False, end_deg=(float(b[0]), float(b[1])))
     # 1. must move by the end of the move
-    at_end = _held(part, device, label, b, mu_max)
+    at_end = formation_held(part, device, label, b, mu_max)
     cert.must_move_status = at_end.status
     if at_end.status != "infeasible" or not at_end.certificate_ok:
         cert.reason = (f"friction up to mu_max = {mu_max:g} can hold {label} at {tuple(b.round(3))}" if at_end.status == "feasible"
@@ -153,8 +155,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         return cert
     if at_end.certificate is not None and at_end.certificate.wrench is not None:
         cert.farkas_wrench = [float(v) for v in at_end.certificate.wrench]
-    palm_, edge_ = palm, edge
-    f_end = flush_formation(part, device.configuration(*map(float, b)), palm_, edge_)
+    f_end = flush_formation(part, device.configuration(*map(float, b)), palm, edge)
     mu_min = fm.min_friction(f_end.contact_formation(part, mu_max))
     if mu_min.status == "feasible" and mu_min.value is not None and math.isfinite(mu_min.value):
         cert.friction_margin = float(mu_min.value) - mu_max
@@ -163,7 +164,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         lo, hi = 0.0, 1.0  # along x -> b: held at lo (mu_max), not at hi
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (lo + hi)
-            if _held(part, device, label, x + mid * (b - x), mu_max).status == "feasible":
+            if formation_held(part, device, label, x + mid * (b - x), mu_max).status == "feasible":
                 lo = mid
             else:
                 hi = mid

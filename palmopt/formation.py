@@ -14,7 +14,6 @@ pose; friction may hold it there. This module turns that pose into the plain arr
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,8 +56,3 @@ def flush_formation(part: Part, config: Configuration, palm: Palm, edge: tuple[i
     normals = np.array([config.palm_normal(p) for p, _ in vertices])
     labels = tuple(f"{p}:{k}" for p, k in vertices)
     return FlushFormation(points, normals, labels, theta, t + rot @ part.center_of_mass)
-
-
-def wedge_angle_deg(config: Configuration) -> float:
-    """The palms' opening, degrees (for reports)."""
-    return 180.0 - math.degrees(config.phi_left + config.phi_right)

@@ -24,7 +24,7 @@ import networkx as nx
 import numpy as np
 from shapely.geometry import Point
 
-from .certify import _held, certify_transition
+from .certify import certify_transition, formation_held
 from .device import Device
 from .part import Part
 from .regions import Region, regions
@@ -56,7 +56,7 @@ def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[
         q = np.asarray(at) + k * step * normal
         if not device.contains(float(q[0]), float(q[1])):
             return None
-        if _held(part, device, label, q, mu).status == "infeasible":
+        if formation_held(part, device, label, q, mu).status == "infeasible":
             q = q + step * normal
             return (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
     return None

@@ -70,11 +70,10 @@ def _exit_fraction(region: Region, a: np.ndarray, b: np.ndarray, after: float) -
     hits = seg.intersection(region.boundary)
     if hits.is_empty:
         return None
-    points = [hits] if isinstance(hits, Point) else [g for g in getattr(hits, "geoms", [hits])]
     length = float(np.hypot(*(b - a)))
     fractions = []
-    for g in points:
-        for c in np.asarray(g.coords if not hasattr(g, "geoms") else [], dtype=float).reshape(-1, 2):
+    for g in getattr(hits, "geoms", [hits]):  # points, or a stretch of the motion along the boundary
+        for c in np.asarray(g.coords, dtype=float).reshape(-1, 2):
             f = float(np.dot(c - a, b - a) / (length * length))
             if f > after:
                 # only a point where the motion goes from inside to outside is an exit
