@@ -204,7 +204,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
             cert.landing = target.label
             before = part.mass * GRAVITY * curve.height(theta)
             cert.released_energy_j = float(before - target.potential)
-            cert.barrier_j = _barrier(curve, target.theta, theta, part) 
+            cert.barrier_j = _barrier(curve, target.theta, theta, part)
         # 3. the consistent modes from rest
         if mu_max > 0:
             f = flush_formation(part, config, palm, edge)

@@ -95,9 +95,8 @@ class Region:
 
     @functools.cached_property
     def _prepared(self) -> BaseGeometry:
-        g = shapely.Polygon(self.geometry) if isinstance(self.geometry, Polygon) else shapely.MultiPolygon(self.geometry) if not self.geometry.is_empty else self.geometry
-        shapely.prepare(g)
-        return g
+        shapely.prepare(self.geometry)  # in place; answers are unchanged, repeated queries faster
+        return self.geometry
 
     def contains(self, phi_left_deg: float, phi_right_deg: float, margin_deg: float = 0.0) -> bool:
         """Whether the configuration lies inside the region, at least ``margin_deg`` from its boundary."""
@@ -372,11 +371,8 @@ def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int]
             run = 0.0
     samples.append(n)  # wraps to chord 0
     for a, b in zip(samples[:-1], samples[1:]):
-        lo, hi = a, b % n if b == n else b
-        first, last = outcome(a), outcome(hi)
-        end = b if b < n else n
-        # fill a..end-1: binary search for changes when the ends differ
-        stack = [(a, end)]
+        # chords strictly between two samples: binary search for changes where the ends differ
+        stack = [(a, b)]  # b == n stands for chord 0 (the ring wraps)
         while stack:
             i, j = stack.pop()
             oi = outcome(i)
@@ -390,7 +386,6 @@ def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int]
             mid = (i + j) // 2
             outcome(mid)
             stack.extend([(i, mid), (mid, j)])
-        del first, last, lo
     return [outcome(k) for k in range(n)]
 
 

@@ -150,12 +150,9 @@ def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict
     if len(flush) == 2:
         kind, label = "both", formation
         identities = frozenset(_side(p, edges[p], 0) for p in PALMS)
-    elif len(flush) == 1:
+    else:  # every frictionless minimum is a kink at a flush edge (see minima)
         kind = "edge_left" if flush[0] == "L" else "edge_right"
         label = _side(flush[0], edges[flush[0]], 0)
-        identities = frozenset({label})
-    else:
-        kind, label = "vertex_vertex", formation
         identities = frozenset({label})
     slack = 1e-9 * curve.part.diameter  # a vertex exactly at the hinge is on both palms
     on_palms = all(-slack <= c.distance <= device.palm_length + slack for c in contacts)
