@@ -374,6 +374,7 @@ class ResultsWriter:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         self._fd: int | None = None
+        self._start = 0
         self.written = 0
 
     def __enter__(self) -> ResultsWriter:
@@ -391,6 +392,7 @@ class ResultsWriter:
         self._fd = fd
         try:
             self._repair_tail()
+            self._start = os.fstat(fd).st_size  # this writer's lines follow here (the file is locked)
         except BaseException:
             self.close()
             raise
@@ -423,6 +425,19 @@ class ResultsWriter:
         self._write_all(line.encode("utf-8"))
         os.fsync(self._fd)
         self.written += 1
+
+    def lines_on_disk(self) -> int:
+        """The whole lines this writer has put in the file, counted in the file itself.
+
+        Exact where :attr:`written` may lag: a Ctrl-C that lands after a line's write but before
+        its bookkeeping (during the ``fsync``, say) leaves that line on disk and uncounted.
+        """
+        try:
+            with self.path.open("rb") as f:
+                f.seek(self._start)
+                return f.read().count(b"\n")
+        except OSError:
+            return self.written
 
     def close(self) -> None:
         if self._fd is not None:
@@ -593,7 +608,7 @@ def run_batch(folder: str | os.PathLike[str], out: str | os.PathLike[str], setti
                         bar.update()
             except KeyboardInterrupt:
                 runner.close()  # terminate the pool or cancel the cluster's futures now
-                done_now = writer.written  # counted once on disk, even if the interrupt came just after
+                done_now = writer.lines_on_disk()  # also a line whose write the interrupt cut from its count
                 say(f"interrupted: {done_now} new result line(s) written to {out_path}, "
                     f"{len(todo) - done_now} part(s) left; run the same command again to resume")
                 raise

@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import logging
+import os
 import signal
 import subprocess
 import sys
@@ -35,7 +36,7 @@ TRI = {"format": "palmopt-part/1", "name": "tri", "vertices": [[0, 0], [0.06, 0]
 FAST = BatchSettings(mu_max=0.0, calibration_deg=1.0)
 
 RUNNER = textwrap.dedent('''
-    import json, sys, time
+    import json, os, pathlib, signal, sys, time
     if "--fake-slow" in sys.argv:  # module level: spawned pool workers import this file too
         from palmopt import planner
 
@@ -46,13 +47,23 @@ RUNNER = textwrap.dedent('''
             def to_json(self):
                 return json.dumps({"fake": True})
 
-        def fake(part, **kw):  # quick, except for parts named "slow"
+        def fake(part, **kw):  # instant, except for parts named "slow": they block on the test's gate
             if part.name == "slow":
-                time.sleep(60)
+                gate = pathlib.Path(os.environ["PALMOPT_TEST_GATE"])
+                (gate.parent / "slow-started").touch()
+                deadline = time.monotonic() + 300
+                while gate.exists():
+                    if time.monotonic() > deadline:
+                        raise RuntimeError("the test never interrupted the slow part")
+                    time.sleep(0.01)
             return FakePlan(part.name)
 
         planner.plan = fake
     if __name__ == "__main__":
+        # Ctrl-C as on a terminal, whatever the test runner inherited: a shell script that starts a
+        # job in the background (`... &`) starts it with SIGINT ignored, and Python then installs
+        # no KeyboardInterrupt handler, so the SIGINT of the test would be lost
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         from palmopt import cli
         from palmopt.cli_batch import configure_batch_parser
         if "batch" not in [name for name, _, _ in cli._mounted_commands()]:
@@ -322,24 +333,56 @@ def test_interrupted_batch_keeps_finished_lines_and_the_rerun_does_the_rest(tmp_
     assert report.new == 2 and report.kept == 1 and report.counts() == {"plan": 2, "no plan": 1, "error": 0, "crash": 0}
 
 
-@pytest.mark.xfail(strict=False, reason="in the fresh-clone CI run of 2026-12-13 the interrupted batch exited 0 "
-                   "(the SIGINT arrived after it finished); passes alone and in /work/main; under investigation")
+def test_ctrl_c_between_a_line_and_its_count_still_counts_the_line(tmp_path, fake_planner, monkeypatch):
+    """A SIGINT that lands while a line is being fsynced: the line is whole on disk and the
+    interrupt note counts it (the note counted the writer's bookkeeping and said 0 before)."""
+    folder, out = _catalog(tmp_path), tmp_path / "r.jsonl"
+    fsync = os.fsync
+
+    def fsync_then_ctrl_c(fd):
+        fsync(fd)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(batch.os, "fsync", fsync_then_ctrl_c)
+    notes: list[str] = []
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(folder, out, FAST, note=notes.append)
+    monkeypatch.setattr(batch.os, "fsync", fsync)
+    assert [r["file"] for r in _lines(out)] == ["a.json"]
+    assert any("interrupted: 1 new result line(s)" in n and "2 part(s) left" in n for n in notes), notes
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_ctrl_c_on_the_command_line_keeps_every_finished_line(tmp_path, fake_planner, cli_main, capsys, workers):
+    """SIGINT while the 'slow' part blocks on a gate file that this test holds: the interrupt
+    lands at a known point (the other parts' lines on disk, the slow part started), never after the
+    batch has finished, however loaded the machine is."""
     folder = _write(tmp_path / "parts", {"a.json": _part("a"), "b.json": _part("slow"), "c.json": _part("c", 1.3)})
     out = tmp_path / "r.jsonl"
     runner = tmp_path / "runner.py"
     runner.write_text(RUNNER, encoding="utf-8")
+    gate = tmp_path / "gate" / "hold"
+    gate.parent.mkdir()
+    gate.touch()
+    started = gate.parent / "slow-started"
     proc = subprocess.Popen([sys.executable, str(runner), "--fake-slow", "batch", str(folder), "--out", str(out),
-                             "--workers", str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # in this process b's planner sleeps; the pool's second worker does c meanwhile
-    finished, left = (["a.json"], ["slow", "c"]) if workers == 1 else (["a.json", "c.json"], ["slow"])
-    deadline = time.monotonic() + 60
-    while not (out.exists() and out.read_bytes().count(b"\n") >= len(finished)) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)  # well inside the slow part
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=180)  # the pool's workers are terminated, not waited for
+                             "--workers", str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PALMOPT_TEST_GATE": str(gate)})
+    try:
+        # one process: a, then the slow part blocks; two: one worker blocks on it, the other does a and c
+        finished, left = (["a.json"], ["slow", "c"]) if workers == 1 else (["a.json", "c.json"], ["slow"])
+        deadline = time.monotonic() + 180
+        while not (started.exists() and out.exists() and out.read_bytes().count(b"\n") >= len(finished)):
+            assert proc.poll() is None, f"the batch ended before the interrupt: {proc.communicate()}"
+            assert time.monotonic() < deadline, "the slow part did not start within 180 s"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=180)  # the pool's workers are terminated, not waited for
+    finally:
+        gate.unlink(missing_ok=True)  # releases a blocked part if anything above failed
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 130, stderr
     assert f"interrupted: {len(finished)} new result line(s) written" in stderr and "palmopt: interrupted" in stderr
     assert "Traceback" not in stderr
