@@ -41,7 +41,7 @@ from .continuation import follow
 from .friction_held import HeldConfiguration, friction_held
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
-from .errors import NoPlanError, PlanningError
+from .errors import NoPlanError, PalmoptError, PlanningError
 from .part import Part
 from .regions import Region, regions
 from .states import State, stable_states
@@ -52,7 +52,21 @@ DEFAULT_GRID_STEP_DEG = 10.0
 DEFAULT_SPEED_DEG_S = 10.0
 MAX_MOVES = 8
 MAX_LEVEL_NODES = 3000
-MIN_START_PALM_DEG = 10.0  # a dropped part slides promptly into two-palm contact (a 1.4-degree palm failed drops in simulation)
+#: Both palms at least this steep at the start and at every waypoint. On a flatter palm a part dropped
+#: in, or arriving from a move, slides for long without friction: at mu = 0 a simulated part on a
+#: 1.41-degree palm was still sliding after a 6 s pause in 35 of 200 kite trials, and drops slid off
+#: (docs/experiments.md before the rule, benchmarks/experiments.py); the quasistatic model assumes it
+#: has settled.
+MIN_PALM_DEG = 10.0
+#: The steeper palm at least this steep at the start and at every waypoint: where both palms are
+#: shallow a frictionless part slides to and fro along them (benchmarks/results/settling_map.md:
+#: kicked with 0.02 m g d at mu = 0, every example part came to rest within 6 s wherever one palm
+#: was at least 30 degrees steep; with both palms at 10-20 degrees up to 75 % of runs did not).
+MIN_STEEPER_PALM_DEG = 30.0
+#: A part dropped in at an unknown start must be caught well inside the palms: the disc of the
+#: part's diameter, touching both palms, reaches at most this fraction of the palm length from the
+#: hinge. (In an 11-degree V the kite's drops fell off the palm ends or jammed in simulation.)
+DROP_CATCH_FRACTION = 0.5
 MAX_FRICTION_STARTS = 16  # with friction: the start configurations with the fewest states and held configurations
 MAX_CERTIFICATION_ROUNDS = 80
 
@@ -306,14 +320,23 @@ def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> floa
     return abs(float(tangent[0] * direction[1] - tangent[1] * direction[0]))
 
 
-def candidate_waypoints(device: Device, calibration: float, step: float) -> list[tuple[float, float]]:
-    """Grid waypoints (and the extremes) at least calibration x sqrt 2 inside the joint limits.
+def candidate_waypoints(device: Device, calibration: float, step: float,
+                        min_palm_deg: float | None = None, min_steeper_deg: float | None = None) -> list[tuple[float, float]]:
+    """Grid waypoints (and the extremes) at least calibration x sqrt 2 inside the joint limits,
+    with both palms at least ``min_palm_deg`` steep.
 
-    Palms flatter than atan(mu_max) are allowed at waypoints: a state at rest there is a
-    frictionless equilibrium; what friction may do on a flat palm matters only where the part
-    moves, and :mod:`palmopt.certify` requires both palms to be steeper there.
+    Palms flatter than atan(mu_max) but steeper than ``min_palm_deg`` are allowed at waypoints: a
+    state at rest there is a frictionless equilibrium; what friction may do on a flat palm matters
+    only where the part moves, and :mod:`palmopt.certify` requires both palms to be steeper there.
+
+    >>> from palmopt.device import Device
+    >>> grid = candidate_waypoints(Device(), 1.0, 10.0)
+    >>> min(min(q) for q in grid), max(max(q) for q in grid), len(grid)
+    (10.0, 88.585786, 77)
     """
     edge = calibration * math.sqrt(2.0)
+    floor = MIN_PALM_DEG if min_palm_deg is None else min_palm_deg
+    steeper = MIN_STEEPER_PALM_DEG if min_steeper_deg is None else min_steeper_deg
     (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
 
     def axis(lo: float, hi: float) -> list[float]:
@@ -325,7 +348,8 @@ def candidate_waypoints(device: Device, calibration: float, step: float) -> list
     out = []
     for x in xs:
         for y in ys:
-            if device.contains(float(x), float(y)) and edge < 180.0 - x - y < 180.0 - edge:
+            if (min(x, y) >= floor and max(x, y) >= steeper and device.contains(float(x), float(y))
+                    and edge < 180.0 - x - y < 180.0 - edge):
                 out.append((float(x), float(y)))
     return out
 
@@ -343,7 +367,8 @@ def _forcing_waypoints(part: Part, device: Device, mu: float, region_map: dict[s
         cert = data.get("certificate")
         if data.get("usable") and cert and cert.get("end_deg"):
             q = (round(cert["end_deg"][0], 3), round(cert["end_deg"][1], 3))
-            if device.contains(q[0] - edge, q[1] - edge) and device.contains(q[0] + edge, q[1] + edge) and q not in grid:
+            if (min(q) >= MIN_PALM_DEG and max(q) >= MIN_STEEPER_PALM_DEG and device.contains(q[0] - edge, q[1] - edge) and device.contains(q[0] + edge, q[1] + edge)
+                    and q not in grid):
                 extra.append(q)
     return sorted(set(extra))
 
@@ -359,11 +384,37 @@ def checked_request(part: Part, mu_max: float | None, calibration_deg: float) ->
     return float(mu)
 
 
+def min_start_palm_deg(mu_max: float, calibration_deg: float) -> float:
+    """The least slope of both palms at a start configuration, degrees: MIN_PALM_DEG, and steeper
+    than atan(mu_max) + calibration so that no friction holds a dropped part on one palm.
+
+    >>> min_start_palm_deg(0.0, 1.0), round(min_start_palm_deg(0.3, 1.0), 3)
+    (10.0, 17.699)
+    """
+    return max(MIN_PALM_DEG, math.degrees(math.atan(mu_max)) + calibration_deg)
+
+
+def drop_reach(part: Part, device: Device, q: tuple[float, float]) -> float:
+    """How far from the hinge a part dropped in at configuration ``q`` may rest, as a fraction of
+    the palm length: the far side of the disc of the part's diameter touching both palms.
+
+    An unknown start needs at most :data:`DROP_CATCH_FRACTION`.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> round(drop_reach(default_part(), Device(), (45.0, 45.0)), 3), round(drop_reach(default_part(), Device(), (85.0, 85.0)), 3)
+    (0.254, 1.315)
+    """
+    opening = math.radians(180.0 - q[0] - q[1])
+    r = 0.5 * part.diameter
+    return (r / math.sin(0.5 * opening) + r) / device.palm_length if opening > 0 else math.inf
+
+
 def _robust_start(search: _Search, part: Part, device: Device, q: tuple[float, float]) -> list[State]:
     """The states at a start configuration if every one lies calibration x sqrt 2 inside its region
-    and both palms are steeper than atan(mu_max) + calibration and than MIN_START_PALM_DEG (a part
-    dropped in slides promptly into contact with both palms); else []."""
-    if min(q) < max(MIN_START_PALM_DEG, math.degrees(math.atan(search.mu_max)) + search.calibration):
+    and both palms are steeper than :func:`min_start_palm_deg` (a part dropped in slides promptly
+    into contact with both palms); else []."""
+    if min(q) < min_start_palm_deg(search.mu_max, search.calibration):
         return []
     states = stable_states(part, device, device.configuration(*q))
     return states if states and all(search.depth(s.label, q) >= search.calibration * math.sqrt(2.0) for s in states) else []
@@ -452,18 +503,31 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
         waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints)
     search.waypoint_count = len(waypoints)
     if not waypoints:
-        raise NoPlanError(f"no candidate waypoint: the joint limits leave no room for calibration_deg = {calibration_deg:g}")
+        raise NoPlanError(f"no candidate waypoint: the joint limits leave no room for calibration_deg = {calibration_deg:g} "
+                          f"with both palms at least {MIN_PALM_DEG:g} and one at least {MIN_STEEPER_PALM_DEG:g} degrees steep")
     if start_deg is None:
         # the start configuration is part of the plan: every candidate where the part can be dropped in
         home = (45.0, 45.0)
         options = [home] + sorted((q for q in waypoints if q != home), key=lambda q: (abs(q[0] - 45) + abs(q[1] - 45), q))
-        candidates = [(q, _robust_start(search, part, device, q)) for q in options if device.contains(*q)]
+        catches = (lambda q: True) if start is not None else (lambda q: drop_reach(part, device, q) <= DROP_CATCH_FRACTION)
+        candidates = [(q, _robust_start(search, part, device, q)) for q in options if device.contains(*q) and catches(q)]
         starts = [(q, states) for q, states in candidates if states]
         if not starts:
             raise NoPlanError("no start configuration where every state lies calibration_deg inside its region")
     else:
         q0 = (float(start_deg[0]), float(start_deg[1]))
         device.configuration(*q0)
+        floor = min_start_palm_deg(mu, calibration_deg)
+        if min(q0) < floor:
+            raise PlanningError(f"start configuration {q0} has a palm flatter than {floor:.3g} degrees (the least start slope "
+                                f"at mu_max {mu:g}, calibration {calibration_deg:g}); choose steeper palms")
+        if max(q0) < MIN_STEEPER_PALM_DEG:
+            raise PlanningError(f"start configuration {q0} has no palm at least {MIN_STEEPER_PALM_DEG:g} degrees steep: "
+                                f"a part without friction slides to and fro between two shallow palms; choose a steeper one")
+        if start is None and drop_reach(part, device, q0) > DROP_CATCH_FRACTION:
+            raise PlanningError(f"start configuration {q0} is too narrow a V for a part dropped in: it may rest "
+                                f"{drop_reach(part, device, q0):.2f} palm lengths from the hinge (at most {DROP_CATCH_FRACTION:g}); "
+                                f"open the palms or give the start state")
         states = _robust_start(search, part, device, q0)
         if not states:
             bad = [s.label for s in stable_states(part, device, device.configuration(*q0)) if search.depth(s.label, q0) < calibration_deg * math.sqrt(2.0)]
@@ -507,7 +571,8 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
         if held and search.known_held_move(held, q0, path[0]) is _UNCHECKED:
             search.held_move(held, q0, path[0])  # now known: the next search uses what it found
             continue
-        if _certify_moves(search, q0, path, moves, held):
+        start_states = next(states for q, states in ctx.starts if q == q0)
+        if _certify_moves(search, q0, path, moves, held) and _quasistatic_agrees(search, start_states, q0, path):
             break
     else:
         raise NoPlanError(_why_not(search, beliefs, goal) + f"; {MAX_CERTIFICATION_ROUNDS} candidate plans had uncertified transitions")
@@ -649,6 +714,36 @@ def _certify_moves(search: _Search, q0, path, moves, held: tuple[HeldConfigurati
             search.uncertified_first[(q0, path[0])] = why
             ok = False
     return ok
+
+
+def _quasistatic_agrees(search: _Search, start_states: list[State], q0: tuple[float, float],
+                        path: list[tuple[float, float]]) -> bool:
+    """Follow every frictionless start state along a candidate plan with :func:`follow` (the
+    potential itself, not the region map), move by move, nominally and shifted by the corners of
+    the calibration box; blacklist the first move where it ends elsewhere than the region map's
+    walk says. True if every move agrees (then :func:`verify_quasistatic` passes too)."""
+    d = search.calibration
+    shifts = [(0.0, 0.0)] + ([(sl * d, sr * d) for sl in (-1, 1) for sr in (-1, 1)] if d > 0 else [])
+    device = search.device
+    for s in start_states:
+        label: str | None = s.label
+        for a, b in zip([q0] + path[:-1], path):
+            planned = search.carry(label, a, b)[0]  # type: ignore[arg-type]
+            for dl, dr in shifts:
+                try:
+                    run = follow(search.part, device, label, [device.configuration(a[0] + dl, a[1] + dr),  # type: ignore[arg-type]
+                                                              device.configuration(b[0] + dl, b[1] + dr)])
+                    got = run.final.label if run.outcome == "resting" and run.final else run.outcome
+                    agrees = run.outcome == "resting" and run.final is not None and planned in run.final.identities
+                except PalmoptError as exc:
+                    got, agrees = str(exc), False
+                if not agrees:
+                    search.uncertified[(label, a, b)] = (f"the quasistatic re-run shifted by ({dl:+g}, {dr:+g}) ends in {got}, "  # type: ignore[index]
+                                                         f"the region map says {planned}")
+                    search.cache.pop((label, a, b), None)  # type: ignore[arg-type]
+                    return False
+            label = planned
+    return True
 
 
 def _certificate(search: _Search, from_label: str, to_label: str, at, until) -> TransitionCertificate:
