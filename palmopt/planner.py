@@ -464,7 +464,7 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
 
         from palmopt.parts import default_part
         p = plan(default_part(), mu_max=0.0, calibration_deg=1.0)
-        p.goal, p.waypoints        # 'R:4-0', [(10.0, 20.0), (60.0, 60.0), (20.0, 10.0)]
+        p.goal, p.waypoints        # 'L:1-2', [(30.0, 10.0), (50.0, 70.0), (30.0, 10.0), (10.0, 30.0)]
     """
     device = device or Device()
     mu = checked_request(part, mu_max, calibration_deg)
