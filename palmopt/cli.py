@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from .device import HOME_DEG, Device
 from .errors import DeviceError, NoPlanError, PalmoptError, PlanningError
@@ -17,6 +18,9 @@ from .part import Part
 from .part_io import load_part
 from .parts import default_part
 from .states import State, stable_states
+
+if TYPE_CHECKING:
+    from .regions import BoundaryPiece, Region
 
 EXIT_USAGE = 2
 EXIT_NO_PLAN = 3
@@ -134,16 +138,89 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Boundary pieces shorter than this (degrees) are left out of the printed regions table (not the data).
+SHORTEST_PRINTED_PIECE_DEG = 1e-6
+
+
+def _deg_length(x: float) -> str:
+    """A boundary length for the table: 3 decimals, or 2 significant digits below 0.1 deg, so that
+    a short piece never prints as zero."""
+    return f"{x:.3f}" if x >= 0.1 else f"{x:.2g}"
+
+
+def _deg_area(a: float) -> str:
+    return f"{a:.1f}" if a >= 0.1 else f"{a:.2g}"
+
+
+def _point_pair(a: Sequence[float], b: Sequence[float], length: float) -> tuple[str, str]:
+    """The ends of a piece: 2 decimals, more for a short piece (one digit below its length), and
+    more still (up to 7) until the two ends read differently."""
+    fine = 2 if length >= 0.1 else min(7, max(2, math.ceil(-math.log10(max(length, 1e-7))) + 1))
+    for digits in range(fine, 8):
+        pa, pb = (f"({x:.{digits}f}, {y:.{digits}f})" for x, y in (a, b))
+        if pa != pb:
+            break
+    return pa, pb
+
+
+def _piece_row(piece: "BoundaryPiece", indent: str) -> str:
+    line = piece.line
+    if line.is_ring:  # the whole ring has one outcome: say where the loop is, not twice the same point
+        c = line.centroid if line.length > 0 else line.interpolate(0)
+        where = f"loop around ({c.x:.2f}, {c.y:.2f})"
+    else:
+        pa, pb = _point_pair(line.coords[0], line.coords[-1], line.length)
+        where = f"from {pa} to {pb}"
+    return f"{indent}{piece.outcome:<16} {_deg_length(line.length):>8} deg  {where}"
+
+
+def _regions_table(region_map: "dict[str, Region]") -> str:
+    """The ``palmopt regions`` table: per region its area and boundary pieces, the pieces grouped
+    by polygon part and ring (outer boundary, holes) when the region has more than one ring.
+
+    A piece whose ring has a single outcome is printed as a loop around the ring's centre; pieces
+    shorter than ``SHORTEST_PRINTED_PIECE_DEG`` are left out and counted.
+    """
+    import shapely
+
+    lines: list[str] = []
+    for label, r in region_map.items():
+        polygons = sorted(shapely.get_parts(r.geometry), key=lambda g: -g.area)
+        rings = [[poly.exterior, *poly.interiors] for poly in polygons]
+        flat = [ring for poly_rings in rings for ring in poly_rings]
+        # each piece runs along one ring (the pieces are cut ring by ring): the nearest to its middle
+        owner: list[list["BoundaryPiece"]] = [[] for _ in flat]
+        for piece in r.pieces:
+            mid = piece.line.interpolate(0.5, normalized=True)
+            owner[min(range(len(flat)), key=lambda k: flat[k].distance(mid))].append(piece)
+        total = sum(p.line.length for p in r.pieces)
+        parts = f", {len(polygons)} parts" if len(polygons) > 1 else ""
+        lines.append(f"{label}: area {r.geometry.area:.1f} deg^2{parts}, {len(r.pieces)} boundary piece(s), "
+                     f"{_deg_length(total)} deg")
+        short = [p for p in r.pieces if p.line.length < SHORTEST_PRINTED_PIECE_DEG]
+        nested = len(flat) > 1
+        k = 0
+        for n, poly_rings in enumerate(rings, 1):
+            if len(polygons) > 1:
+                holes = len(poly_rings) - 1
+                lines.append(f"  part {n}: area {_deg_area(polygons[n - 1].area)} deg^2" + (f", {holes} hole(s)" if holes else ""))
+            for h in range(len(poly_rings)):
+                shown = [p for p in owner[k] if p.line.length >= SHORTEST_PRINTED_PIECE_DEG]
+                k += 1
+                if nested:
+                    lines.append(f"    {'outer boundary' if h == 0 else f'hole {h}'}")
+                lines += [_piece_row(p, "      " if nested else "    ") for p in shown]
+        if short:
+            lines.append(f"    ({len(short)} piece(s) shorter than {SHORTEST_PRINTED_PIECE_DEG:g} deg not shown, "
+                         f"{sum(p.line.length for p in short):.2g} deg in all)")
+    return "\n".join(lines)
+
+
 def _cmd_regions(args: argparse.Namespace) -> int:
     from .regions import regions
 
     part = _part(args.part)
-    region_map = regions(part, _device(args))
-    for label, r in region_map.items():
-        print(f"{label}: area {r.geometry.area:.1f} deg^2, {len(r.pieces)} boundary piece(s)")
-        for piece in r.pieces:
-            a, b = piece.line.coords[0], piece.line.coords[-1]
-            print(f"    {piece.outcome:<16} {piece.line.length:7.2f} deg  from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f})")
+    print(_regions_table(regions(part, _device(args))))
     return 0
 
 
