@@ -30,7 +30,9 @@ class _OneLineParser(argparse.ArgumentParser):
     """argparse that reports a usage mistake in one line."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"palmopt: error: {message} (see 'palmopt {self.prog.split()[-1]} --help')\n")
+        words = self.prog.split()
+        command = f"palmopt {words[-1]}" if len(words) > 1 else "palmopt"
+        self.exit(EXIT_USAGE, f"palmopt: error: {message} (see '{command} --help')\n")
 
 
 def _part(path: str | None) -> Part:
@@ -56,6 +58,23 @@ def _add_robustness_options(parser: argparse.ArgumentParser) -> None:
 def _add_device_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--joint-limits", type=float, nargs=2, metavar=("LO", "HI"),
                         help="joint limits of both palms, degrees (default 0 90)")
+
+
+def _add_start_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--start-deg", type=float, nargs=2, metavar=("PHI_L", "PHI_R"),
+                        help="start configuration, degrees (default: chosen by the planner)")
+
+
+def _start_deg(args: argparse.Namespace, device: Device) -> tuple[float, float] | None:
+    """The --start-deg configuration, checked against the device before any planning work."""
+    if getattr(args, "start_deg", None) is None:
+        return None
+    left, right = args.start_deg
+    try:
+        device.configuration(left, right)
+    except DeviceError as exc:
+        raise DeviceError(f"--start-deg {left:g} {right:g}: {exc}") from None
+    return (left, right)
 
 
 def _states_table(part: Part, states: list[State], phi: tuple[float, float]) -> str:
@@ -99,8 +118,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .planner import plan
 
     part = _part(args.part)
+    device = _device(args)
     p = plan(part, goal=args.goal, start=args.start, mu_max=args.mu_max, calibration_deg=args.calibration_deg,
-             device=_device(args))
+             device=device, start_deg=_start_deg(args, device))
     out = args.json or f"{part.name}.plan.json"
     save_plan(p, out)
     print(f"{part.name}: plan to {p.goal} from {'start state ' + args.start if args.start else 'an unknown start'} "
@@ -133,7 +153,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from .analyze import analyze
 
-    report = analyze(_part(args.part), mu_max=args.mu_max, calibration_deg=args.calibration_deg, device=_device(args))
+    device = _device(args)
+    report = analyze(_part(args.part), mu_max=args.mu_max, calibration_deg=args.calibration_deg, device=device,
+                     start_deg=_start_deg(args, device))
     print(json.dumps(report.to_dict(), indent=2) if args.json else report.table())
     return 0
 
@@ -239,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     planp.add_argument("part", nargs="?", metavar="PART.json", help="part file (default: the built-in house)")
     planp.add_argument("--goal", metavar="LABEL", help="goal state (default: the first the search reaches)")
     planp.add_argument("--start", metavar="LABEL", help="known start state (default: unknown)")
+    _add_start_option(planp)
     _add_robustness_options(planp)
     planp.add_argument("--json", metavar="PLAN.json", help="where to write the plan (default: NAME.plan.json)")
     _add_device_options(planp)
@@ -246,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyzep = sub.add_parser("analyze", help="which states a robust sensorless plan can reach from an unknown start, and why not")
     analyzep.add_argument("part", nargs="?", metavar="PART.json", help="part file (default: the built-in house)")
     _add_robustness_options(analyzep)
+    _add_start_option(analyzep)
     analyzep.add_argument("--json", action="store_true", help="print JSON instead of a table")
     _add_device_options(analyzep)
     analyzep.set_defaults(run=_cmd_analyze)

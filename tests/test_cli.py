@@ -120,3 +120,36 @@ def test_joint_limits_on_the_command_line(capsys):
     code, _, err = _run(capsys, "states", "--joint-limits", "0", "200")
     assert code == 2 and err == ("palmopt: error: --joint-limits 0 200: joint limits must satisfy "
                                  "0 <= low < high < 180 deg, got [0, 200]\n")
+
+
+def test_plan_start_deg_is_the_start_of_the_plan_file(capsys, tmp_path):
+    out = tmp_path / "house.plan.json"
+    code, text, err = _run(capsys, "plan", "--start", "L:0-1", "--goal", "R:2-3", "--mu-max", "0",
+                           "--start-deg", "45", "50", "--json", str(out))
+    assert code == 0, err
+    start = json.loads(out.read_text())["start"]
+    assert (start["phi_left_deg"], start["phi_right_deg"]) == (45.0, 50.0)
+    assert [s["label"] for s in start["states"]] == ["L:0-1"] and start["known"] is True
+    assert "from start state L:0-1 at (45, 50) deg" in text
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["plan", "--start-deg", "45"], "palmopt: error: argument --start-deg: expected 2 arguments (see 'palmopt plan --help')"),
+    (["plan", "--start-deg", "45", "abc"], "palmopt: error: argument --start-deg: invalid float value: 'abc'"),
+    (["plan", "--start-deg", "95", "50"],
+     "palmopt: error: --start-deg 95 50: phi_left 95 deg is outside the left palm's joint limits [0, 90] deg"),
+    (["plan", "--start-deg", "45", "nan"], "palmopt: error: --start-deg 45 nan: phi_right must be a finite number of degrees, got nan"),
+    (["analyze", "--joint-limits", "0", "60", "--start-deg", "30", "70"],
+     "palmopt: error: --start-deg 30 70: phi_right 70 deg is outside the right palm's joint limits [0, 60] deg"),
+    (["analyze", "--start-deg", "90", "90"],
+     "palmopt: error: --start-deg 90 90: the opening 180 - phi_left - phi_right must be positive, got 0 deg"),
+])
+def test_a_bad_start_deg_is_one_line_naming_the_value(capsys, argv, message):
+    code, out, err = _run(capsys, *argv)
+    assert (code, out) == (2, "")
+    assert err.startswith(message) and err.count("\n") == 1
+
+
+def test_an_unknown_top_level_argument_points_to_palmopt_help(capsys):
+    code, _, err = _run(capsys, "states", "--bogus")  # the top-level parser reports it (it said 'palmopt palmopt')
+    assert code == 2 and err == "palmopt: error: unrecognized arguments: --bogus (see 'palmopt --help')\n"
