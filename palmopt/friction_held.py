@@ -33,6 +33,9 @@ from .states import stable_states
 
 SAMPLES_PER_PIECE = 64
 BISECTION_STEPS = 40
+#: How close (degrees) a held wedge's orientation interval may come to a state's before
+#: :func:`held_beside` reports it.
+BESIDE_TOL_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,38 @@ def friction_held(part: Part, device: Device, config: Configuration, mu_max: flo
                 kind = "edge_left" if palm == "L" else "edge_right"
                 out.append(_record(part, config, curve, label, kind, bp.theta, bp.theta, device))
     return [h for h in out if h is not None]
+
+
+def held_beside(part: Part, device: Device, config: Configuration, mu_max: float, label: str,
+                tol_deg: float = BESIDE_TOL_DEG) -> list[str]:
+    """The vertex-vertex wedges friction up to mu_max can hold at orientations reaching the
+    frictionless state ``label``'s at ``config`` (an interval containing it or ending within
+    ``tol_deg`` of it): where one exists the part may stay wedged beside the state instead of
+    turning into it as the palms move.
+
+    An L-bracket plan whose waypoints had the wedge L:2|R:4 beside the expected state failed 129
+    of 200 simulated trials at mu >= 0.1, every one resting in that wedge (benchmarks/experiments.py).
+
+    >>> from palmopt.part import Part
+    >>> bracket = Part.from_vertices([[0, 0], [0.05, 0], [0.05, 0.015], [0.015, 0.015], [0.015, 0.04], [0, 0.04]])
+    >>> q = Device().configuration(30.0, 50.0)
+    >>> held_beside(bracket, Device(), q, 0.3, "L:1-2"), held_beside(bracket, Device(), q, 0.0, "L:1-2")
+    (['L:2|R:4', 'L:1|R:4'], [])
+    """
+    state = next((s for s in stable_states(part, device, config) if label in s.identities), None)
+    if state is None or mu_max <= 0:
+        return []
+    theta = state.theta_deg
+    out = []
+    for h in friction_held(part, device, config, mu_max):
+        if h.kind != "vertex_vertex":
+            continue
+        lo, hi = h.theta_range_deg
+        inside = wrap_signed(math.radians(theta - lo)) >= 0 and wrap_signed(math.radians(hi - theta)) >= 0
+        gap = min(abs(math.degrees(wrap_signed(math.radians(theta - lo)))), abs(math.degrees(wrap_signed(math.radians(theta - hi)))))
+        if inside or gap <= tol_deg:
+            out.append(h.label)
+    return out
 
 
 def _edge(part, config, supports, mu, inside: float, outside: float) -> float:

@@ -38,7 +38,7 @@ import formulations as fm
 
 from .certify import TransitionCertificate, certify_transition, quick_reject
 from .continuation import follow
-from .friction_held import HeldConfiguration, friction_held
+from .friction_held import HeldConfiguration, friction_held, held_beside
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
 from .errors import NoPlanError, PalmoptError, PlanningError
@@ -195,6 +195,7 @@ class _Search:
         self.held_cache: dict[tuple, tuple[frozenset[str] | None, str]] = {}
         self.held_carries: dict[tuple, list[tuple[str, tuple[float, float], tuple[float, float]]]] = {}
         self.uncertified_first: dict[tuple[tuple[float, float], tuple[float, float]], str] = {}
+        self.beside: dict[tuple[str, tuple[float, float]], list[str]] = {}  # held wedges beside a state at a waypoint
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
         self.exhaustive = False
@@ -572,7 +573,8 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
             search.held_move(held, q0, path[0])  # now known: the next search uses what it found
             continue
         start_states = next(states for q, states in ctx.starts if q == q0)
-        if _certify_moves(search, q0, path, moves, held) and _quasistatic_agrees(search, start_states, q0, path):
+        if (_certify_moves(search, q0, path, moves, held) and _no_wedge_beside(search, q0, path, moves)
+                and _quasistatic_agrees(search, start_states, q0, path)):
             break
     else:
         raise NoPlanError(_why_not(search, beliefs, goal) + f"; {MAX_CERTIFICATION_ROUNDS} candidate plans had uncertified transitions")
@@ -713,6 +715,26 @@ def _certify_moves(search: _Search, q0, path, moves, held: tuple[HeldConfigurati
         if why:
             search.uncertified_first[(q0, path[0])] = why
             ok = False
+    return ok
+
+
+def _no_wedge_beside(search: _Search, q0: tuple[float, float], path: list[tuple[float, float]], moves: list[_Move]) -> bool:
+    """With friction, no waypoint of a candidate plan may have a friction-held wedge beside a state
+    the plan expects there (:func:`palmopt.friction_held.held_beside`): the part could stay wedged
+    instead of turning into the state. Blacklist the moves into such a waypoint; True if none."""
+    if search.mu_max <= 0:
+        return True
+    ok = True
+    for a, b, mv in zip([q0] + path[:-1], path, moves):
+        for label, final in mv.final.items():
+            key = (final, b)
+            if key not in search.beside:
+                search.beside[key] = held_beside(search.part, search.device, search.device.configuration(*b), search.mu_max, final)
+            if search.beside[key]:
+                search.uncertified[(label, a, b)] = (f"friction may hold the part wedged ({', '.join(search.beside[key])}) "
+                                                     f"beside {final} at {b}")
+                search.cache.pop((label, a, b), None)
+                ok = False
     return ok
 
 

@@ -62,3 +62,19 @@ def test_an_unknown_start_in_a_narrow_v_is_refused_but_a_known_one_is_not():
     # a known start state was placed there, not dropped: the empty plan, already in the goal
     p = plan(part, mu_max=0.0, start="L:1-2", start_deg=(80.0, 80.0), region_map=region_map)
     assert p.waypoints == [] and p.goal == "L:1-2" and drop_reach(part, DEVICE, (80.0, 80.0)) > DROP_CATCH_FRACTION
+
+
+def test_a_waypoint_with_a_friction_held_wedge_beside_the_expected_state_is_not_used():
+    # the L-bracket's plan R:4-5 -> R:2-4 from (45, 50) via (30, 50) failed 129 of 200 simulated trials
+    # at mu >= 0.1, resting in the wedge L:2|R:4 beside the expected L:1-2 (benchmarks/experiments.py)
+    from palmopt.errors import NoPlanError
+    from palmopt.friction_held import held_beside
+    from palmopt.part_io import load_part
+    from pathlib import Path
+
+    part = load_part(Path(__file__).resolve().parent.parent / "examples" / "parts" / "l-bracket.json")
+    assert "L:2|R:4" in held_beside(part, DEVICE, DEVICE.configuration(30.0, 50.0), 0.3, "L:1-2")
+    with pytest.raises(NoPlanError, match=r"no robust plan brings the start states R:4-5 at \(45, 50\) to goal R:2-4"):
+        plan(part, goal="R:2-4", start="R:4-5", mu_max=0.3, start_deg=(45.0, 50.0))
+    # the same request without friction has no wedges to fear
+    assert held_beside(part, DEVICE, DEVICE.configuration(30.0, 50.0), 0.0, "L:1-2") == []
