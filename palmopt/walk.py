@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal, Sequence
@@ -111,27 +112,46 @@ def _orientation(p1x: float, p1y: float, p2x: float, p2y: float, qx: float, qy: 
     return (exact > 0) - (exact < 0)
 
 
+def _homogeneous(x1: float, y1: float, x2: float, y2: float) -> tuple[int, int, int, int]:
+    """The line through two points in exact homogeneous coordinates: integers (lx, ly, lw, k) with
+    lx = (y1 - y2) 2^k, ly = (x2 - x1) 2^k, lw = (x1 y2 - x2 y1) 2^2k (every double is an integer
+    times a power of two)."""
+    ratios = [v.as_integer_ratio() for v in (x1, y1, x2, y2)]
+    k = max(den.bit_length() for _, den in ratios) - 1
+    a, b, c, d = [num << (k - den.bit_length() + 1) for num, den in ratios]
+    return b - d, c - a, a * d - c * b, k
+
+
+def _meet(p: tuple[int, int, int, int], q: tuple[int, int, int, int]) -> tuple[float, float] | None:
+    """Where two lines from :func:`_homogeneous` meet, correctly rounded to doubles; None if parallel."""
+    px, py, pw, kp = p
+    qx, qy, qw, kq = q
+    if kp < kq:
+        s = kq - kp
+        px, py, pw, kp = px << s, py << s, pw << (2 * s), kq
+    elif kq < kp:
+        s = kp - kq
+        qx, qy, qw = qx << s, qy << s, qw << (2 * s)
+    w = px * qy - qx * py
+    if w == 0:
+        return None
+    scale = w << kp
+    return (py * qw - qy * pw) / scale, (qx * pw - px * qw) / scale
+
+
 def _line_intersection(p1x: float, p1y: float, p2x: float, p2y: float,
                        q1x: float, q1y: float, q2x: float, q2y: float) -> tuple[float, float] | None:
     """The intersection of the lines p1 p2 and q1 q2, exact and then rounded to doubles; None if parallel.
 
     GEOS computes it in double-double arithmetic (``CGAlgorithmsDD::intersection``), whose value
-    rounds to these same doubles; here the homogeneous-coordinate formula is evaluated in integers
-    (every double is an integer times a power of two) and divided once, correctly rounded.
+    rounds to these same doubles but where the lines are within about 1e-9 rad of parallel (then
+    the two may differ in the last bit); here the homogeneous-coordinate formula is evaluated in
+    integers and divided once, correctly rounded (Python's int division is).
 
     >>> _line_intersection(0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0)
     (0.5, 0.5)
     """
-    ratios = [v.as_integer_ratio() for v in (p1x, p1y, p2x, p2y, q1x, q1y, q2x, q2y)]
-    shift = max(den.bit_length() for _, den in ratios) - 1
-    a, b, c, d, e, f, g, h = [num << (shift - den.bit_length() + 1) for num, den in ratios]
-    px, py, pw = b - d, c - a, a * d - c * b
-    qx, qy, qw = f - h, g - e, e * h - g * f
-    w = px * qy - qx * py
-    if w == 0:
-        return None
-    scale = w << shift
-    return (py * qw - qy * pw) / scale, (qx * pw - px * qw) / scale
+    return _meet(_homogeneous(p1x, p1y, p2x, p2y), _homogeneous(q1x, q1y, q2x, q2y))
 
 
 def _point_distance(px: float, py: float, qx: float, qy: float) -> float:
@@ -158,7 +178,8 @@ def _point_segment_distance(px: float, py: float, ax: float, ay: float, bx: floa
 
 
 def _in_envelope(p1x: float, p1y: float, p2x: float, p2y: float, qx: float, qy: float) -> bool:
-    return min(p1x, p2x) <= qx <= max(p1x, p2x) and min(p1y, p2y) <= qy <= max(p1y, p2y)
+    """Whether q lies in the bounding box of p1 and p2."""
+    return (p1x <= qx <= p2x or p2x <= qx <= p1x) and (p1y <= qy <= p2y or p2y <= qy <= p1y)
 
 
 def _nearest_endpoint(p1x: float, p1y: float, p2x: float, p2y: float,
@@ -256,6 +277,10 @@ def _measure(start: float, length: float, r: float) -> float:
 
 # --- a region's boundary as arrays ---------------------------------------------------------------
 
+#: A crossing point farther than this from every other chord decides inside/outside by its side of
+#: the chord crossed (the walk looks STEP_PAST_DEG beyond a crossing), degrees.
+_CLEAR_DEG = 4.0 * STEP_PAST_DEG
+
 
 class _Boundary:
     """A region's boundary pieces as arrays of chords, for :func:`walk` (built once per region).
@@ -263,8 +288,9 @@ class _Boundary:
     Vertices of all pieces are stacked in ``xy`` (piece by piece, in each piece's own order, a
     row of NaN after each piece), so chord ``j`` runs from row ``j`` to row ``j + 1`` and the NaN
     rows make the chords between pieces vanish from every comparison. Per chord: its piece, its
-    position in the piece, the piece's length up to it (for the clearance) and the chords within
-    ``_NEIGHBOUR_DEG`` of it (the only ones that can be nearest to a point on it).
+    position in the piece, the piece's length up to it (for the clearance), the chords within
+    ``_NEIGHBOUR_DEG`` of it (the only ones that can be nearest to a point on it), and how far from
+    its ends a crossing must lie for its side of the chord to say whether it is inside the region.
     """
 
     def __init__(self, region: Region) -> None:
@@ -284,16 +310,80 @@ class _Boundary:
         self.piece, self.pos, self.start, self.length = piece, pos, start, length
         finite = self.xy[np.isfinite(self.xy[:, 0])]
         self.scale = float(np.abs(finite).max()) if len(finite) else 1.0
-        self.piece_lengths = [float(v) for v in shapely.length(np.array([p.line for p in region.pieces] + [None], dtype=object)[:-1])]
-        self.piece_rings = [bool(v) for v in shapely.is_ring(np.array([p.line for p in region.pieces] + [None], dtype=object)[:-1])]
+        lines = np.array([p.line for p in region.pieces] + [None], dtype=object)[:-1]
+        self.piece_lengths = [float(v) for v in shapely.length(lines)]
+        self.piece_rings = [bool(v) for v in shapely.is_ring(lines)]
+        self.lines: list[tuple[int, int, int, int] | None] = [None] * len(piece)
         chords = [j for j in range(len(piece)) if piece[j] >= 0]
         self.neighbours: dict[int, list[int]] = {j: [] for j in chords}
+        # a crossing of chord j decides by its side iff its distances from the ends exceed these
+        self.side_from = [math.inf] * len(piece)
+        self.side_to = [math.inf] * len(piece)
         if chords:
-            lines = shapely.linestrings(np.stack([self.xy[chords], self.xy[np.add(chords, 1)]], 1))
-            near = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=_NEIGHBOUR_DEG)
-            for i, k in zip(near[0].tolist(), near[1].tolist()):
-                self.neighbours[chords[i]].append(chords[k])
+            self._neighbourhoods(region, chords)
         self.exact = self._same_chords(region, chords)
+        # per axis, the chords sorted by their low end on it, with their end sums and differences
+        # [A + B, A - B]: a motion meets only chords whose low end lies in a window of that order
+        valid = np.array(chords, dtype=np.intp)
+        ends_a, ends_b = self.xy[valid], self.xy[valid + 1]
+        low, high = np.minimum(ends_a, ends_b), np.maximum(ends_a, ends_b)
+        self.axes: list[tuple[list[float], float, np.ndarray, np.ndarray]] = []
+        for axis in (0, 1):
+            order = np.argsort(low[:, axis], kind="stable")
+            width = float((high[:, axis] - low[:, axis]).max()) if len(valid) else 0.0
+            sums_diffs = np.ascontiguousarray(np.concatenate([ends_a + ends_b, ends_a - ends_b], 1)[order])
+            self.axes.append((low[order, axis].tolist(), width, sums_diffs, valid[order]))
+
+    def _neighbourhoods(self, region: Region, chords: list[int]) -> None:
+        x, y = self.x, self.y
+        ends = np.stack([self.xy[chords], self.xy[np.add(chords, 1)]], 1)
+        lines = shapely.linestrings(ends)
+        near = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=_NEIGHBOUR_DEG)
+        clear = dict.fromkeys(chords, _NEIGHBOUR_DEG)
+        need = {j: [2.0 * STEP_PAST_DEG, 2.0 * STEP_PAST_DEG] for j in chords}  # at an end: how far from it
+        gaps = []
+        for i, n in zip(near[0].tolist(), near[1].tolist()):
+            j, c = chords[i], chords[n]
+            self.neighbours[j].append(c)
+            if c == j:
+                continue
+            shared = False
+            for end, (ex, ey, ox, oy) in enumerate(((x[j], y[j], x[j + 1], y[j + 1]), (x[j + 1], y[j + 1], x[j], y[j]))):
+                for cx, cy, fx, fy in ((x[c], y[c], x[c + 1], y[c + 1]), (x[c + 1], y[c + 1], x[c], y[c])):
+                    if (cx, cy) != (ex, ey):
+                        continue
+                    shared = True
+                    # chord c leaves this end of j: a point of j at distance r from the end is
+                    # r sin(angle) from c (r if the angle is obtuse)
+                    uj, uc = (ox - ex, oy - ey), (fx - cx, fy - cy)
+                    nj, nc = math.hypot(*uj), math.hypot(*uc)
+                    if nj == 0.0 or nc == 0.0:
+                        need[j][end] = math.inf
+                        continue
+                    cos = (uj[0] * uc[0] + uj[1] * uc[1]) / (nj * nc)
+                    sin = abs(uj[0] * uc[1] - uj[1] * uc[0]) / (nj * nc)
+                    factor = 1.0 if cos <= 0.0 else sin
+                    need[j][end] = max(need[j][end], _CLEAR_DEG / factor if factor > 0.0 else math.inf)
+            if not shared:
+                gaps.append((i, n))
+        if gaps:
+            g = np.array(gaps)
+            for (i, n), dist in zip(gaps, shapely.distance(lines[g[:, 0]], lines[g[:, 1]]).tolist()):
+                clear[chords[i]] = min(clear[chords[i]], dist)
+        # check that the region lies on the left of every chord where the test will be used
+        ok = [j for j in chords if clear[j] > _CLEAR_DEG and 0.5 * self.length[j] > max(need[j]) + _CLEAR_DEG]
+        if not ok:
+            return
+        ax, ay = self.xy[ok, 0], self.xy[ok, 1]
+        bx, by = self.xy[np.add(ok, 1), 0], self.xy[np.add(ok, 1), 1]
+        mx, my = 0.5 * (ax + bx), 0.5 * (ay + by)
+        norm = np.hypot(bx - ax, by - ay)
+        nx, ny = -(by - ay) / norm * STEP_PAST_DEG, (bx - ax) / norm * STEP_PAST_DEG
+        left = shapely.contains_xy(region._prepared, mx + nx, my + ny)
+        right = shapely.contains_xy(region._prepared, mx - nx, my - ny)
+        for j, lft, rgt in zip(ok, left.tolist(), right.tolist()):
+            if lft and not rgt:
+                self.side_from[j], self.side_to[j] = need[j][0] + STEP_PAST_DEG, need[j][1] + STEP_PAST_DEG
 
     def _same_chords(self, region: Region, chords: list[int]) -> bool:
         """Whether the pieces' chords are exactly the region geometry's boundary chords (they are
@@ -309,34 +399,85 @@ class _Boundary:
 
         return len(theirs) == len(mine) and bool(np.array_equal(canonical(theirs), canonical(mine)))
 
-    def exit(self, region: Region, a0: float, a1: float, d0: float, d1: float, length: float,
-             after: float) -> tuple[float, int] | None:
-        """(fraction, chord) of the first point after ``after`` where the motion a + t d leaves the region."""
-        c = a0 * d1 - a1 * d0
-        o = self.xy @ np.array([d1, -d0])
-        o -= c
-        size = abs(d0) + abs(d1)
-        big = max(self.scale, abs(a0), abs(a1), 1.0)
-        err = 4e-15 * big * size  # bounds the rounding error of o (and of sp, sq below)
-        tol = 250.0 * err
-        lo, hi = o[:-1], o[1:]
-        candidates = np.flatnonzero((np.minimum(lo, hi) <= tol) & (np.maximum(lo, hi) >= -tol)).tolist()
-        if not candidates:
-            return None
+    def candidates(self, runs: list[_Run]) -> list[list[int]]:
+        """Per run, the chords near its motion's extent with ends on both sides of (or near) its
+        line: a superset of the chords the motion meets.
+
+        Chords are taken from a window of the chords sorted along the axis the motions extend
+        least on (those whose low end is within the widest chord's width of the motions' range),
+        then kept iff min(lo, hi) <= tol and max(lo, hi) >= -tol, with lo, hi the ends' offsets
+        n . A - c, n . B - c from the motion's line n . p = c, i.e. iff
+        |n . (A + B) - 2 c| <= |n . (A - B)| + 2 tol.
+        """
+        if len(runs) == 1:
+            r = runs[0]
+            d0, d1 = r.d0, r.d1
+            if abs(d0) <= abs(d1):
+                keys, width, sums_diffs, chord = self.axes[0]
+                lo, hi = (r.a0, r.b0) if r.a0 <= r.b0 else (r.b0, r.a0)
+            else:
+                keys, width, sums_diffs, chord = self.axes[1]
+                lo, hi = (r.a1, r.b1) if r.a1 <= r.b1 else (r.b1, r.a1)
+            i0, i1 = bisect_left(keys, lo - width), bisect_right(keys, hi)
+            if i0 >= i1:
+                return [[]]
+            w = sums_diffs[i0:i1] @ np.array([[d1, 0.0], [-d0, 0.0], [0.0, d1], [0.0, -d0]])
+            w[:, 0] -= 2.0 * (r.a0 * d1 - r.a1 * d0)
+            np.abs(w, out=w)
+            return [chord[i0:i1][w[:, 0] <= w[:, 1] + 2.0 * r.tol].tolist()]
+        extent0 = max(abs(r.d0) for r in runs) + max(r.a0 for r in runs) - min(r.a0 for r in runs)
+        extent1 = max(abs(r.d1) for r in runs) + max(r.a1 for r in runs) - min(r.a1 for r in runs)
+        axis = 0 if extent0 <= extent1 else 1
+        keys, width, sums_diffs, chord = self.axes[axis]
+        if axis == 0:
+            lo = min(min(r.a0, r.b0) for r in runs)
+            hi = max(max(r.a0, r.b0) for r in runs)
+        else:
+            lo = min(min(r.a1, r.b1) for r in runs)
+            hi = max(max(r.a1, r.b1) for r in runs)
+        i0, i1 = bisect_left(keys, lo - width), bisect_right(keys, hi)
+        if i0 >= i1:
+            return [[] for _ in runs]
+        g = len(runs)
+        normal = np.zeros((4, 2 * g))
+        normal[0, :g] = normal[2, g:] = [r.d1 for r in runs]
+        normal[1, :g] = normal[3, g:] = [-r.d0 for r in runs]
+        w = sums_diffs[i0:i1] @ normal  # columns: n . (A + B) per run, then n . (A - B) per run
+        w[:, :g] -= [2.0 * (r.a0 * r.d1 - r.a1 * r.d0) for r in runs]
+        np.abs(w, out=w)
+        keep = w[:, :g] <= w[:, g:] + [2.0 * r.tol for r in runs]
+        window = chord[i0:i1]
+        if g == 1:
+            return [window[keep[:, 0]].tolist()]
+        cols, rows = np.nonzero(keep.T)
+        bounds = np.searchsorted(cols, np.arange(g + 1)).tolist()
+        found = window[rows].tolist()
+        return [found[bounds[i]:bounds[i + 1]] for i in range(g)]
+
+    def hits(self, r: _Run, candidates: list[int]) -> list[tuple[float, int, float, float, bool]] | None:
+        """(fraction, chord, x, y, proper) of each point after ``r.fraction`` where the motion meets a
+        chord (``proper``: a crossing inside both, away from their ends); None if the motion runs
+        along a chord (both its ends within rounding of the motion's line) or crosses one at an
+        angle below 1e-6 rad: there GEOS may snap vertices together, and only GEOS gives its answer."""
         x, y = self.x, self.y
-        b0, b1 = a0 + d0, a1 + d1
-        length2 = length * length
-        xmin, xmax, ymin, ymax = min(a0, b0), max(a0, b0), min(a1, b1), max(a1, b1)
-        hits: list[tuple[float, int]] = []
+        a0, a1, b0, b1, d0, d1 = r.a0, r.a1, r.b0, r.b1, r.d0, r.d1
+        after, tol, err, big = r.fraction, r.tol, r.err, r.big
+        length2 = r.length * r.length
+        size = abs(d0) + abs(d1)
+        xmin, xmax = (a0, b0) if a0 <= b0 else (b0, a0)
+        ymin, ymax = (a1, b1) if a1 <= b1 else (b1, a1)
+        found: list[tuple[float, int, float, float, bool]] = []
         for j in candidates:
-            px, py, qx, qy = x[j], y[j], x[j + 1], y[j + 1]
-            if max(px, qx) < xmin or min(px, qx) > xmax or max(py, qy) < ymin or min(py, qy) > ymax:
+            px, qx, py, qy = x[j], x[j + 1], y[j], y[j + 1]
+            if ((px < xmin and qx < xmin) or (px > xmax and qx > xmax)
+                    or (py < ymin and qy < ymin) or (py > ymax and qy > ymax)):
                 continue  # envelopes apart: no intersection (GEOS's first test)
             sp = (px - a0) * d1 - (py - a1) * d0
             sq = (qx - a0) * d1 - (qy - a1) * d0
-            points = None
             if (sp > tol and sq < -tol) or (sp < -tol and sq > tol):  # the chord's ends strictly straddle the motion's line
                 den = sp - sq
+                if abs(den) < 1e-6 * size * (abs(qx - px) + abs(qy - py)):
+                    return None  # nearly parallel
                 u = sp / den
                 t = ((px + u * (qx - px) - a0) * d0 + (py + u * (qy - py) - a1) * d1) / length2
                 # bound on |t - the exact fraction| (and on the fraction computed from the rounded point)
@@ -344,28 +485,46 @@ class _Boundary:
                 if t + slack < 0.0 or t - slack > 1.0 or t + slack < after:
                     continue  # off the motion, or before where the walk is
                 if slack < t < 1.0 - slack:  # a proper crossing
-                    point = _line_intersection(a0, a1, b0, b1, px, py, qx, qy)
-                    if point is not None and _in_envelope(a0, a1, b0, b1, *point) and _in_envelope(px, py, qx, qy, *point):
-                        points = [point]
-            if points is None:
-                points = _segment_points(a0, a1, b0, b1, px, py, qx, qy)
-            for ix, iy in points:
+                    line = self.lines[j]
+                    if line is None:
+                        line = self.lines[j] = _homogeneous(px, py, qx, qy)
+                    if r.line is None:
+                        r.line = _homogeneous(a0, a1, b0, b1)
+                    point = _meet(r.line, line)
+                    if point is not None and xmin <= point[0] <= xmax and ymin <= point[1] <= ymax and _in_envelope(px, py, qx, qy, *point):
+                        ix, iy = point
+                        f = ((ix - a0) * d0 + (iy - a1) * d1) / length2
+                        if f > after:
+                            found.append((f, j, ix, iy, True))
+                        continue
+            elif -tol <= sp <= tol and -tol <= sq <= tol:
+                return None  # along the motion's line
+            for ix, iy in _segment_points(a0, a1, b0, b1, px, py, qx, qy):
                 f = ((ix - a0) * d0 + (iy - a1) * d1) / length2
                 if f > after:
-                    hits.append((f, j))
-        if not hits:
+                    found.append((f, j, ix, iy, False))
+        return found
+
+    def inside(self, j: int, ix: float, iy: float, sx: float, sy: float) -> bool | None:
+        """Whether s, within STEP_PAST_DEG of the crossing (ix, iy) of chord j, is inside the region,
+        from its side of the chord; None where that does not decide it (near another chord)."""
+        x, y = self.x, self.y
+        if not (_point_distance(ix, iy, x[j], y[j]) > self.side_from[j] and _point_distance(ix, iy, x[j + 1], y[j + 1]) > self.side_to[j]):
             return None
-        # only a point where the motion goes from inside to outside is an exit
-        step = STEP_PAST_DEG / length
-        s = [min(1.0, f + step) for f, _ in hits]
-        outside = shapely.contains_xy(region._prepared, [a0 + v * d0 for v in s], [a1 + v * d1 for v in s])
-        exits = [h for h, inside in zip(hits, outside.tolist()) if not inside]
-        return min(exits) if exits else None
+        side = _orientation(x[j], y[j], x[j + 1], y[j + 1], sx, sy)
+        return None if side == 0 else side > 0
 
     def piece_and_clearance(self, region: Region, j: int, at0: float, at1: float) -> tuple[int, float]:
         """The piece nearest to ``at`` (a point on chord ``j``; the first piece on a tie, as
         :meth:`Region.piece_index_at`) and the distance along it to its nearer end."""
         x, y = self.x, self.y
+        if _point_distance(at0, at1, x[j], y[j]) > self.side_from[j] and _point_distance(at0, at1, x[j + 1], y[j + 1]) > self.side_to[j]:
+            # every other chord is farther than _CLEAR_DEG: chord j is the nearest, alone
+            k = self.piece[j]
+            if self.piece_rings[k]:
+                return k, math.inf
+            s = _measure(self.start[j], self.length[j], _projection_factor(at0, at1, x[j], y[j], x[j + 1], y[j + 1]))
+            return k, float(min(s, self.piece_lengths[k] - s))
         near = self.neighbours[j]
         dist = [_point_segment_distance(at0, at1, x[c], y[c], x[c + 1], y[c + 1]) for c in near]
         best = min(dist)
@@ -406,6 +565,161 @@ def _boundary(region: Region) -> _Boundary:
 # --- the walk --------------------------------------------------------------------------------------
 
 
+class _Run:
+    """One motion being walked: where it is (label, fraction) and its result so far."""
+
+    __slots__ = ("result", "label", "fraction", "a0", "a1", "b0", "b1", "d0", "d1", "length", "big", "err", "tol", "line", "done")
+
+    def __init__(self, label: str, start_deg: tuple[float, float], end_deg: tuple[float, float]) -> None:
+        self.result = Walk(label)
+        self.label: str | None = label
+        self.fraction = 0.0
+        self.a0, self.a1 = float(start_deg[0]), float(start_deg[1])
+        self.b0, self.b1 = float(end_deg[0]), float(end_deg[1])
+        self.d0, self.d1 = self.b0 - self.a0, self.b1 - self.a1
+        self.length = float(np.hypot(self.d0, self.d1))
+        self.big = self.err = self.tol = 0.0  # set per region in _step
+        self.line: tuple[int, int, int, int] | None = None
+        self.done = False
+
+    def finish(self, outcome: WalkOutcome, reason: str) -> None:
+        self.result.outcome, self.result.reason, self.done = outcome, reason, True
+
+
+def _start_check(region: Region, label: str, runs: list[_Run]) -> None:
+    """Finish as uncertain the runs whose state does not exist at their start (outside its region
+    by more than 1e-9 degrees)."""
+    for r in runs:
+        if region.depth(r.a0, r.a1) < -1e-9:
+            r.finish("uncertain", f"state {label} does not exist at {tuple(np.array([r.a0, r.a1]).round(6))}")
+
+
+def _step(region: Region, label: str, runs: list[_Run]) -> None:
+    """Advance every run (all in ``region``, of state ``label``) to its next crossing, or finish it.
+
+    A run that has not moved yet (fraction 0) must start where its state exists.
+    """
+    bnd = _boundary(region)
+    if not bnd.exact:  # pragma: no cover - the pieces are cut from the region's own rings
+        starting = [r for r in runs if r.fraction == 0.0]
+        inside = shapely.contains_xy(region._prepared, [r.a0 for r in starting], [r.a1 for r in starting]).tolist()
+        _start_check(region, label, [r for r, v in zip(starting, inside) if not v])
+        for r in runs:
+            if not r.done:
+                _reference_step(region, r)
+        return
+    for r in runs:
+        r.big = max(bnd.scale, abs(r.a0), abs(r.a1), 1.0)
+        r.err = 4e-15 * r.big * (abs(r.d0) + abs(r.d1))  # bounds the rounding error of a chord end's side of the motion's line
+        r.tol = 250.0 * r.err
+    starting = [r for r in runs if r.fraction == 0.0]
+    if starting:  # a + 0 d: the start, where the state must exist
+        inside = shapely.contains_xy(region._prepared, [r.a0 for r in starting], [r.a1 for r in starting]).tolist()
+        _start_check(region, label, [r for r, v in zip(starting, inside) if not v])
+        runs = [r for r in runs if not r.done]
+    found = [bnd.hits(r, c) for r, c in zip(runs, bnd.candidates(runs))] if runs else []
+    for r, hits in zip(runs, found):
+        if hits is None:
+            _reference_step(region, r)
+    kept = [(r, h) for r, h in zip(runs, found) if h is not None]
+    runs, found = [r for r, _ in kept], [h for _, h in kept]  # type: ignore[misc]
+    # only a point where the motion goes from inside to outside is an exit: each hit's side of its
+    # chord says which where no other chord is near; the others ask shapely, all in one call
+    exits: list[list[tuple[float, int]]] = []
+    probes: list[tuple[int, float, int, float, float]] = []  # (run, f, chord, x, y)
+    for i, (r, hits) in enumerate(zip(runs, found)):
+        decided: list[tuple[float, int]] = []
+        exits.append(decided)
+        if r.done or not hits:
+            continue
+        step = STEP_PAST_DEG / r.length
+        undecided = []
+        for f, j, ix, iy, proper in hits:
+            s = f + step
+            if s > 1.0:
+                s = 1.0
+            sx, sy = r.a0 + s * r.d0, r.a1 + s * r.d1
+            inside = bnd.inside(j, ix, iy, sx, sy) if proper else None
+            if inside is None:
+                undecided.append((i, f, j, sx, sy))
+            elif not inside:
+                decided.append((f, j))
+        if undecided:
+            first = min(decided)[0] if decided else math.inf
+            probes += [p for p in undecided if p[1] <= first]  # a later point cannot be the first exit
+    if probes:
+        inside = shapely.contains_xy(region._prepared, [p[3] for p in probes], [p[4] for p in probes]).tolist()
+        for (i, f, j, _, _), v in zip(probes, inside):
+            if not v:
+                exits[i].append((f, j))
+    for r, decided in zip(runs, exits):
+        if r.done:
+            continue
+        if not decided:
+            r.result.final_label, r.done = r.label, True
+            continue
+        f, j = min(decided)
+        at0, at1 = r.a0 + f * r.d0, r.a1 + f * r.d1
+        k, clearance = bnd.piece_and_clearance(region, j, at0, at1)
+        _cross(r, region, f, at0, at1, k, clearance)
+
+
+def _reference_step(region: Region, r: _Run) -> None:
+    """One step of ``r`` as :func:`_walk_reference` takes it (shapely/GEOS throughout)."""
+    a, b = np.array([r.a0, r.a1]), np.array([r.b0, r.b1])
+    f = _exit_fraction_reference(region, a, b, r.fraction, shapely.linestrings([a, b]), r.length)
+    if f is None:
+        r.result.final_label, r.done = r.label, True
+        return
+    at0, at1 = r.a0 + f * r.d0, r.a1 + f * r.d1
+    k = region.piece_index_at(at0, at1)
+    assert k is not None
+    _cross(r, region, f, at0, at1, k, _clearance_reference(region, k, np.array([at0, at1])))
+
+
+def _cross(r: _Run, region: Region, f: float, at0: float, at1: float, k: int, clearance: float) -> None:
+    piece = region.pieces[k]
+    r.result.crossings.append(Crossing(r.label, piece.next_label, (at0, at1), f, piece, clearance))  # type: ignore[arg-type]
+    if piece.kind not in ("transition", "formation change"):
+        r.finish(piece.kind, piece.reason or piece.kind)  # type: ignore[arg-type]
+        return
+    r.label, r.fraction = piece.next_label, f
+
+
+def walks(region_map: dict[str, Region], start_label: str,
+          motions: Sequence[tuple[tuple[float, float], tuple[float, float]]]) -> list[Walk]:
+    """:func:`walk` for several motions of one state, computed together (the same results as one
+    call each, in less time: the motions that are in one region share its vectorised tests).
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> from palmopt.regions import regions
+    >>> m = regions(default_part(), Device())
+    >>> [w.final_label for w in walks(m, "L:1-2", [((20.0, 40.0), (80.0, 40.0)), ((20.0, 40.0), (30.0, 40.0))])]
+    ['R:3-4', 'L:1-2']
+    """
+    runs = [_Run(start_label, a, b) for a, b in motions]
+    active = runs
+    for _ in range(MAX_CROSSINGS):
+        if not active:
+            break
+        groups: dict[str, list[_Run]] = {}
+        for r in active:
+            region = region_map.get(r.label)  # type: ignore[arg-type]
+            if region is None:
+                r.finish("uncertain", f"no region for state {r.label!r}")
+            elif r.length == 0.0:
+                r.result.final_label, r.done = r.label, True
+            else:
+                groups.setdefault(r.label, []).append(r)  # type: ignore[arg-type]
+        for label, group in groups.items():
+            _step(region_map[label], label, group)
+        active = [r for r in active if not r.done]
+    for r in active:
+        r.finish("uncertain", f"more than {MAX_CROSSINGS} crossings on one motion")
+    return [r.result for r in runs]
+
+
 def walk(region_map: dict[str, Region], start_label: str, start_deg: tuple[float, float], end_deg: tuple[float, float]) -> Walk:
     """Follow a state along the straight motion from ``start_deg`` to ``end_deg`` (degrees).
 
@@ -419,57 +733,11 @@ def walk(region_map: dict[str, Region], start_label: str, start_deg: tuple[float
         (phi_left, phi_right) in degrees.
 
     Where two regions' boundaries meet the motion at one representable point, both give exactly
-    the same fraction (each crossing is computed from the chord's coordinates alone), so the walk
-    neither skips nor double-counts a crossing: the next region is searched strictly after it.
+    the same fraction (each crossing is computed from the chord's coordinates alone, exactly
+    rounded), so the walk neither skips nor double-counts a crossing: the next region is searched
+    strictly after it.
     """
-    a0, a1 = float(start_deg[0]), float(start_deg[1])
-    b0, b1 = float(end_deg[0]), float(end_deg[1])
-    d0, d1 = b0 - a0, b1 - a1
-    result = Walk(start_label)
-    label: str | None = start_label
-    fraction = 0.0
-    length = float(np.hypot(d0, d1))
-    for _ in range(MAX_CROSSINGS):
-        region = region_map.get(label)  # type: ignore[arg-type]
-        if region is None:
-            result.outcome, result.reason = "uncertain", f"no region for state {label!r}"
-            return result
-        if length == 0.0:
-            break
-        h0, h1 = a0 + fraction * d0, a1 + fraction * d1
-        if fraction == 0.0 and not region.contains(h0, h1) and region.depth(h0, h1) < -1e-9:  # outside by > 1e-9 deg
-            result.outcome, result.reason = "uncertain", f"state {label} does not exist at {tuple(np.array([h0, h1]).round(6))}"
-            return result
-        bnd = _boundary(region)
-        if bnd.exact:
-            found = bnd.exit(region, a0, a1, d0, d1, length, fraction)
-            if found is None:
-                break
-            f, j = found
-            at0, at1 = a0 + f * d0, a1 + f * d1
-            k, clearance = bnd.piece_and_clearance(region, j, at0, at1)
-        else:  # pragma: no cover - the pieces are cut from the region's own rings
-            a, b = np.array([a0, a1]), np.array([b0, b1])
-            g = _exit_fraction_reference(region, a, b, fraction, shapely.linestrings([a, b]), length)
-            if g is None:
-                break
-            f = g
-            at0, at1 = a0 + f * d0, a1 + f * d1
-            k = region.piece_index_at(at0, at1)  # type: ignore[assignment]
-            assert k is not None
-            clearance = _clearance_reference(region, k, np.array([at0, at1]))
-        piece = region.pieces[k]
-        result.crossings.append(Crossing(label, piece.next_label, (at0, at1), f, piece, clearance))  # type: ignore[arg-type]
-        if piece.kind not in ("transition", "formation change"):
-            result.outcome, result.reason = piece.kind, piece.reason or piece.kind  # type: ignore[assignment]
-            return result
-        label = piece.next_label
-        fraction = f
-    else:
-        result.outcome, result.reason = "uncertain", f"more than {MAX_CROSSINGS} crossings on one motion"
-        return result
-    result.final_label = label
-    return result
+    return walks(region_map, start_label, [(start_deg, end_deg)])[0]
 
 
 # --- the reference implementation (shapely/GEOS throughout), kept for checks -----------------------

@@ -1,0 +1,316 @@
+"""palmopt.walk.walk against the shapely implementation it replaced: the same answers, and how much faster.
+
+(a) Sameness: walks of every example part below along >= 20,000 segments of the (phi_L, phi_R)
+    plane (pairs of the planner's grid waypoints, uniform random pairs, motions along integer grid
+    lines, starting, ending or passing exactly at a region's boundary vertex, running along a
+    boundary chord, of zero length, from outside the start state's region; each grid, random and
+    grid-line motion also shifted by the four (+-1, +-1) degree corners as the planner checks it)
+    are made with :func:`palmopt.walk.walk` and with :func:`palmopt.walk._walk_reference`, the
+    first implementation (STR tree and shapely intersections), and compared: the same outcome,
+    reason and final state, the same crossings (labels and boundary piece), fractions, points and
+    piece clearances within 1e-9 (the script also counts the walks that agree bit for bit).
+(b) Speed: the time per walk of both over all those segments (and the planner's pattern of one
+    motion plus its four shifted copies, walked one by one and with :func:`palmopt.walk.walks`),
+    and a full ``palmopt.plan(part, mu_max=0.0)`` of the house and of the kite with each (the
+    reference monkeypatched into palmopt.planner and palmopt.certify, in this same run, so that
+    the planner is the same), checking that the plans are the same. A third plan run serves the
+    planner's four shifted walks from one batched :func:`palmopt.walk.walks` call (a caching
+    stand-in for the planner change proposed in walk.py's report) to measure what that would save.
+
+Writes benchmarks/results/walk_speed.md (``--quick``: fewer segments, no plans, walk_speed.quick.md).
+Times are CPU seconds of this process (``time.process_time``; the 2-core machine is shared, so
+wall-clock times swing with the load) and wall seconds beside them.
+
+    python benchmarks/walk_speed.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import palmopt  # noqa: E402
+import palmopt.certify  # noqa: E402
+import palmopt.planner  # noqa: E402
+from palmopt.device import Device  # noqa: E402
+from palmopt.planner import candidate_waypoints  # noqa: E402
+from palmopt.regions import Region, regions  # noqa: E402
+from palmopt.walk import Walk, _walk_reference, walk, walks  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+PARTS = ["house", "kite", "l-bracket", "pseudotriangle", "20-gon"]
+PLAN_PARTS = ["house", "kite"]
+TOLERANCE = 1e-9
+CORNERS = ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0))
+
+Segment = tuple[str, tuple[float, float], tuple[float, float]]  # (start label, start, end), degrees
+
+
+def labels_at(region_map: dict[str, Region], q: tuple[float, float]) -> list[str]:
+    """The states whose regions hold q (as the planner's belief does, within 1e-9 degrees)."""
+    return [label for label, r in region_map.items() if r.contains(*q) or r.depth(*q) >= -1e-9]
+
+
+def _shifted(label: str, a: tuple[float, float], b: tuple[float, float]) -> list[Segment]:
+    """The motion and its copies shifted by the four calibration corners, as the planner makes them."""
+    return [(label, a, b)] + [(label, (a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for dl, dr in CORNERS]
+
+
+def segments(region_map: dict[str, Region], rng: np.random.Generator, scale: float = 1.0) -> dict[str, list[Segment]]:
+    """Test motions over one region map, by family (``scale`` multiplies every family's count)."""
+    n = lambda k: max(1, int(round(k * scale)))  # noqa: E731
+    device = Device()
+    grid = candidate_waypoints(device, 1.0, 10.0)
+    out: dict[str, list[Segment]] = {k: [] for k in ("grid", "random", "grid line", "vertex", "chord", "zero length", "outside")}
+    uniform = lambda: (float(rng.uniform(0.0, 90.0)), float(rng.uniform(0.0, 90.0)))  # noqa: E731
+    for _ in range(n(110)):
+        a, b = grid[rng.integers(len(grid))], grid[rng.integers(len(grid))]
+        for label in labels_at(region_map, a):
+            out["grid"] += _shifted(label, a, b)
+    for _ in range(n(110)):
+        a, b = uniform(), uniform()
+        for label in labels_at(region_map, a):
+            out["random"] += _shifted(label, a, b)
+    for _ in range(n(60)):
+        x, y0, y1 = (float(v) for v in rng.integers(1, 90, 3))
+        a, b = ((x, y0), (x, y1)) if rng.random() < 0.5 else ((y0, x), (y1, x))
+        for label in labels_at(region_map, a):
+            out["grid line"] += _shifted(label, a, b)
+    # exactly at boundary vertices and along boundary chords of every region
+    for label, region in region_map.items():
+        rings = [np.asarray(p.line.coords) for p in region.pieces]
+        for _ in range(n(12)):
+            ring = rings[rng.integers(len(rings))]
+            k = int(rng.integers(len(ring) - 1))
+            v, w = (float(ring[k][0]), float(ring[k][1])), (float(ring[k + 1][0]), float(ring[k + 1][1]))
+            e = uniform()
+            u = rng.normal(size=2)
+            u = u / np.hypot(*u) * rng.uniform(0.5, 20.0)
+            through = ((v[0] - float(u[0]), v[1] - float(u[1])), (v[0] + float(u[0]), v[1] + float(u[1])))
+            out["vertex"] += [(label, v, e), (label, e, v) if label in labels_at(region_map, e) else (label, v, w),
+                              (label,) + through]
+            out["vertex"] += [(other, through[0], through[1]) for other in labels_at(region_map, through[0])]
+            beyond = ((1.5 * v[0] - 0.5 * w[0], 1.5 * v[1] - 0.5 * w[1]), (1.5 * w[0] - 0.5 * v[0], 1.5 * w[1] - 0.5 * v[1]))
+            out["chord"] += [(label, v, w), (label, w, v), (label,) + beyond]
+        for _ in range(n(2)):
+            a = uniform()
+            out["outside"] += [(label, a, uniform())]
+    for _ in range(n(30)):
+        a = uniform()
+        out["zero length"] += [(label, a, a) for label in labels_at(region_map, a)]
+    return out
+
+
+def difference(new: Walk, old: Walk) -> str:
+    """What differs between two walks of one motion ('' if they agree within TOLERANCE)."""
+    if (new.outcome, new.reason, new.final_label, new.start_label) != (old.outcome, old.reason, old.final_label, old.start_label):
+        return f"outcome {new.outcome!r}/{new.final_label} ({new.reason}) vs {old.outcome!r}/{old.final_label} ({old.reason})"
+    if len(new.crossings) != len(old.crossings):
+        return f"{len(new.crossings)} crossings vs {len(old.crossings)}"
+    for k, (c, e) in enumerate(zip(new.crossings, old.crossings)):
+        if (c.from_label, c.to_label) != (e.from_label, e.to_label) or c.piece is not e.piece:
+            return f"crossing {k}: {c.from_label}->{c.to_label} vs {e.from_label}->{e.to_label} (or another piece)"
+        if abs(c.fraction - e.fraction) > TOLERANCE or max(abs(c.at[0] - e.at[0]), abs(c.at[1] - e.at[1])) > TOLERANCE:
+            return f"crossing {k}: fraction {c.fraction!r} vs {e.fraction!r}"
+        same_clearance = c.piece_clearance_deg == e.piece_clearance_deg or abs(c.piece_clearance_deg - e.piece_clearance_deg) <= TOLERANCE
+        if not same_clearance:
+            return f"crossing {k}: clearance {c.piece_clearance_deg!r} vs {e.piece_clearance_deg!r}"
+    return ""
+
+
+def identical(new: Walk, old: Walk) -> bool:
+    """Whether two walks agree bit for bit."""
+    return not difference(new, old) and all(
+        (c.fraction, c.at, c.piece_clearance_deg) == (e.fraction, e.at, e.piece_clearance_deg) for c, e in zip(new.crossings, old.crossings))
+
+
+def compare(region_map: dict[str, Region], cases: Iterable[Segment]) -> tuple[int, int, list[str]]:
+    """(walks, walks identical bit for bit, differences) of the new walk against the reference."""
+    count, same, problems = 0, 0, []
+    for label, a, b in cases:
+        new, old = walk(region_map, label, a, b), _walk_reference(region_map, label, a, b)
+        count += 1
+        why = difference(new, old)
+        if why:
+            problems.append(f"{label} {a} -> {b}: {why}")
+        elif identical(new, old):
+            same += 1
+    return count, same, problems
+
+
+def timed(fn: Callable[[], object]) -> tuple[float, float, object]:
+    """(CPU seconds, wall seconds, result) of one call."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    result = fn()
+    return time.process_time() - c0, time.perf_counter() - t0, result
+
+
+class _BatchedShifts:
+    """Stands in for ``palmopt.planner.walk``: a motion's walk also walks its four calibration-
+    shifted copies in one :func:`walks` call and keeps them for the planner's next four calls."""
+
+    def __init__(self, calibration: float) -> None:
+        self.d, self.kept = calibration, {}
+
+    def __call__(self, region_map: dict[str, Region], label: str, a: tuple[float, float], b: tuple[float, float]) -> Walk:
+        key = (label, a, b)
+        if key in self.kept:
+            return self.kept.pop(key)
+        d = self.d
+        shifted = [((a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for dl, dr in ((d, d), (d, -d), (-d, d), (-d, -d))]
+        found = walks(region_map, label, [(a, b)] + shifted)
+        for (s, e), w in zip(shifted, found[1:]):
+            self.kept[(label, s, e)] = w
+        return found[0]
+
+
+def plans(name: str) -> dict:
+    """A frictionless plan of one part with the new walk, the reference walk and batched shifts."""
+    part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
+    region_map = regions(part, Device())
+    row: dict = {"part": name}
+    originals = palmopt.planner.walk, palmopt.certify.walk
+    calls = [0]
+
+    def counting(fn: Callable) -> Callable:
+        def call(*args):  # type: ignore[no-untyped-def]
+            calls[0] += 1
+            return fn(*args)
+        return call
+
+    try:
+        for kind, fn, certify in (("new", walk, walk), ("reference", _walk_reference, _walk_reference),
+                                  ("batched", _BatchedShifts(palmopt.planner.DEFAULT_CALIBRATION_DEG), walk)):
+            calls[0] = 0
+            palmopt.planner.walk, palmopt.certify.walk = counting(fn), counting(certify)
+            cpu, wall, p = timed(lambda: palmopt.plan(part, mu_max=0.0, region_map=region_map))
+            row[kind] = (cpu, wall, calls[0], (p.start_deg, tuple(p.waypoints), p.goal))
+    finally:
+        palmopt.planner.walk, palmopt.certify.walk = originals
+    return row
+
+
+def machine() -> dict[str, str]:
+    import shapely
+
+    model = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": model, "cores": str(os.cpu_count()), "python": platform.python_version(), "numpy": np.__version__,
+            "shapely": shapely.__version__, "GEOS": ".".join(map(str, shapely.geos_version))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a tenth of the segments and no plans")
+    args = ap.parse_args(argv)
+    scale = 0.1 if args.quick else 1.0
+    rng = np.random.default_rng(2024)
+    load_start = os.getloadavg()
+    rows, problems, families, timing = [], [], {}, {"new": [0.0, 0.0], "reference": [0.0, 0.0]}
+    batch_rows = []
+    total = 0
+    for name in PARTS:
+        part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
+        region_map = regions(part, Device())
+        by_family = segments(region_map, rng, scale)
+        cases = [c for family in by_family.values() for c in family]
+        count, same, found = compare(region_map, cases)
+        total += count
+        problems += [f"{name}: {p}" for p in found]
+        for family, cs in by_family.items():
+            families[family] = families.get(family, 0) + len(cs)
+        # speed: every segment, walked again by each (the regions' arrays are built by now)
+        for kind, fn in (("new", walk), ("reference", _walk_reference)):
+            cpu, wall, _ = timed(lambda: [fn(region_map, *c) for c in cases])
+            timing[kind][0] += cpu
+            timing[kind][1] += wall
+        # the planner's pattern: a grid motion and its four shifted copies
+        groups = [by_family["grid"][k:k + 5] for k in range(0, len(by_family["grid"]), 5)]
+        one = timed(lambda: [[walk(region_map, *c) for c in g] for g in groups])
+        many = timed(lambda: [walks(region_map, g[0][0], [(c[1], c[2]) for c in g]) for g in groups])
+        ref = timed(lambda: [[_walk_reference(region_map, *c) for c in g] for g in groups])
+        agree = all(not difference(x, y) for ga, gb in zip(one[2], many[2]) for x, y in zip(ga, gb))  # type: ignore[arg-type]
+        batch_rows.append((name, 5 * len(groups), ref[0], one[0], many[0], agree))
+        if not agree:
+            problems.append(f"{name}: walks() differs from walk() on the grid groups")
+        rows.append((name, len(region_map), sum(len(_chords(r)) for r in region_map.values()), count, same, len(found)))
+        print(f"{name}: {count} walks, {same} identical bit for bit, {len(found)} differences", flush=True)
+    plan_rows = [] if args.quick else [plans(name) for name in PLAN_PARTS]
+    for r in plan_rows:
+        print(r["part"], {k: v[:3] for k, v in r.items() if k != "part"}, flush=True)
+    report = render(rows, families, timing, total, batch_rows, plan_rows, problems, load_start, os.getloadavg(), args.quick)
+    out = RESULTS / ("walk_speed.quick.md" if args.quick else "walk_speed.md")
+    out.write_text(report)
+    print(f"wrote {out.relative_to(ROOT)}")
+    plan_mismatch = any(len({v[3] for k, v in r.items() if k != "part"}) != 1 for r in plan_rows)
+    return 1 if problems or plan_mismatch or total < (2000 if args.quick else 20000) else 0
+
+
+def _chords(region: Region) -> list:
+    return [c for p in region.pieces for c in zip(p.line.coords[:-1], p.line.coords[1:])]
+
+
+def render(rows, families, timing, total, batch_rows, plan_rows, problems, load_start, load_end, quick) -> str:  # type: ignore[no-untyped-def]
+    m = machine()
+    lines = ["# walk: the array implementation against the shapely reference", "",
+             f"Made by `python benchmarks/walk_speed.py{' --quick' if quick else ''}`. Machine: {m['cpu']}, "
+             f"{m['cores']} cores, shared with other sessions (load average 1/5/15 min "
+             f"{', '.join(f'{x:.2f}' for x in load_start)} at the start, {', '.join(f'{x:.2f}' for x in load_end)} at the end); "
+             f"Python {m['python']}, numpy {m['numpy']}, shapely {m['shapely']} (GEOS {m['GEOS']}). "
+             "CPU times are this process's (`time.process_time`), so the load inflates them less than wall time.", "",
+             "## Sameness", "",
+             f"{total} walks; a walk agrees if its outcome, reason, final state, crossing labels and boundary pieces are "
+             f"the same and every fraction, crossing point and piece clearance is within {TOLERANCE:g}.", "",
+             "| part | regions | boundary chords | walks | identical bit for bit | differences |", "| --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {n} | {k} | {c} | {w} | {s} | {d} |" for n, k, c, w, s, d in rows]
+    lines += ["", "Walks per family (all parts): " + ", ".join(f"{k} {v}" for k, v in families.items()) + ".", ""]
+    if problems:
+        lines += ["Differences:", ""] + [f"- {p}" for p in problems[:50]] + [""]
+    else:
+        lines += ["No differences.", ""]
+    (nc, nw), (rc, rw) = timing["new"], timing["reference"]
+    lines += ["## Time per walk", "",
+              "| implementation | CPU us per walk | wall us per walk |", "| --- | --- | --- |",
+              f"| reference (shapely) | {rc / total * 1e6:.1f} | {rw / total * 1e6:.1f} |",
+              f"| walk | {nc / total * 1e6:.1f} | {nw / total * 1e6:.1f} |", "",
+              f"Speed-up {rc / nc:.2f}x (CPU), {rw / nw:.2f}x (wall), over the {total} walks above.", "",
+              "The planner's pattern (a grid motion and its four copies shifted by the calibration corners), CPU us per walk:", "",
+              "| part | walks | reference | walk, one by one | walks(), five at once | same results |", "| --- | --- | --- | --- | --- | --- |"]
+    lines += [f"| {n} | {w} | {r / w * 1e6:.1f} | {o / w * 1e6:.1f} | {b / w * 1e6:.1f} | {'yes' if a else 'NO'} |" for n, w, r, o, b, a in batch_rows]
+    lines += [""]
+    if plan_rows:
+        lines += ["## Plans", "",
+                  "`palmopt.plan(part, mu_max=0.0, region_map=...)` (the region map computed once, outside the timing), "
+                  "with the reference walk monkeypatched into palmopt.planner and palmopt.certify, with the new walk, and with "
+                  "the new walk serving the planner's four shifted walks from one `walks()` call:", "",
+                  "| part | walk | CPU s | wall s | walk calls | start, waypoints, goal |", "| --- | --- | --- | --- | --- | --- |"]
+        for r in plan_rows:
+            for kind in ("reference", "new", "batched"):
+                cpu, wall, calls, (start, waypoints, goal) = r[kind]
+                lines.append(f"| {r['part']} | {kind} | {cpu:.1f} | {wall:.1f} | {calls} | {start}, {list(waypoints)}, {goal} |")
+            same = len({r[k][3] for k in ("reference", "new", "batched")}) == 1
+            lines.append(f"| {r['part']} | | speed-up {r['reference'][0] / r['new'][0]:.2f}x (new), "
+                         f"{r['reference'][0] / r['batched'][0]:.2f}x (batched), CPU | | | {'same plan' if same else 'PLANS DIFFER'} |")
+        lines += [""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
