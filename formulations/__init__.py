@@ -44,14 +44,17 @@ from formulations.equilibrium import equilibrium, equilibrium_margin
 from formulations.errors import FormulationError
 from formulations.formation import ContactFormation
 from formulations.friction import min_friction
+from formulations.impact import (ImpactResult, check_impact, inelastic_impact, planar_mass_matrix,
+                                 planar_rows)
 from formulations.modes import (ModeAnalysis, check_mode_witness, classify_mode, enumerate_modes,
                                 mode_consistency)
 from formulations.results import Certificate, Result
 from formulations.robust import check_robust, robust_margin
 
 __all__ = [
-    "Certificate", "ContactFormation", "FormulationError", "ModeAnalysis", "Result",
-    "check_certificate", "check_farkas", "check_forces", "check_mode_witness", "check_robust",
+    "Certificate", "ContactFormation", "FormulationError", "ImpactResult", "ModeAnalysis", "Result",
+    "check_certificate", "check_farkas", "check_forces", "check_impact", "check_mode_witness", "check_robust",
     "classify_mode", "enumerate_modes", "equilibrium", "equilibrium_batch", "equilibrium_margin",
-    "min_friction", "min_friction_batch", "mode_consistency", "robust_margin",
+    "inelastic_impact", "min_friction", "min_friction_batch", "mode_consistency", "planar_mass_matrix",
+    "planar_rows", "robust_margin",
 ]

@@ -1,0 +1,530 @@
+r"""Perfectly inelastic impacts (Moreau's impact law) as convex programs on clarabel.
+
+A mechanical system with generalised velocity v (n,), symmetric positive definite mass matrix M
+and k unilateral contacts whose normal velocities are ``J v`` (rows of J: k x n) arrives with
+velocity v-. Frictionless, Moreau's perfectly inelastic impact law gives the post-impact velocity
+as the M-closest admissible velocity (a convex QP):
+
+    v+ = argmin 1/2 (v - v-)^T M (v - v-)   s.t.  J v >= 0,
+
+with impulses lam >= 0, M (v+ - v-) = J^T lam and lam_i (J v+)_i = 0 (the KKT conditions, which
+:func:`check_impact` verifies independently of the solver). Kinetic energy never increases; the
+contacts that stay closed have zero normal velocity after, the others separate.
+
+With Coulomb friction (``mu > 0``, tangent velocity rows T) the impulse form of the same law is
+used, with impulses in the friction cones (an SOCP, the maximum-dissipation / cone-complementarity
+model of Anitescu and Tasora):
+
+    (lam, lam_t) = argmin  1/2 v+^T M v+,   v+ = v- + M^-1 (J^T lam + T^T lam_t),
+                   s.t.  |lam_t,i| <= mu_i lam_i   (lam_i >= 0).
+
+For mu = 0 it is exactly the dual of the QP above. Its optimality conditions say every contact
+ends with ``(J v+)_i >= mu_i |(T v+)_i|``: a sliding contact also separates slightly (the known
+artefact of this convex model), a sticking one has zero velocity. Because the admissible impulses
+grow with mu, **the kinetic energy after a frictionless impact is the largest of every mu**: the
+frictionless impact dissipates least (for this model; tests check it).
+
+Both problems go through :class:`~formulations.cone_program.ConeProgram` and the cached clarabel
+helper as second-order-cone programs (``min s  s.t.  ||L^T (v - v-)|| <= s`` has the same argmin
+as the QP, M = L L^T), in coordinates where M is the identity and |v-|_M = 1, with unit rows; the
+``"kkt"`` backend (frictionless only) solves the QP exactly by enumerating active sets of the KKT
+system, a second, independent solver.
+
+>>> import numpy as np
+>>> # a unit point mass moving at (1, -1) hits the floor y = 0 (normal velocity row (0, 1))
+>>> r = inelastic_impact(np.eye(2), [[0.0, 1.0]], [1.0, -1.0])
+>>> r.status, r.velocity.round(9).tolist(), round(float(r.normal_impulses[0]), 9)
+('feasible', [1.0, 0.0], 1.0)
+>>> round(r.kinetic_energy_before, 9), round(r.kinetic_energy_after, 9), r.certificate_ok
+(1.0, 0.5, True)
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import nnls
+
+from formulations import clarabel_backend
+from formulations.certificates import Check
+from formulations.cone_program import ConeProgram
+from formulations.errors import FormulationError
+
+IMPACT_BACKENDS = ("clarabel", "kkt")
+#: Tolerance of the KKT check, relative to |v-|_M (velocities) and |v-|_M^2 (complementarity);
+#: clarabel's default 1e-8 gap leaves friction solutions accurate to a few 1e-6 (frictionless ones are
+#: polished to rounding).
+IMPACT_TOLERANCE = 1e-5
+#: A normal velocity above -this (relative to |v-|_M, per unit row) is no impact.
+APPROACH_TOLERANCE = 1e-12
+#: Slack (relative to |v-|_M) of the exact active-set solutions (the "kkt" backend and the polish).
+KKT_SLACK = 1e-10
+#: After clarabel, contacts with a normal velocity below this (relative) count as closed for the
+#: frictionless polish (the exact projection on them, kept if it satisfies the KKT conditions).
+POLISH_CLOSED = 1e-6
+#: Most contacts the "kkt" backend enumerates (2^k active sets).
+KKT_MAX_CONTACTS = 12
+
+
+@dataclass(frozen=True)
+class ImpactResult:
+    """What an impact did.
+
+    Attributes
+    ----------
+    status : str
+        ``"feasible"`` (a clean solve whose KKT conditions check) or ``"uncertain"``.
+    velocity : (n,) array
+        v+, the velocity after the impact.
+    normal_impulses, tangent_impulses : (k,) arrays
+        Impulses per contact (N s for a planar body in SI units); the tangent ones are zero
+        without friction.
+    kinetic_energy_before, kinetic_energy_after : float
+        1/2 v^T M v before and after (J).
+    normal_velocities : (k,) array
+        J v+ (>= 0 up to the tolerance: zero for a contact that stays closed).
+    backend : str
+    build_time, solve_time : float
+        Seconds building the data and in the solver.
+    iterations : int, optional
+    certificate_ok : bool
+        The KKT check (:func:`check_impact`) passed.
+    message : str
+    """
+
+    status: str
+    velocity: np.ndarray
+    normal_impulses: np.ndarray
+    tangent_impulses: np.ndarray
+    kinetic_energy_before: float
+    kinetic_energy_after: float
+    normal_velocities: np.ndarray
+    backend: str
+    build_time: float
+    solve_time: float
+    iterations: int | None = None
+    certificate_ok: bool = False
+    message: str = ""
+
+    @property
+    def dissipated(self) -> float:
+        """Kinetic energy the impact removed (J, >= 0)."""
+        return self.kinetic_energy_before - self.kinetic_energy_after
+
+    @property
+    def ratio(self) -> float:
+        """Kinetic energy after / before (1.0 when nothing moved)."""
+        return self.kinetic_energy_after / self.kinetic_energy_before if self.kinetic_energy_before > 0 else 1.0
+
+
+def _matrix(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise FormulationError(f"{name} must be numeric, got {value!r}") from None
+    if array.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, array.shape)):
+        wanted = "(" + ", ".join("?" if s is None else str(s) for s in shape) + ")"
+        raise FormulationError(f"{name} must have shape {wanted}, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise FormulationError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+@dataclass(frozen=True)
+class _Data:
+    """The validated problem in M-identity coordinates u = L^T v, scaled so that |u-| = 1."""
+
+    M: np.ndarray
+    J: np.ndarray
+    T: np.ndarray | None
+    v_minus: np.ndarray
+    mu: np.ndarray
+    L: np.ndarray          # M = L L^T (lower triangular)
+    scale: float           # |v-|_M
+    R: np.ndarray          # unit rows: J L^-T / |J L^-T|_row
+    row_norm: np.ndarray   # |J L^-T| per row
+    Tn: np.ndarray | None  # T L^-T / row_norm (same scaling as the normal row, so cones are preserved)
+    w_minus: np.ndarray    # L^T v- / scale
+
+
+def _validate(mass_matrix: object, normal_rows: object, velocity: object, tangent_rows: object,
+              mu: object) -> _Data:
+    M = _matrix("mass_matrix", mass_matrix, (None, None))
+    n = M.shape[0]
+    if M.shape != (n, n) or n == 0:
+        raise FormulationError(f"mass_matrix must be square, got shape {M.shape}")
+    if not np.allclose(M, M.T, rtol=1e-12, atol=1e-15 * float(np.abs(M).max())):
+        raise FormulationError(f"mass_matrix must be symmetric, got {M.tolist()}")
+    try:
+        L = np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        raise FormulationError(f"mass_matrix must be positive definite, got {M.tolist()}") from None
+    J = _matrix("normal_rows", normal_rows, (None, n))
+    k = J.shape[0]
+    if k == 0:
+        raise FormulationError("an impact needs at least one contact (normal_rows has no rows)")
+    v = _matrix("velocity", velocity, (n,))
+    mus = _matrix("mu", np.broadcast_to(np.asarray(mu, dtype=float), (k,)) if np.ndim(mu) == 0 else mu, (k,))
+    if np.any(mus < 0):
+        raise FormulationError(f"mu must be >= 0, got {mus.tolist()}")
+    T = None
+    if tangent_rows is not None:
+        T = _matrix("tangent_rows", tangent_rows, (k, n))
+    elif np.any(mus > 0):
+        raise FormulationError(f"friction (mu = {mus.tolist()}) needs tangent_rows")
+    Linv_T = np.linalg.inv(L).T                      # L^-T
+    Jh = J @ Linv_T
+    row_norm = np.linalg.norm(Jh, axis=1)
+    if np.any(row_norm <= 1e-14 * max(1.0, float(row_norm.max()))):
+        bad = int(np.argmin(row_norm))
+        raise FormulationError(f"normal_rows[{bad}] is zero: {J[bad].tolist()}")
+    u = L.T @ v
+    scale = float(np.linalg.norm(u))
+    R = Jh / row_norm[:, None]
+    Tn = (T @ Linv_T) / row_norm[:, None] if T is not None else None
+    w = u / scale if scale > 0 else u
+    return _Data(M, J, T, v, mus, L, scale, R, row_norm, Tn, w)
+
+
+def _kinetic(M: np.ndarray, v: np.ndarray) -> float:
+    return 0.5 * float(v @ M @ v)
+
+
+def check_impact(mass_matrix: object, normal_rows: object, velocity: object, result: ImpactResult,
+                 tangent_rows: object = None, mu: object = 0.0, tolerance: float = IMPACT_TOLERANCE) -> Check:
+    """Check an impact's answer against the original data (the optimality conditions).
+
+    Momentum: ``M (v+ - v-) = J^T lam + T^T lam_t``; impulses in their cones (``lam >= 0``,
+    ``|lam_t| <= mu lam``); velocities in the dual cones (``J v+ >= mu |T v+|``); complementarity
+    ``lam . J v+ + lam_t . T v+ = 0``. Residuals are relative to |v-|_M (and its square), so the
+    check does not depend on units.
+
+    >>> import numpy as np
+    >>> r = inelastic_impact(np.eye(2), [[0.0, 1.0]], [1.0, -1.0])
+    >>> check_impact(np.eye(2), [[0.0, 1.0]], [1.0, -1.0], r).ok
+    True
+    >>> from dataclasses import replace
+    >>> check_impact(np.eye(2), [[0.0, 1.0]], [1.0, -1.0], replace(r, velocity=np.array([1.0, -0.5]))).ok
+    False
+    """
+    d = _validate(mass_matrix, normal_rows, velocity, tangent_rows, mu)
+    if d.scale == 0.0:
+        worst = float(np.abs(result.velocity).max()) if result.velocity.size else 0.0
+        return Check(worst <= tolerance, worst, "at rest before the impact")
+    s = d.scale
+    v_plus, lam = np.asarray(result.velocity, float), np.asarray(result.normal_impulses, float)
+    lam_t = np.asarray(result.tangent_impulses, float)
+    Linv = np.linalg.inv(d.L)
+    # in u-coordinates (u = L^T v), impulses contribute L^-1 J^T lam
+    momentum = d.L.T @ (v_plus - d.v_minus) - Linv @ (d.J.T @ lam + (d.T.T @ lam_t if d.T is not None else 0.0))
+    residual = float(np.linalg.norm(momentum)) / s
+    vn = d.J @ v_plus / d.row_norm / s                        # normal velocities per unit row, in |v-|_M
+    vt = (d.T @ v_plus / d.row_norm / s) if d.T is not None else np.zeros_like(vn)
+    pn = lam * d.row_norm / s                                  # impulses in the same units
+    pt = lam_t * d.row_norm / s
+    # distances to the cones (a cone edge's violation divided by its norm)
+    edge = np.sqrt(1.0 + d.mu * d.mu)
+    cone = max(0.0, float(np.max(-pn)), float(np.max((np.abs(pt) - d.mu * pn) / edge)))
+    dual = max(0.0, float(np.max((d.mu * np.abs(vt) - vn) / edge)))
+    complementarity = abs(float(pn @ vn + pt @ vt))
+    energy = max(0.0, (_kinetic(d.M, v_plus) - _kinetic(d.M, d.v_minus)) / (s * s))
+    worst = max(residual, cone, dual, complementarity, energy)
+    return Check(bool(worst <= tolerance), worst,
+                 f"momentum {residual:.3g}, impulse cone {cone:.3g}, velocity cone {dual:.3g}, "
+                 f"complementarity {complementarity:.3g}, energy gain {energy:.3g}")
+
+
+# --- the programs ----------------------------------------------------------------------------
+def moreau_program(R: np.ndarray, w_minus: np.ndarray) -> ConeProgram:
+    """Frictionless Moreau QP as an SOCP: variables (w (n), s); minimise s subject to
+    ``(s, w - w-) in SOC`` and ``R w >= 0`` (R: unit rows in M-identity coordinates).
+
+    >>> import numpy as np
+    >>> moreau_program(np.array([[0.0, 1.0]]), np.array([0.6, -0.8])).cones
+    (('nonneg', 1), ('soc', 4))
+    """
+    k, n = R.shape
+    rows, cols, vals = [], [], []
+    for i in range(k):                       # slack R_i w >= 0  ->  A = -R
+        for j in range(n):
+            rows.append(i); cols.append(j); vals.append(-R[i, j])
+    # |w - w-|^2 <= s  as  (s + 1, s - 1, 2 (w - w-)) in SOC_{n+2}
+    rows += [k, k + 1]; cols += [n, n]; vals += [-1.0, -1.0]
+    for j in range(n):
+        rows.append(k + 2 + j); cols.append(j); vals.append(-2.0)
+    h = np.concatenate([np.zeros(k), [1.0, -1.0], -2.0 * w_minus])
+    q = np.zeros(n + 1); q[n] = 1.0
+    return ConeProgram(("impact-moreau", n, k), q, np.array(rows), np.array(cols), np.array(vals, dtype=float), h,
+                       (("nonneg", k), ("soc", n + 2)), {"n": n, "k": k})
+
+
+def friction_program(R: np.ndarray, Tn: np.ndarray, mu: np.ndarray, w_minus: np.ndarray) -> ConeProgram:
+    """Impulse form with friction cones: variables (w (n), pn (k), pt (f), s), f the contacts with
+    mu > 0; ``w = w- + R^T pn + Tn_f^T pt``, ``pn >= 0``, ``(mu_i pn_i, pt_i) in SOC_2``,
+    ``(s, w) in SOC``; minimise s (the kinetic energy after).
+
+    >>> import numpy as np
+    >>> p = friction_program(np.array([[0.0, 1.0]]), np.array([[-1.0, 0.0]]), np.array([0.5]), np.array([0.6, -0.8]))
+    >>> p.cones
+    (('zero', 2), ('nonneg', 1), ('soc', 2), ('soc', 4))
+    """
+    k, n = R.shape
+    fr = [i for i in range(k) if mu[i] > 0]
+    f = len(fr)
+    W, PN, PT, S = 0, n, n + k, n + k + f
+    rows, cols, vals = [], [], []
+
+    def put(r: int, c: int, v: float) -> None:
+        rows.append(r); cols.append(c); vals.append(v)
+
+    for j in range(n):                        # zero: w - R^T pn - Tn^T pt = w-
+        put(j, W + j, 1.0)
+        for i in range(k):
+            put(j, PN + i, -R[i, j])
+        for a, i in enumerate(fr):
+            put(j, PT + a, -Tn[i, j])
+    row = n
+    for i in range(k):                        # pn >= 0
+        put(row, PN + i, -1.0); row += 1
+    for a, i in enumerate(fr):                # (mu pn_i, pt_i) in SOC_2
+        put(row, PN + i, -float(mu[i])); put(row + 1, PT + a, -1.0); row += 2
+    head = row                                # |w|^2 <= s  as  (s + 1, s - 1, 2 w) in SOC_{n+2}
+    put(row, S, -1.0); put(row + 1, S, -1.0)
+    for j in range(n):
+        put(row + 2 + j, W + j, -2.0)
+    row += n + 2
+    h = np.zeros(row); h[:n] = w_minus; h[head], h[head + 1] = 1.0, -1.0
+    q = np.zeros(S + 1); q[S] = 1.0
+    cones = (("zero", n), ("nonneg", k)) + (("soc", 2),) * f + (("soc", n + 2),)
+    return ConeProgram(("impact-friction", n, k, tuple(fr)), q, np.array(rows), np.array(cols),
+                       np.array(vals, dtype=float), h, cones, {"n": n, "k": k, "friction": fr})
+
+
+def _solve_clarabel(d: _Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, int | None, str]:
+    """(w+, pn, pt) in scaled coordinates, outcome, iterations, raw status."""
+    k, n = d.R.shape
+    if not np.any(d.mu > 0):
+        program = moreau_program(d.R, d.w_minus)
+        raw = clarabel_backend.solve(program)
+        if raw.outcome != "solved":
+            return d.w_minus, np.zeros(k), np.zeros(k), "unclear", raw.iterations, raw.raw_status
+        x, z = np.asarray(raw.x), np.asarray(raw.z)
+        # stationarity: the SOC dual's head is 1 (q_s = 1) and R^T z_n = 2 (w - w-) ... scaled by 2
+        # through the cone's factor 2, so the impulses are lam = z_n / 2 (see docs/formulations.md)
+        pn = np.maximum(0.5 * z[:k], 0.0)
+        w = x[:n]
+        polished = _polish(d, np.flatnonzero((d.R @ w < POLISH_CLOSED) | (pn > POLISH_CLOSED)))
+        if polished is None:
+            polished = _polish(d, np.flatnonzero(d.R @ w < POLISH_CLOSED))
+        if polished is not None:
+            w, pn = polished
+        return w, pn, np.zeros(k), "solved", raw.iterations, raw.raw_status
+    assert d.Tn is not None
+    program = friction_program(d.R, d.Tn, d.mu, d.w_minus)
+    raw = clarabel_backend.solve(program)
+    if raw.outcome != "solved":
+        return d.w_minus, np.zeros(k), np.zeros(k), "unclear", raw.iterations, raw.raw_status
+    x = np.asarray(raw.x)
+    pt = np.zeros(k)
+    fr = program.meta["friction"]
+    pt[fr] = x[n + k: n + k + len(fr)]
+    w, pn = x[:n], np.maximum(x[n:n + k], 0.0)
+    polished = _polish_friction(d, w, pn, pt)
+    if polished is not None:
+        return (*polished, "solved", raw.iterations, raw.raw_status)
+    return w, pn, pt, "solved", raw.iterations, raw.raw_status
+
+
+def _polish_friction(d: _Data, w: np.ndarray, pn: np.ndarray, pt: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The exact solution of the contact modes the solver's answer shows (separate: no impulse;
+    stick: zero contact velocity; slide: impulse on the cone's edge against the slip and velocity
+    on the dual cone's edge), kept if it satisfies the optimality conditions, else None."""
+    k, n = d.R.shape
+    assert d.Tn is not None
+    size = n + 2 * k
+    A, b = np.zeros((size, size)), np.zeros(size)
+    A[:n, :n] = np.eye(n)
+    A[:n, n:n + k] = -d.R.T
+    A[:n, n + k:] = -d.Tn.T
+    b[:n] = d.w_minus
+    row = n
+    for i in range(k):
+        PN, PT = n + i, n + k + i
+        if pn[i] < POLISH_CLOSED:                               # separates: no impulse
+            A[row, PN] = 1.0; A[row + 1, PT] = 1.0
+        elif d.mu[i] == 0.0:                                    # frictionless, closed
+            A[row, :n] = d.R[i]; A[row + 1, PT] = 1.0
+        elif abs(pt[i]) < d.mu[i] * pn[i] * (1.0 - POLISH_CLOSED):   # sticks
+            A[row, :n] = d.R[i]; A[row + 1, :n] = d.Tn[i]
+        else:                                                   # slides against the slip
+            sigma = -math.copysign(1.0, pt[i])                  # the sign of the slip velocity
+            A[row, PT] = 1.0; A[row, PN] = sigma * d.mu[i]
+            A[row + 1, :n] = d.R[i] - sigma * d.mu[i] * d.Tn[i]
+        row += 2
+    try:
+        x = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return None
+    w2, pn2, pt2 = x[:n], x[n:n + k], x[n + k:]
+    vn, vt = d.R @ w2, d.Tn @ w2
+    if (np.any(pn2 < -KKT_SLACK) or np.any(np.abs(pt2) - d.mu * pn2 > KKT_SLACK)
+            or np.any(d.mu * np.abs(vt) - vn > KKT_SLACK) or abs(float(pn2 @ vn + pt2 @ vt)) > KKT_SLACK):
+        return None
+    return w2, np.maximum(pn2, 0.0), pt2
+
+
+def _projection(d: _Data, active: list[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The exact projection of w- onto {R_A w = 0}: (w, p) with w = w- + R^T p, p zero off A."""
+    k = d.R.shape[0]
+    p = np.zeros(k)
+    if len(active):
+        RA = d.R[list(active)]
+        sol, *_ = np.linalg.lstsq(RA @ RA.T, -RA @ d.w_minus, rcond=None)
+        p[list(active)] = sol
+    return d.w_minus + d.R.T @ p, p
+
+
+def _polish(d: _Data, closed: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The exact frictionless optimum on the contacts the solver left closed, if it satisfies the
+    KKT conditions (impulses >= 0, no contact approaching), else None."""
+    w, p = _projection(d, closed)
+    if np.any(d.R @ w < -KKT_SLACK):
+        return None
+    if np.any(p < -KKT_SLACK) and len(closed):
+        # more closed contacts than degrees of freedom: the impulses are not unique, w is; look for
+        # non-negative ones that produce the same change of velocity
+        q, residual = nnls(d.R[closed].T, w - d.w_minus)
+        if residual > KKT_SLACK:
+            return None
+        p = np.zeros_like(p)
+        p[closed] = q
+    if np.any(p < -KKT_SLACK):
+        return None
+    return w, np.maximum(p, 0.0)
+
+
+def _solve_kkt(d: _Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, int | None, str]:
+    """Exact frictionless solve: the active set A with w = w- + R_A^T p, R_A w = 0, p >= 0 and
+    R w >= 0 (every such set gives the unique optimum; the smallest correction is kept)."""
+    k, n = d.R.shape
+    if k > KKT_MAX_CONTACTS:
+        raise FormulationError(f"backend 'kkt' enumerates at most {KKT_MAX_CONTACTS} contacts, got {k}")
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    tried = 0
+    for size in range(0, min(k, n) + 1):
+        for active in itertools.combinations(range(k), size):
+            tried += 1
+            w, p = _projection(d, active)
+            if np.any(p < -KKT_SLACK) or np.any(d.R @ w < -KKT_SLACK):
+                continue
+            p = np.maximum(p, 0.0)
+            change = float(np.linalg.norm(w - d.w_minus))
+            if best is None or change < best[0] - 1e-14:
+                best = (change, w, p)
+        if best is not None:
+            break  # a smallest active set suffices: the optimum is unique
+    if best is None:
+        return d.w_minus, np.zeros(k), np.zeros(k), "unclear", tried, "no active set satisfies the KKT conditions"
+    return best[1], best[2], np.zeros(k), "solved", tried, "Solved"
+
+
+def inelastic_impact(mass_matrix: object, normal_rows: object, velocity: object, tangent_rows: object = None,
+                     mu: object = 0.0, backend: str = "clarabel") -> ImpactResult:
+    """The perfectly inelastic impact (Moreau) of a system arriving with ``velocity`` at contacts
+    whose normal velocities are ``normal_rows @ v`` (see the module docstring).
+
+    Parameters
+    ----------
+    mass_matrix : (n, n) array
+        Symmetric positive definite (a planar rigid body: ``diag(m, m, I_com)`` for v = (v_com, omega)).
+    normal_rows : (k, n) array
+        Row i maps v to contact i's normal velocity (positive: separating).
+    velocity : (n,) array
+        v-, the velocity just before the impact.
+    tangent_rows : (k, n) array, optional
+        Row i maps v to contact i's tangential velocity; needed when some mu > 0.
+    mu : float or (k,) array
+        Coulomb friction per contact (0: frictionless, Moreau's QP).
+    backend : {"clarabel", "kkt"}
+        ``"kkt"`` (frictionless only) enumerates the active sets of the KKT system exactly.
+
+    Returns
+    -------
+    ImpactResult
+        ``status`` is ``"feasible"`` when the solve is clean and :func:`check_impact` passes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> # a point mass hitting a 45-degree wall (normal (-1, 1)/sqrt2) head-on along -normal: it stops
+    >>> s = 2 ** -0.5
+    >>> r = inelastic_impact(np.eye(2), [[-s, s]], [s, -s], backend="kkt")
+    >>> r.velocity.round(12).tolist(), round(r.kinetic_energy_after, 12)
+    ([0.0, 0.0], 0.0)
+    """
+    if backend not in IMPACT_BACKENDS:
+        raise FormulationError(f"impact backend must be one of {IMPACT_BACKENDS}, got {backend!r}")
+    start = time.perf_counter()
+    d = _validate(mass_matrix, normal_rows, velocity, tangent_rows, mu)
+    k = d.R.shape[0]
+    before = _kinetic(d.M, d.v_minus)
+    built = time.perf_counter()
+    if d.scale == 0.0 or float(np.min(d.R @ d.w_minus)) >= -APPROACH_TOLERANCE:
+        # no contact approaches: nothing happens
+        vn = d.J @ d.v_minus
+        return ImpactResult("feasible", d.v_minus.copy(), np.zeros(k), np.zeros(k), before, before, vn, backend,
+                            built - start, 0.0, 0, True, "no contact approaches: no impact")
+    if backend == "kkt" and np.any(d.mu > 0):
+        raise FormulationError(f"backend 'kkt' is frictionless only, got mu = {d.mu.tolist()}")
+    solver = _solve_kkt if backend == "kkt" else _solve_clarabel
+    w, pn, pt, outcome, iterations, raw_status = solver(d)
+    solved = time.perf_counter()
+    v_plus = np.linalg.solve(d.L.T, w) * d.scale
+    lam = pn * d.scale / d.row_norm
+    lam_t = pt * d.scale / d.row_norm
+    provisional = ImpactResult("uncertain", v_plus, lam, lam_t, before, _kinetic(d.M, v_plus), d.J @ v_plus, backend,
+                               built - start, solved - built, iterations, False, raw_status)
+    if outcome != "solved":
+        return replace(provisional, message=f"solver status {raw_status}")
+    check = check_impact(d.M, d.J, d.v_minus, provisional, d.T, d.mu)
+    status = "feasible" if check.ok else "uncertain"
+    return ImpactResult(status, v_plus, lam, lam_t, before, provisional.kinetic_energy_after, provisional.normal_velocities,
+                        backend, built - start, solved - built, iterations, check.ok,
+                        "" if check.ok else f"KKT check failed: {check.detail}")
+
+
+def planar_rows(points: object, normals: object, center_of_mass: object) -> tuple[np.ndarray, np.ndarray]:
+    """Normal and tangential velocity rows of point contacts on a planar rigid body, for the
+    generalised velocity v = (v_com_x, v_com_y, omega): the velocity of a body point p is
+    ``v_com + omega J (p - c)``, so row_i = (n_i, (p_i - c) x n_i), and likewise with the tangent
+    ``t_i = (-n_iy, n_ix)``.
+
+    >>> n_rows, t_rows = planar_rows([(1.0, 0.0)], [(0.0, 1.0)], (0.0, 0.0))
+    >>> n_rows.tolist(), t_rows.tolist()
+    ([[0.0, 1.0, 1.0]], [[-1.0, 0.0, 0.0]])
+    """
+    p = _matrix("points", points, (None, 2))
+    nrm = _matrix("normals", normals, (p.shape[0], 2))
+    c = _matrix("center_of_mass", center_of_mass, (2,))
+    r = p - c
+    t = np.stack([-nrm[:, 1], nrm[:, 0]], axis=1)
+    cross_n = r[:, 0] * nrm[:, 1] - r[:, 1] * nrm[:, 0]
+    cross_t = r[:, 0] * t[:, 1] - r[:, 1] * t[:, 0]
+    return np.column_stack([nrm, cross_n]), np.column_stack([t, cross_t])
+
+
+def planar_mass_matrix(mass: float, inertia: float) -> np.ndarray:
+    """``diag(m, m, I_com)`` for v = (v_com_x, v_com_y, omega).
+
+    >>> planar_mass_matrix(2.0, 0.5).tolist()
+    [[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.5]]
+    """
+    for name, value in (("mass", mass), ("inertia", inertia)):
+        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+            raise FormulationError(f"{name} must be a positive number, got {value!r}")
+    return np.diag([float(mass), float(mass), float(inertia)])
