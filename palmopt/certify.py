@@ -19,10 +19,28 @@ when
    (:func:`is_modelled_motion`); a consistent pivot or lift-off from a palm makes the transition
    uncertified, because its landing is not predicted.
 
-The energy margin (the barrier beyond the landing state minus the energy the transition releases)
-is reported, and a margin below ``ENERGY_MARGIN_FRACTION`` m g d (d the part's diameter), where
-the simulator saw parts carried past the landing state, is flagged ``overshoot_risk``. It is not
-(yet) required: required, it leaves the house without a frictionless plan (see docs/planning.md).
+Two energy margins are reported. The *energy margin* (``energy_margin_j``: the barrier beyond the
+landing state minus the energy released, no dissipation) is far too pessimistic: in the simulator
+(benchmarks/results/mech_vs_sim.md) 259 crossings had a negative one and only 121 of them
+overshot. The *impact energy margin* (``impact_energy_margin_j``, :mod:`palmopt.impact`) counts
+the inelastic impacts on the way down: every breakpoint the descending part reaches (a new vertex
+hits a palm) and the landing kink itself take kinetic energy away (Moreau's law, frictionless, the
+least dissipative), and what is left after the landing impact is compared with the barrier. It is
+computed just past where the old state really vanishes on the motion (and, with friction, at
+every sampled release point; the least is kept), and ``overshoot_beyond`` names the state the
+part would reach past the barrier.
+
+``overshoot_risk`` is ``impact_energy_margin_j < OVERSHOOT_MARGIN_FRACTION m g d`` (d the part's
+diameter). OVERSHOOT_MARGIN_FRACTION = 0.01 is chosen from the simulator
+(benchmarks/overshoot_model.py, benchmarks/results/overshoot_model.md): of the re-enacted crossings,
+every overshoot whose released energy exceeded its barrier (the dynamic overshoots this margin is
+about) had an impact margin below 2e-5 m g d, so 0.01 m g d leaves a safety margin of 500 times
+that. The few overshoots it misses (all of the nearly round 20-gon) released less energy than their
+barrier: even without any dissipation they could not pass it, so no energy argument flags them
+(the part left its landing state for another reason). Without an impact margin (no landing found,
+or an impact the solver could not answer) the old rule applies (``energy_margin_j <
+ENERGY_MARGIN_FRACTION m g d``). With ``ENFORCE_OVERSHOOT`` true a flagged transition is not
+certified; it is false by default (the lead's decision, see docs/planning.md).
 
 The landing state is stable at mu = 0 by construction (a frictionless minimum).
 """
@@ -38,7 +56,9 @@ import formulations as fm
 
 from .continuation import descend
 from .device import Device, Palm
+from .errors import MechanicsError
 from .formation import flush_formation
+from .impact import ImpactDescent, impact_descent, transition_impact
 from .part import Part
 from .potential import GRAVITY, PotentialCurve, wrap
 from .states import find_state, maxima, stable_states
@@ -48,8 +68,12 @@ RELEASE_SAMPLES = 4
 QUICK_SPAN_SAMPLES = 24
 # Measured in simulation (benchmarks/mech_vs_sim.py, benchmarks/results/mech_vs_sim.md): at mu = 0,
 # crossings whose energy margin was below 0.1 m g d (d the part's diameter) overshot in 129 of 340
-# cases, those at or above it in 0 of 47. Below it a transition is flagged ``overshoot_risk``.
+# cases, those at or above it in 0 of 47. The fallback rule when there is no impact margin.
 ENERGY_MARGIN_FRACTION = 0.1
+#: ``overshoot_risk`` below this impact energy margin, in m g d (benchmarks/results/overshoot_model.md).
+OVERSHOOT_MARGIN_FRACTION = 0.01
+#: Whether a transition flagged ``overshoot_risk`` is refused certification.
+ENFORCE_OVERSHOOT = False
 BISECTION_STEPS = 30
 
 
@@ -69,6 +93,9 @@ class TransitionCertificate:
     barrier_j: float | None = None
     end_deg: tuple[float, float] | None = None
     overshoot_risk: bool = False
+    impact_energy_margin_j: float | None = None
+    impact_kinetic_energy_j: float | None = None
+    overshoot_beyond: str | None = None
 
     @property
     def energy_margin_j(self) -> float | None:
@@ -89,6 +116,9 @@ class TransitionCertificate:
             "released_energy_j": self.released_energy_j,
             "barrier_j": self.barrier_j,
             "energy_margin_j": self.energy_margin_j,
+            "impact_energy_margin_j": self.impact_energy_margin_j,
+            "impact_kinetic_energy_j": self.impact_kinetic_energy_j,
+            "overshoot_beyond": self.overshoot_beyond,
             "overshoot_risk": self.overshoot_risk,
         }
 
@@ -262,6 +292,8 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
             before = part.mass * GRAVITY * curve.height(theta)
             cert.released_energy_j = float(before - target.potential)
             cert.barrier_j = _barrier(curve, target.theta, theta, part)
+        if mu_max > 0:
+            _keep_least_impact_margin(cert, _impact_at(part, device, config, label))
         # 3. the consistent modes from rest
         if mu_max > 0:
             f = flush_formation(part, config, palm, edge)
@@ -282,10 +314,45 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
                                    f"{' '.join(f'{lab}={m}' for lab, m in zip(f.labels, mode))}, whose landing is not modelled")
                     return cert
     cert.modes = sorted(modes_seen)
-    need = ENERGY_MARGIN_FRACTION * part.mass * GRAVITY * part.diameter
-    cert.overshoot_risk = cert.energy_margin_j is not None and cert.energy_margin_j < need
+    _keep_least_impact_margin(cert, _impact_on_motion(part, device, label, x, b))
+    scale = part.mass * GRAVITY * part.diameter
+    if cert.impact_energy_margin_j is not None:
+        cert.overshoot_risk = cert.impact_energy_margin_j < OVERSHOOT_MARGIN_FRACTION * scale
+    else:
+        cert.overshoot_risk = cert.energy_margin_j is not None and cert.energy_margin_j < ENERGY_MARGIN_FRACTION * scale
+    if ENFORCE_OVERSHOOT and cert.overshoot_risk:
+        margin = cert.impact_energy_margin_j
+        cert.reason = (f"{label} may overshoot its landing state {cert.landing}: impact energy margin "
+                       + (f"{margin * 1000:.3g} mJ" if margin is not None else "unknown")
+                       + f" < {OVERSHOOT_MARGIN_FRACTION:g} m g d = {OVERSHOOT_MARGIN_FRACTION * scale * 1000:.3g} mJ"
+                       + (f" (past the barrier it reaches {cert.overshoot_beyond})" if cert.overshoot_beyond else ""))
+        return cert
     cert.certified = True
     return cert
+
+
+def _impact_at(part: Part, device: Device, config, label: str) -> ImpactDescent | None:
+    try:
+        return impact_descent(part, device, config, label)
+    except MechanicsError:
+        return None
+
+
+def _impact_on_motion(part: Part, device: Device, label: str, x: np.ndarray, b: np.ndarray) -> ImpactDescent | None:
+    try:
+        return transition_impact(part, device, label, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
+    except MechanicsError:
+        return None
+
+
+def _keep_least_impact_margin(cert: TransitionCertificate, descent: ImpactDescent | None) -> None:
+    """Record ``descent``'s impact energy margin in ``cert`` if it is the least seen so far."""
+    if descent is None or not math.isfinite(descent.impact_energy_margin_j):
+        return
+    if cert.impact_energy_margin_j is None or descent.impact_energy_margin_j < cert.impact_energy_margin_j:
+        cert.impact_energy_margin_j = float(descent.impact_energy_margin_j)
+        cert.impact_kinetic_energy_j = float(descent.kinetic_energy_j)
+        cert.overshoot_beyond = descent.beyond
 
 
 def _barrier(curve: PotentialCurve, landing_theta: float, from_theta: float, part: Part) -> float:
