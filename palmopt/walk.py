@@ -280,6 +280,8 @@ def _measure(start: float, length: float, r: float) -> float:
 #: A crossing point farther than this from every other chord decides inside/outside by its side of
 #: the chord crossed (the walk looks STEP_PAST_DEG beyond a crossing), degrees.
 _CLEAR_DEG = 4.0 * STEP_PAST_DEG
+#: Start points whose containment each region remembers (the memo is emptied when it grows past this).
+_MEMO_POINTS = 20000
 
 
 class _Boundary:
@@ -322,6 +324,8 @@ class _Boundary:
         if chords:
             self._neighbourhoods(region, chords)
         self.exact = self._same_chords(region, chords)
+        self.prepared = region._prepared
+        self.inside_at: dict[tuple[float, float], bool] = {}
         # per axis, the chords sorted by their low end on it, with their end sums and differences
         # [A + B, A - B]: a motion meets only chords whose low end lies in a window of that order
         valid = np.array(chords, dtype=np.intp)
@@ -514,6 +518,18 @@ class _Boundary:
         side = _orientation(x[j], y[j], x[j + 1], y[j + 1], sx, sy)
         return None if side == 0 else side > 0
 
+    def contains(self, points: list[tuple[float, float]]) -> list[bool]:
+        """``shapely.contains_xy`` of the region at each point, remembered (walks start again and
+        again at the same waypoints)."""
+        known = self.inside_at
+        todo = [q for q in points if q not in known]
+        if todo:
+            if len(known) > _MEMO_POINTS:
+                known.clear()
+            xs, ys = zip(*todo)
+            known.update(zip(todo, shapely.contains_xy(self.prepared, xs, ys).tolist()))
+        return [known[q] for q in points]
+
     def piece_and_clearance(self, region: Region, j: int, at0: float, at1: float) -> tuple[int, float]:
         """The piece nearest to ``at`` (a point on chord ``j``; the first piece on a tie, as
         :meth:`Region.piece_index_at`) and the distance along it to its nearer end."""
@@ -614,8 +630,7 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
         r.tol = 250.0 * r.err
     starting = [r for r in runs if r.fraction == 0.0]
     if starting:  # a + 0 d: the start, where the state must exist
-        inside = shapely.contains_xy(region._prepared, [r.a0 for r in starting], [r.a1 for r in starting]).tolist()
-        _start_check(region, label, [r for r, v in zip(starting, inside) if not v])
+        _start_check(region, label, [r for r, v in zip(starting, bnd.contains([(r.a0, r.a1) for r in starting]), strict=True) if not v])
         runs = [r for r in runs if not r.done]
     found = [bnd.hits(r, c) for r, c in zip(runs, bnd.candidates(runs))] if runs else []
     for r, hits in zip(runs, found):

@@ -157,3 +157,18 @@ def test_region_arrays_are_built_once_per_region_and_dropped_with_it():
     del copy, built
     gc.collect()
     assert key not in _BOUNDARIES
+
+
+def test_remembered_start_containment_is_shapely_containment(monkeypatch):
+    import palmopt.walk as walk_module
+
+    region = _house()["L:1-2"]
+    bnd = _boundary(region)
+    rng = np.random.default_rng(13)
+    points = [tuple(map(float, q)) for q in rng.uniform(0, 90, (50, 2))]
+    points += points[:10] + [tuple(map(float, ring)) for ring in np.asarray(region.pieces[0].line.coords)[:5]]  # repeats, boundary
+    truth = shapely.contains_xy(region.geometry, [q[0] for q in points], [q[1] for q in points]).tolist()
+    monkeypatch.setattr(walk_module, "_MEMO_POINTS", 20)  # the memo empties itself as it goes
+    assert bnd.contains(points) == truth and bnd.contains(points[::-1]) == truth[::-1]
+    assert len(bnd.inside_at) <= len(set(points))
+    assert any(truth) and not all(truth)
