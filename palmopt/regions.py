@@ -25,7 +25,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Callable, Literal
 
 import numpy as np
 import shapely
@@ -551,18 +551,38 @@ def _region_task(args: tuple) -> Region:
     return region(*args)
 
 
-def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers: int = 1) -> dict[str, Region]:
+def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers: int = 1,
+            progress: Callable[[Region], None] | None = None) -> dict[str, Region]:
     """Every non-empty equivalence region of the part, keyed by state label.
 
     ``workers`` > 1 computes the regions in that many forked processes (each region is independent).
+    ``progress``, if given, is called in the calling process with each region as it is finished,
+    empty ones included: ``2 * len(part.hull_edges())`` calls in all, one per palm and hull edge (a
+    progress bar's ``callback`` fits; see :mod:`palmopt.progress`). It changes nothing in the result.
+
+    Examples
+    --------
+    A region map takes seconds, so this is not a doctest (tests/test_regions_cli.py runs it)::
+
+        from palmopt.progress import progress
+        part = default_part()
+        with progress(total=2 * len(part.hull_edges()), desc="regions", unit="state") as bar:
+            region_map = regions(part, Device(), progress=bar.callback)
     """
     tasks = [(part, device, palm, edge, step_deg) for palm in PALMS for edge in part.hull_edges()]
+    found: list[Region] = []
     if workers > 1 and len(tasks) > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            found = list(pool.map(_region_task, tasks))
+            for r in pool.map(_region_task, tasks):  # in task order, each as soon as it and those before are done
+                found.append(r)
+                if progress is not None:
+                    progress(r)
     else:
-        found = [region(*t) for t in tasks]
+        for t in tasks:
+            found.append(region(*t))
+            if progress is not None:
+                progress(found[-1])
     return {r.label: r for r in found if not r.is_empty}

@@ -6,7 +6,9 @@ command line, ready for palmopt.cli to mount as a subcommand::
 
 It prints the success table, writes every failing trial (seed and parameters, and the one command
 that replays it) to a JSON file, and returns exit code 1 when the success rate is below
-``--threshold`` (0 otherwise). ``--replay SPEC`` runs one trial from its JSON spec.
+``--threshold`` (0 otherwise). ``--replay SPEC`` runs one trial from its JSON spec. On a terminal a
+progress bar counts the finished trials. Ctrl-C keeps what is finished: the table and the failures
+file of the finished trials, ``interrupted: N of M trials done`` on standard error, exit code 130.
 """
 
 from __future__ import annotations
@@ -14,13 +16,16 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import SimulationError
-from .verify import DEFAULT_THRESHOLD, run_trial, verify
+from ..progress import progress
+from .verify import DEFAULT_THRESHOLD, VerifyInterrupted, VerifyReport, run_trial, verify
 
 EXIT_BELOW_THRESHOLD = 1
+EXIT_INTERRUPTED = 130
 MAX_PLAN_BYTES = 50_000_000
 
 
@@ -80,12 +85,28 @@ def run_verify(args: argparse.Namespace) -> int:
     known = bool(plan.get("start", {}).get("known", False)) if isinstance(plan.get("start"), dict) else False
     if known and not args.no_drops:
         print("the plan is for a known start state: no random drops")
-    report = verify(plan, args.trials, args.seed, workers=args.workers, include_drops=not args.no_drops and not known)
+    interrupted = False
+    # a bar per finished trial on a terminal (standard error), silent when piped (palmopt.progress)
+    with progress(total=args.trials, desc="trials", unit="trial") as bar:
+        try:
+            report = verify(plan, args.trials, args.seed, workers=args.workers,
+                            include_drops=not args.no_drops and not known, on_trial=bar.callback)
+        except VerifyInterrupted as stop:  # Ctrl-C: keep the trials that finished
+            report, interrupted = stop.report, True
     print(report.table())
+    _write_failures(args, report, interrupted)
+    if interrupted:
+        print(f"palmopt verify: interrupted: {len(report.trials)} of {args.trials} trials done", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return 0 if report.success_rate >= args.threshold else EXIT_BELOW_THRESHOLD
+
+
+def _write_failures(args: argparse.Namespace, report: VerifyReport, interrupted: bool) -> None:
+    """The failures file: every failing trial of ``report`` with the command that replays it."""
     failures_path = Path(args.failures) if args.failures else Path(args.plan).with_suffix(".failures.json")
     failures = [{**f.to_dict(), "command": f"palmopt verify {shlex.quote(str(args.plan))} --replay "
                  + shlex.quote(json.dumps(f.spec.to_dict()))} for f in report.failures]
     failures_path.write_text(json.dumps({"plan": str(args.plan), "seed": args.seed, "trials": args.trials,
+                                         "trials_done": len(report.trials), "interrupted": interrupted,
                                          "successes": report.successes, "failures": failures}, indent=2) + "\n")
     print(f"{len(failures)} failing trial(s) written to {failures_path}")
-    return 0 if report.success_rate >= args.threshold else EXIT_BELOW_THRESHOLD

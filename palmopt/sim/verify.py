@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import multiprocessing
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -118,8 +118,9 @@ class VerifyReport:
 
     def table(self) -> str:
         """The success table (per start, per mu band) as plain text."""
+        rate = f" ({100.0 * self.success_rate:.1f}%)" if self.trials else ""
         lines = [f"expected final state {self.expected_label}: {self.successes}/{len(self.trials)} trials succeeded"
-                 f" ({100.0 * self.success_rate:.1f}%), seed {self.seed}"]
+                 f"{rate}, seed {self.seed}"]
         for title, tallies in (("start", self.by_start), ("mu band", self.by_mu)):
             width = max([len(title)] + [len(t.group) for t in tallies])
             lines.append(f"  {title:<{width}}  trials  success")
@@ -178,14 +179,36 @@ def run_trial(plan: Mapping[str, Any], spec: TrialSpec | Mapping[str, Any]) -> T
                        tuple(result.flags), tuple(result.labels), unexpected, result.sim_time_s, result.wall_time_s)
 
 
+class VerifyInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`verify`: ``report`` holds the trials that had finished, ``total`` is
+    the number asked for. A ``KeyboardInterrupt``, so callers that do not look inside still stop."""
+
+    def __init__(self, report: "VerifyReport", total: int) -> None:
+        super().__init__(f"interrupted: {len(report.trials)} of {total} trials done")
+        self.report = report
+        self.total = total
+
+
 def _run_packed(args: tuple[Mapping[str, Any], TrialSpec]) -> TrialRecord:
     return run_trial(*args)
 
 
-def _pool_map(plan: Mapping[str, Any], specs: Sequence[TrialSpec], processes: int) -> list[TrialRecord]:
-    """Run trials in a spawn-context pool (safe where fork is not); results in spec order."""
-    with multiprocessing.get_context("spawn").Pool(processes) as pool:
-        return pool.map(_run_packed, [(plan, s) for s in specs], chunksize=1)
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it terminates the pool
+
+
+def _serial(plan: Mapping[str, Any], specs: Sequence[TrialSpec]) -> Iterator[TrialRecord]:
+    for s in specs:
+        yield run_trial(plan, s)
+
+
+def _pool(plan: Mapping[str, Any], specs: Sequence[TrialSpec], processes: int) -> Iterator[TrialRecord]:
+    """Run trials in a spawn-context pool (safe where fork is not), yielding each as it finishes;
+    the workers ignore Ctrl-C, and leaving the generator early terminates them."""
+    with multiprocessing.get_context("spawn").Pool(processes, initializer=_ignore_sigint) as pool:
+        yield from pool.imap_unordered(_run_packed, [(plan, s) for s in specs], chunksize=1)
 
 
 def mu_band(mu: float, mu_max: float, mu_values: Sequence[float] | None = None) -> str:
@@ -214,7 +237,7 @@ def _tally(records: Sequence[TrialRecord], key: Any) -> tuple[Tally, ...]:
 
 
 def verify(plan: Mapping[str, Any], trials: int, seed: int, workers: int = 1, mu_values: Sequence[float] | None = None,
-           include_drops: bool = True) -> VerifyReport:
+           include_drops: bool = True, on_trial: Callable[[TrialRecord], None] | None = None) -> VerifyReport:
     """Monte Carlo verification of ``plan`` (see the module docstring).
 
     Parameters
@@ -231,12 +254,38 @@ def verify(plan: Mapping[str, Any], trials: int, seed: int, workers: int = 1, mu
         Friction coefficients to cycle through instead of the default draw.
     include_drops
         Whether random drops join the claimed start states.
+    on_trial
+        Called in this process with each trial as it finishes (in the order they finish when
+        ``workers`` > 1), e.g. a progress bar's ``callback`` (:mod:`palmopt.progress`).
+
+    Raises
+    ------
+    VerifyInterrupted
+        On Ctrl-C: a ``KeyboardInterrupt`` whose ``report`` holds the trials that had finished (a
+        pool's workers are terminated; an unfinished trial is dropped).
     """
     specs = trial_specs(plan, trials, seed, mu_values, include_drops)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SimulationError(f"workers must be a positive integer, got {workers!r}")
-    records = [run_trial(plan, s) for s in specs] if workers == 1 else _pool_map(plan, specs, min(workers, len(specs)))
     view = read_plan(plan)
+    runner = _serial(plan, specs) if workers == 1 else _pool(plan, specs, min(workers, len(specs)))
+    records: list[TrialRecord] = []
+    try:
+        for record in runner:
+            records.append(record)
+            if on_trial is not None:
+                on_trial(record)
+    except KeyboardInterrupt:
+        runner.close()  # terminates the pool now
+        raise VerifyInterrupted(_report(view, seed, records, mu_values), len(specs)) from None
+    finally:
+        runner.close()
+    return _report(view, seed, records, mu_values)
+
+
+def _report(view: Any, seed: int, records: Sequence[TrialRecord], mu_values: Sequence[float] | None) -> VerifyReport:
+    """The report of the trials in ``records``, put in spec order."""
+    records = sorted(records, key=lambda r: r.spec.index)
     ordered = sorted(records, key=lambda r: r.spec.mu)  # bands in increasing mu
     by_mu = _tally(ordered, lambda r: mu_band(r.spec.mu, view.mu_max, mu_values))
     return VerifyReport(view.final_label, seed, tuple(records), _tally(records, lambda r: r.spec.start_label), by_mu)
