@@ -616,7 +616,7 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
     A run that has not moved yet (fraction 0) must start where its state exists.
     """
     bnd = _boundary(region)
-    if not bnd.exact:  # pragma: no cover - the pieces are cut from the region's own rings
+    if not bnd.exact:  # the pieces are cut from the region's own rings, so never seen yet
         starting = [r for r in runs if r.fraction == 0.0]
         inside = shapely.contains_xy(region._prepared, [r.a0 for r in starting], [r.a1 for r in starting]).tolist()
         _start_check(region, label, [r for r, v in zip(starting, inside) if not v])

@@ -172,3 +172,16 @@ def test_remembered_start_containment_is_shapely_containment(monkeypatch):
     assert bnd.contains(points) == truth and bnd.contains(points[::-1]) == truth[::-1]
     assert len(bnd.inside_at) <= len(set(points))
     assert any(truth) and not all(truth)
+
+
+def test_a_region_whose_pieces_are_not_its_rings_is_walked_by_the_reference(monkeypatch):
+    import palmopt.walk as walk_module
+
+    region_map = pickle.loads(pickle.dumps(_house()))  # fresh regions: no arrays built yet
+    monkeypatch.setattr(walk_module._Boundary, "_same_chords", lambda self, region, chords: False)
+    calls = []
+    reference_step = walk_module._reference_step
+    monkeypatch.setattr(walk_module, "_reference_step", lambda region, r: calls.append(region.label) or reference_step(region, r))
+    for a, b in [((20.0, 40.0), (80.0, 40.0)), ((20.0, 40.0), (25.0, 41.0)), ((80.0, 40.0), (20.0, 40.0))]:
+        _same(walk(region_map, "L:1-2", a, b), _walk_reference(region_map, "L:1-2", a, b))
+    assert calls[:2] == ["L:1-2", "R:3-4"]
