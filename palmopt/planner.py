@@ -235,7 +235,7 @@ class _Search:
             sine = _crossing_sine(c.piece.line, c.at, direction)
             margin = min(margin, c.piece_clearance_deg * sine / math.sqrt(2.0))
         if margin < self.calibration:
-            return None, (), margin, f"{label}: calibration margin {margin:.3g} deg < {self.calibration:g} deg"
+            return None, (), margin, f"{label}: calibration margin below {self.calibration:g} deg ({margin:.3g} deg)"
         for c, until in _until(w.crossings, b):
             if c.piece.kind == "transition":
                 why = quick_reject(self.part, self.device, self.mu_max, c.from_label, c.at, until, self.calibration,
@@ -248,7 +248,8 @@ class _Search:
         for dl, dr in ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ():
             shifted = walk(self.region_map, label, (a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr))
             if shifted.final_label != w.final_label or [(c.from_label, c.to_label) for c in shifted.crossings] != chain:
-                return None, (), margin, f"{label}: shifted by ({dl:+g}, {dr:+g}) the motion ends in {shifted.final_label or shifted.outcome}"
+                return None, (), margin, (f"{label}: a calibration-shifted motion ends elsewhere "
+                                          f"(by ({dl:+g}, {dr:+g}) in {shifted.final_label or shifted.outcome})")
         return w.final_label, tuple(w.crossings), margin, ""
 
     def known_held_move(self, held: tuple[HeldConfiguration, ...], a: tuple[float, float], b: tuple[float, float]):
