@@ -48,10 +48,13 @@ import clarabel  # noqa: E402
 from palmopt import Device, load_part  # noqa: E402
 from palmopt.certify import OVERSHOOT_MARGIN_FRACTION  # noqa: E402
 from palmopt.errors import PalmoptError  # noqa: E402
-from palmopt.impact import impact_descent, transition_impact  # noqa: E402
+from palmopt import impact as impact_module  # noqa: E402
+from palmopt.impact import impact_descent, release_point  # noqa: E402
 from palmopt.potential import GRAVITY  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
+#: (seconds, impacts) of every uncached impact descent computed by :func:`evaluate`.
+TIMINGS: list[tuple[float, int]] = []
 #: Normalised-margin bins (margin / (m g d)) of the tables.
 BINS = (-math.inf, -0.1, -0.05, -0.02, -0.01, 0.0, 0.01, 0.02, 0.05, 0.1, math.inf)
 
@@ -74,6 +77,7 @@ def evaluate(rows: list[dict[str, Any]], parts_dir: Path) -> list[dict[str, Any]
     device = Device()
     parts: dict[str, Any] = {}
     out = []
+    impact_module._CACHE.clear()
     for r in rows:
         part = parts.get(r["part"])
         if part is None:
@@ -86,10 +90,19 @@ def evaluate(rows: list[dict[str, Any]], parts_dir: Path) -> list[dict[str, Any]
             d = None
             try:
                 if where == "crossing":  # as the certificate: just past where the state really vanishes
-                    d = transition_impact(part, device, r["from"], (float(x[0]), float(x[1])), (float(e[0]), float(e[1])))
+                    q = release_point(part, device, r["from"], (float(x[0]), float(x[1])), (float(e[0]), float(e[1])))
                 elif r.get("departed_deg"):
                     q = _past(np.asarray(r["departed_deg"], dtype=float), e)
-                    d = impact_descent(part, device, device.configuration(float(q[0]), float(q[1])), r["from"])
+                else:
+                    q = None
+                if q is not None:
+                    config = device.configuration(float(q[0]), float(q[1]))
+                    fresh = (impact_module._part_key(part), device.palm_length, config.phi_left, config.phi_right,
+                             r["from"]) not in impact_module._CACHE
+                    t0 = time.perf_counter()
+                    d = impact_descent(part, device, config, r["from"])
+                    if fresh and d is not None:
+                        TIMINGS.append((time.perf_counter() - t0, len(d.events)))
             except PalmoptError as exc:
                 res[f"{where}_error"] = str(exc)
             res[where] = d
@@ -323,6 +336,14 @@ def report(results: list[dict[str, Any]], seconds: float, csv_path: Path, plans_
     kinds = Counter(len([e for e in r["crossing"].events if e.kind != "climb"]) for r in judged if r["crossing"] is not None)
     lines += ["Impacts on the way down per descent (including the landing): "
               + ", ".join(f"{k}: {v}" for k, v in sorted(kinds.items())) + ".", ""]
+    if TIMINGS:
+        total, impacts = sum(t for t, _ in TIMINGS), sum(n for _, n in TIMINGS)
+        median = float(np.median([t for t, _ in TIMINGS]))
+        lines += ["## Cost", "",
+                  f"{len(TIMINGS)} uncached descents (`palmopt.impact.impact_descent`, each impact one clarabel solve "
+                  f"of formulations.impact, climb included): {impacts} impacts in {total:.2f} s, "
+                  f"{1000 * total / impacts:.2f} ms per impact, median {1000 * median:.2f} ms per descent "
+                  "(on the shared machine above; a repeated call is a cache hit).", ""]
     lines += [plans_section, ""]
     lines += ["## Known limitations", "",
               "- The model is frictionless and quasi-rigid: perfectly inelastic impacts (Chipmunk's elasticity 0 is the "
