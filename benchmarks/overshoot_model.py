@@ -217,7 +217,7 @@ def report(results: list[dict[str, Any]], seconds: float, csv_path: Path, plans_
              f"(AMD EPYC, 2 cores shared with other sessions; load average at the end "
              f"{', '.join(f'{v:.2f}' for v in os.getloadavg())}), Python {platform.python_version()}, numpy {np.__version__}, "
              f"clarabel {clarabel.__version__}, palmopt at {_version(['git', 'rev-parse', '--short', 'HEAD'])}"
-             " (plus this session's uncommitted impact model).", "",
+             " (working tree at run time).", "",
              f"Input: {csv_path.relative_to(ROOT)} ({len(results)} crossings re-enacted in the pymunk simulator by "
              "benchmarks/mech_vs_sim.py, not rerun). Judged: the crossings that came to rest unflagged from a persisted "
              f"start: {len(judged)}, of which {sum(bool(r['row']['overshoot']) for r in judged)} overshoot.", "",
