@@ -39,8 +39,8 @@ that. The few overshoots it misses (all of the nearly round 20-gon) released les
 barrier: even without any dissipation they could not pass it, so no energy argument flags them
 (the part left its landing state for another reason). Without an impact margin (no landing found,
 or an impact the solver could not answer) the old rule applies (``energy_margin_j <
-ENERGY_MARGIN_FRACTION m g d``). With ``ENFORCE_OVERSHOOT`` true a flagged transition is not
-certified; it is false by default (the lead's decision, see docs/planning.md).
+ENERGY_MARGIN_FRACTION m g d``). With ``ENFORCE_OVERSHOOT`` true (the default) a flagged
+transition is not certified, so no plan relies on it (see docs/planning.md).
 
 The landing state is stable at mu = 0 by construction (a frictionless minimum).
 """
@@ -72,8 +72,9 @@ QUICK_SPAN_SAMPLES = 24
 ENERGY_MARGIN_FRACTION = 0.1
 #: ``overshoot_risk`` below this impact energy margin, in m g d (benchmarks/results/overshoot_model.md).
 OVERSHOOT_MARGIN_FRACTION = 0.01
-#: Whether a transition flagged ``overshoot_risk`` is refused certification.
-ENFORCE_OVERSHOOT = False
+#: Whether a transition flagged ``overshoot_risk`` is refused certification (issue 5: a transition
+#: that may overshoot dynamically is not robust).
+ENFORCE_OVERSHOOT = True
 BISECTION_STEPS = 30
 
 

@@ -127,11 +127,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
           f"at ({p.start_deg[0]:g}, {p.start_deg[1]:g}) deg; mu_max {p.mu_max:g}, calibration {p.calibration_deg:g} deg")
     print(f"start states: {', '.join(s.label for s in p.start_states)}")
     rows = [("step", "phi_left", "phi_right", "expected state(s)", "calibration margin", "friction margin",
-             "robust margin", "energy margin")]
+             "robust margin", "impact margin")]
     risky = False
     for k, s in enumerate(p.steps, 1):
         fm = [r.certificate.get("friction_margin") for r in s.transitions if r.certificate.get("friction_margin") is not None]
-        em = [r.certificate.get("energy_margin_j") for r in s.transitions if r.certificate.get("energy_margin_j") is not None]
+        em = [r.certificate.get("impact_energy_margin_j") for r in s.transitions
+              if r.certificate.get("impact_energy_margin_j") is not None]
         flag = any(r.certificate.get("overshoot_risk") for r in s.transitions)
         risky |= flag
         robust = s.weakest_robust_margin
@@ -145,7 +146,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if p.held_start:
         print(f"friction-held at the start, released by the first move: {', '.join(h['label'] for h in p.held_start)}")
     if risky:
-        print("! energy margin below 0.1 m g d: in simulation such transitions may overshoot (benchmarks/results/mech_vs_sim.md)")
+        print("! impact energy margin below 0.01 m g d: the part may overshoot its landing state (benchmarks/results/overshoot_model.md)")
     print(f"wrote {out}")
     return 0
 
