@@ -25,7 +25,7 @@ from palmopt.pictures import (animate_plan, draw_graph, draw_potential, draw_reg
                               save_figure, show)
 from palmopt.pictures.drawing import energy_samples, path_area, world_outline
 from palmopt.pictures.potential import energy_at
-from palmopt.plan_io import PLAN_FORMAT, load_plan
+from palmopt.plan_io import PLAN_FORMAT, load_plan, plan_from_dict
 from palmopt.potential import PotentialCurve, potential
 from palmopt.regions import regions
 from palmopt.states import minima, stable_states
@@ -48,14 +48,15 @@ def region_map(house):
     return regions(house, DEVICE)
 
 
-@pytest.fixture(scope="module")
-def plan_file(tmp_path_factory, house):
-    """A palmopt-plan/1 file along the house plan's path, its expected states and transitions
-    taken from the quasistatic model (planning itself takes ~20 s; the pictures only read the file)."""
-    starts = stable_states(house, DEVICE, DEVICE.configuration(*HOUSE_PATH[0]))
+def _plan_doc(house: Part, path: list[tuple[float, float]], start_labels: list[str] | None = None) -> dict:
+    """A palmopt-plan/1 document along ``path`` (start, then waypoints) from the given start states
+    (default: every state at the start), its expected states and transitions taken from the
+    quasistatic model."""
+    starts = [s for s in stable_states(house, DEVICE, DEVICE.configuration(*path[0]))
+              if start_labels is None or s.label in start_labels]
     current = {s.label: s for s in starts}
     steps = []
-    for a, b in zip(HOUSE_PATH[:-1], HOUSE_PATH[1:]):
+    for a, b in zip(path[:-1], path[1:]):
         records, after = [], {}
         for start_label, state in current.items():
             run = follow(house, DEVICE, state, [DEVICE.configuration(*a), DEVICE.configuration(*b)])
@@ -68,17 +69,25 @@ def plan_file(tmp_path_factory, house):
         steps.append({"waypoint": {"phi_left_deg": b[0], "phi_right_deg": b[1]},
                       "expected": sorted({s.label for s in current.values()}), "calibration_margin_deg": 0.0,
                       "transitions": records})
-    assert {s.label for s in current.values()} == {HOUSE_GOAL}  # the path really is a sensorless plan
+    (goal,) = {s.label for s in current.values()}  # the path really is a sensorless plan
     part = part_to_dict(house)
     part.pop("format")
-    doc = {"format": PLAN_FORMAT, "part": part,
-           "device": {"palm_length": DEVICE.palm_length, "left_limits_deg": list(DEVICE.left_limits_deg),
-                      "right_limits_deg": list(DEVICE.right_limits_deg)},
-           "mu_max": 0.0, "calibration_deg": 1.0, "speed_deg_s": 10.0,
-           "start": {"phi_left_deg": HOUSE_PATH[0][0], "phi_right_deg": HOUSE_PATH[0][1],
-                     "states": [{"label": s.label} for s in starts]},
-           "waypoints": [{"phi_left_deg": w[0], "phi_right_deg": w[1]} for w in HOUSE_PATH[1:]],
-           "goal": HOUSE_GOAL, "steps": steps}
+    return {"format": PLAN_FORMAT, "part": part,
+            "device": {"palm_length": DEVICE.palm_length, "left_limits_deg": list(DEVICE.left_limits_deg),
+                       "right_limits_deg": list(DEVICE.right_limits_deg)},
+            "mu_max": 0.0, "calibration_deg": 1.0, "speed_deg_s": 10.0,
+            "start": {"phi_left_deg": path[0][0], "phi_right_deg": path[0][1],
+                      "states": [{"label": s.label} for s in starts]},
+            "waypoints": [{"phi_left_deg": w[0], "phi_right_deg": w[1]} for w in path[1:]],
+            "goal": goal, "steps": steps}
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory, house):
+    """A palmopt-plan/1 file along the house plan's path (planning itself takes ~20 s; the
+    pictures only read the file)."""
+    doc = _plan_doc(house, HOUSE_PATH)
+    assert doc["goal"] == HOUSE_GOAL
     path = tmp_path_factory.mktemp("plan") / "house.plan.json"
     path.write_text(json.dumps(doc))
     return path
@@ -219,6 +228,37 @@ def test_the_storyboard_draws_each_expected_state_wedged_in_the_palms(house_plan
     assert pic.panels[-1].label == HOUSE_GOAL
     width, height = _png_size(save_figure(pic.figure, tmp_path / "story.png", dpi=50))
     assert width == round(50 * pic.figure.get_size_inches()[0]) and height > width / 2
+
+
+def _texts_outside(fig) -> list[str]:
+    """The visible texts of a drawn figure that reach beyond its edges (more than 1 pixel)."""
+    from matplotlib.text import Text
+
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.bbox.width, fig.bbox.height
+    out = []
+    for t in fig.findobj(Text):
+        if t.get_visible() and t.get_text().strip():
+            box = t.get_window_extent(renderer)
+            if box.x0 < -1 or box.y0 < -1 or box.x1 > width + 1 or box.y1 > height + 1:
+                out.append(t.get_text())
+    return out
+
+
+@pytest.mark.parametrize("starts", [["L:4-0"], None], ids=["one column", "eight columns"])
+def test_the_storyboard_titles_fit_in_the_figure(house, starts):
+    """A one-column storyboard (a known start: one state per stage) had its title cut at both sides."""
+    plan = plan_from_dict(_plan_doc(house, HOUSE_PATH, starts))
+    pic = draw_storyboard(plan)
+    columns = 1 if starts else 8
+    assert {p.stage for p in pic.panels} == {"start", "waypoint 1", "waypoint 2", "waypoint 3"}
+    assert len(pic.panels) == (4 if starts else 14)
+    assert pic.figure.get_size_inches()[0] == pytest.approx(max(columns * 1.9 + 0.2, 5.2))
+    assert _texts_outside(pic.figure) == []
+    titles = [t.get_text() for t in [pic.figure._suptitle] + [f._suptitle for f in pic.figure.subfigs]]
+    assert " ".join(titles[0].split()).startswith(f"house: plan to {HOUSE_GOAL} (3 waypoint(s), mu_max 0); the part")
+    assert [t.split(":")[0] for t in titles[1:]] == ["start", "waypoint 1", "waypoint 2", "waypoint 3"]
 
 
 # --- animation -------------------------------------------------------------------------------

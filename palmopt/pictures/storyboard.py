@@ -30,6 +30,12 @@ from .drawing import colour_of, draw_palms, draw_part, new_figure, world_outline
 
 PANEL_INCHES = 1.9
 MAX_COLUMNS = 8
+#: The figure is at least this wide (inches), so that the titles of a one-column plan fit.
+MIN_WIDTH_INCHES = 5.2
+TITLE_FONTSIZE = 10.0
+HEAD_FONTSIZE = 9.0
+#: Line height of the titles, inches per point of font size (1.3 line spacing).
+_LINE_INCHES_PER_PT = 1.3 / 72.0
 
 
 @dataclass(frozen=True)
@@ -104,24 +110,45 @@ def _panel(ax: Axes, plan: Plan, config, state: State, view, fontsize: float) ->
             fontsize=fontsize - 1.5, color="#555555")
 
 
+def _wrap(text: str, width_in: float, fontsize: float) -> str:
+    """``text`` wrapped to lines that fit ``width_in`` inches at ``fontsize`` points (an average
+    character of DejaVu Sans is taken as 0.62 em wide, a little wider than it is)."""
+    chars = max(16, int(width_in * 72.0 / (0.62 * fontsize)))
+    return "\n".join(textwrap.fill(line, chars) for line in text.split("\n"))
+
+
 def draw_storyboard(plan: Plan) -> StoryboardPicture:
-    """Draw the plan's storyboard (see the module docstring)."""
+    """Draw the plan's storyboard (see the module docstring).
+
+    Titles are wrapped to the figure's width, which is at least ``MIN_WIDTH_INCHES``: a plan whose
+    every stage expects one state (one column) keeps its title and stage headings whole.
+    """
     stages = plan_stages(plan)
     view = _view(plan, stages)
     columns = min(MAX_COLUMNS, max(len(states) for _, _, states in stages))
     rows_per_stage = [max(1, math.ceil(len(states) / columns)) for _, _, states in stages]
-    fig = new_figure(columns * PANEL_INCHES + 0.2, sum(rows_per_stage) * (PANEL_INCHES + 0.6) + 0.5)
-    fig.suptitle(f"{plan.part.name}: plan to {plan.goal} ({len(plan.steps)} waypoint(s), mu_max {plan.mu_max:g}); "
-                 f"the part in every expected state, palms {plan.device.palm_length:g} m from the hinge", fontsize=10)
-    subfigs = fig.subfigures(len(stages), 1, height_ratios=rows_per_stage)
-    pic = StoryboardPicture(fig)
-    width_chars = int(columns * PANEL_INCHES * 14)
-    for index, (subfig, (name, deg, states), nrows) in enumerate(zip(np.atleast_1d(subfigs), stages, rows_per_stage)):
-        config = plan.device.configuration(*deg)
-        head = f"{name}: phi_L = {deg[0]:g}, phi_R = {deg[1]:g} deg; expected: {', '.join(s.label for s in states)}"
+    width = max(columns * PANEL_INCHES + 0.2, MIN_WIDTH_INCHES)
+    text_width = width - 0.3
+    title = _wrap(f"{plan.part.name}: plan to {plan.goal} ({len(plan.steps)} waypoint(s), mu_max {plan.mu_max:g}); "
+                  f"the part in every expected state, palms {plan.device.palm_length:g} m from the hinge",
+                  text_width, TITLE_FONTSIZE)
+    heads = []
+    for index, (name, deg, states) in enumerate(stages):
+        head = _wrap(f"{name}: phi_L = {deg[0]:g}, phi_R = {deg[1]:g} deg; expected: {', '.join(s.label for s in states)}",
+                     text_width, HEAD_FONTSIZE)
         if index > 0:
-            head += "\n" + textwrap.fill(f"on the way: {stage_moves(plan, index)}", width_chars)
-        subfig.suptitle(head, fontsize=9, x=0.01, ha="left", linespacing=1.3)
+            head += "\n" + _wrap(f"on the way: {stage_moves(plan, index)}", text_width, HEAD_FONTSIZE)
+        heads.append(head)
+    heights = [rows * (PANEL_INCHES + 0.35) + (head.count("\n") + 1) * HEAD_FONTSIZE * _LINE_INCHES_PER_PT + 0.1
+               for rows, head in zip(rows_per_stage, heads)]
+    title_in = (title.count("\n") + 1) * TITLE_FONTSIZE * _LINE_INCHES_PER_PT + 0.2
+    fig = new_figure(width, sum(heights) + title_in)
+    fig.suptitle(title, fontsize=TITLE_FONTSIZE)
+    subfigs = fig.subfigures(len(stages), 1, height_ratios=heights)
+    pic = StoryboardPicture(fig)
+    for subfig, (name, deg, states), nrows, head in zip(np.atleast_1d(subfigs), stages, rows_per_stage, heads):
+        config = plan.device.configuration(*deg)
+        subfig.suptitle(head, fontsize=HEAD_FONTSIZE, x=0.01, ha="left", linespacing=1.3)
         axes = subfig.subplots(nrows, columns, squeeze=False)
         for k, ax in enumerate(axes.ravel()):
             if k >= len(states):
