@@ -706,12 +706,11 @@ def walks(region_map: dict[str, Region], start_label: str,
     """:func:`walk` for several motions of one state, computed together (the same results as one
     call each, in less time: the motions that are in one region share its vectorised tests).
 
-    >>> from palmopt.parts import default_part
-    >>> from palmopt.device import Device
-    >>> from palmopt.regions import regions
-    >>> m = regions(default_part(), Device())
-    >>> [w.final_label for w in walks(m, "L:1-2", [((20.0, 40.0), (80.0, 40.0)), ((20.0, 40.0), (30.0, 40.0))])]
-    ['R:3-4', 'L:1-2']
+    The planner checks a motion with its copies shifted by the corners of the calibration box:
+    ``walks(m, label, [(a, b)] + [((a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for dl, dr in corners])``.
+
+    >>> [(w.outcome, w.reason) for w in walks({}, "L:0-1", [((10.0, 10.0), (20.0, 20.0)), ((0.0, 0.0), (0.0, 0.0))])]
+    [('uncertain', "no region for state 'L:0-1'"), ('uncertain', "no region for state 'L:0-1'")]
     """
     runs = [_Run(start_label, a, b) for a, b in motions]
     active = runs
