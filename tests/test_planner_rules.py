@@ -78,3 +78,31 @@ def test_a_waypoint_with_a_friction_held_wedge_beside_the_expected_state_is_not_
         plan(part, goal="R:2-4", start="R:4-5", mu_max=0.3, start_deg=(45.0, 50.0))
     # the same request without friction has no wedges to fear
     assert held_beside(part, DEVICE, DEVICE.configuration(30.0, 50.0), 0.0, "L:1-2") == []
+
+
+def test_the_settling_rule_matches_the_simulator():
+    # why MIN_STEEPER_PALM_DEG: at mu = 0 a kicked pseudotriangle keeps sliding between two shallow
+    # palms but comes to rest when one palm is 30 degrees steep (benchmarks/settling_map.py)
+    from palmopt.part_io import load_part
+    from palmopt.sim import World
+    from palmopt.sim.drive import Watchdog, settle
+    from palmopt.sim.placement import place
+    from palmopt.sim.world import MM_PER_M
+    from palmopt.states import stable_states
+    from pathlib import Path
+
+    part = load_part(Path(__file__).resolve().parent.parent / "examples" / "parts" / "pseudotriangle.json")
+
+    def rests(q: tuple[float, float]) -> list[bool]:
+        out = []
+        for state in stable_states(part, DEVICE, DEVICE.configuration(*q)):
+            world = World(part, DEVICE, q[0], q[1], mu=0.0)
+            place(world, state.theta_deg, state.com)
+            v = math.sqrt(2.0 * 0.02 * 9.81 * part.diameter) * MM_PER_M  # 0.02 m g d of kinetic energy
+            world.body.velocity = (v, 0.0)
+            out.append(settle(world, Watchdog(world)))
+        return out
+
+    assert not all(rests((10.0, 10.0)))
+    steep = rests((10.0, MIN_STEEPER_PALM_DEG))
+    assert steep and all(steep)
