@@ -17,7 +17,7 @@
     planner's four shifted walks from one batched :func:`palmopt.walk.walks` call (a caching
     stand-in for the planner change proposed in walk.py's report) to measure what that would save.
 
-Writes benchmarks/results/walk_speed.md (``--quick``: fewer segments, no plans, walk_speed.quick.md).
+Writes benchmarks/results/walk_speed.md (``--quick``: a tenth of the segments, no plans, the report printed only).
 Times are CPU seconds of this process (``time.process_time``; the 2-core machine is shared, so
 wall-clock times swing with the load) and wall seconds beside them.
 
@@ -256,9 +256,12 @@ def main(argv: list[str] | None = None) -> int:
     for r in plan_rows:
         print(r["part"], {k: v[:3] for k, v in r.items() if k != "part"}, flush=True)
     report = render(rows, families, timing, total, batch_rows, plan_rows, problems, load_start, os.getloadavg(), args.quick)
-    out = RESULTS / ("walk_speed.quick.md" if args.quick else "walk_speed.md")
-    out.write_text(report)
-    print(f"wrote {out.relative_to(ROOT)}")
+    if args.quick:  # a check, not a result: printed only
+        print(report)
+    else:
+        out = RESULTS / "walk_speed.md"
+        out.write_text(report)
+        print(f"wrote {out.relative_to(ROOT)}")
     plan_mismatch = any(len({v[3] for k, v in r.items() if k != "part"}) != 1 for r in plan_rows)
     return 1 if problems or plan_mismatch or total < (2000 if args.quick else 20000) else 0
 

@@ -632,6 +632,10 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
     if starting:  # a + 0 d: the start, where the state must exist
         _start_check(region, label, [r for r, v in zip(starting, bnd.contains([(r.a0, r.a1) for r in starting]), strict=True) if not v])
         runs = [r for r in runs if not r.done]
+    tiny = [r for r in runs if r.length * r.length == 0.0]  # its square underflows: GEOS's arithmetic copes
+    for r in tiny:
+        _reference_step(region, r)
+    runs = [r for r in runs if r.length * r.length != 0.0]
     found = [bnd.hits(r, c) for r, c in zip(runs, bnd.candidates(runs))] if runs else []
     for r, hits in zip(runs, found):
         if hits is None:

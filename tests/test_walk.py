@@ -109,6 +109,7 @@ def test_a_roof_tip_crosses_one_piece_into_the_roof_state():
     _same(w, _walk_reference(region_map, "L:1-2", (20.0, 40.0), (80.0, 40.0)))
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered in divide")  # the reference's 0/0 on a 1e-200 motion
 def test_degenerate_motions_match_the_reference():
     region_map = _house()
     region = region_map["L:1-2"]
@@ -124,6 +125,9 @@ def test_degenerate_motions_match_the_reference():
         ("L:1-2", (v[0], v[1] - 5.0), (v[0], v[1] + 5.0)),  # along the vertex's grid line
         ("L:1-2", (80.0, 40.0), (20.0, 40.0)),  # starting outside the region
         ("X:9-9", inside, (30.0, 30.0)),  # no such state
+        ("L:1-2", (1e-200, 40.0), (2e-200, 40.0)),  # so short its length squared is 0
+        ("L:1-2", (1e-200, 40.0), (-1e-200, 40.0)),  # and across the joint limit (the reference sees 0/0: no crossing)
+        ("L:1-2", v, (v[0] + 1e-12, v[1] - 1e-12)),  # a millionth of a micro-degree, from the boundary
     ]
     for label, a, b in cases:
         _same(walk(region_map, label, a, b), _walk_reference(region_map, label, a, b))
@@ -169,8 +173,11 @@ def test_remembered_start_containment_is_shapely_containment(monkeypatch):
     points += points[:10] + [tuple(map(float, ring)) for ring in np.asarray(region.pieces[0].line.coords)[:5]]  # repeats, boundary
     truth = shapely.contains_xy(region.geometry, [q[0] for q in points], [q[1] for q in points]).tolist()
     monkeypatch.setattr(walk_module, "_MEMO_POINTS", 20)  # the memo empties itself as it goes
-    assert bnd.contains(points) == truth and bnd.contains(points[::-1]) == truth[::-1]
-    assert len(bnd.inside_at) <= len(set(points))
+    bnd.inside_at.clear()
+    for k in range(0, len(points), 10):
+        assert bnd.contains(points[k:k + 10]) == truth[k:k + 10]
+        assert len(bnd.inside_at) <= 20 + 10
+    assert bnd.contains(points[::-1]) == truth[::-1]
     assert any(truth) and not all(truth)
 
 
