@@ -196,6 +196,7 @@ class _Search:
         self.held_carries: dict[tuple, list[tuple[str, tuple[float, float], tuple[float, float]]]] = {}
         self.uncertified_first: dict[tuple[tuple[float, float], tuple[float, float]], str] = {}
         self.beside: dict[tuple[str, tuple[float, float]], list[str]] = {}  # held wedges beside a state at a waypoint
+        self.moves: dict[tuple[tuple[float, float], tuple[float, float]], dict[frozenset[str], tuple[_Move | None, str]]] = {}
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
         self.exhaustive = False
@@ -290,7 +291,26 @@ class _Search:
             records += [TransitionRecord(h.label, h.label, h.label, t, "released", a, 0.0) for t in sorted(outcome)]
         return frozenset(states), tuple(records)
 
+    def blacklist(self, label: str, a: tuple[float, float], b: tuple[float, float], reason: str) -> None:
+        """Refuse the move a -> b for state ``label`` from now on (a failed certification)."""
+        self.uncertified[(label, a, b)] = reason
+        self.cache.pop((label, a, b), None)
+        self.moves.pop((a, b), None)  # every belief's move a -> b is evaluated again
+
     def move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> _Move | None:
+        """The move a -> b of a belief (None if some state's carry is not robust), cached per
+        (a, b) across searches: the lazy certification rounds re-run the search many times."""
+        known = self.moves.setdefault((a, b), {})
+        if belief in known:
+            result, cause = known[belief]
+            if cause:
+                self.rejections[cause] = self.rejections.get(cause, 0) + 1
+            return result
+        result, cause = self._move(belief, a, b)
+        known[belief] = (result, cause)
+        return result
+
+    def _move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> tuple[_Move | None, str]:
         finals: dict[str, str] = {}
         records: list[TransitionRecord] = []
         margin = math.inf
@@ -299,12 +319,12 @@ class _Search:
             if final is None:
                 cause = why.split(": ", 1)[-1].split(" (")[0]
                 self.rejections[cause] = self.rejections.get(cause, 0) + 1
-                return None
+                return None, cause
             finals[label] = final
             margin = min(margin, m)
             for c in crossings:
                 records.append(TransitionRecord(label, label, c.from_label, c.to_label or "", c.piece.kind, c.at, m))
-        return _Move(finals, tuple(records), margin)
+        return _Move(finals, tuple(records), margin), ""
 
 
 def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> float:
@@ -696,8 +716,7 @@ def _certify_moves(search: _Search, q0, path, moves, held: tuple[HeldConfigurati
                 continue
             cert = _certificate(search, r.from_label, r.to_label, r.at_deg, until)
             if not cert.certified:
-                search.uncertified[(r.move_label, a, b)] = cert.reason
-                search.cache.pop((r.move_label, a, b), None)
+                search.blacklist(r.move_label, a, b, cert.reason)
                 ok = False
     if held and path:
         why = ""
@@ -732,9 +751,7 @@ def _no_wedge_beside(search: _Search, q0: tuple[float, float], path: list[tuple[
             if key not in search.beside:
                 search.beside[key] = held_beside(search.part, search.device, search.device.configuration(*b), search.mu_max, final)
             if search.beside[key]:
-                search.uncertified[(label, a, b)] = (f"friction may hold the part wedged ({', '.join(search.beside[key])}) "
-                                                     f"beside {final} at {b}")
-                search.cache.pop((label, a, b), None)
+                search.blacklist(label, a, b, f"friction may hold the part wedged ({', '.join(search.beside[key])}) beside {final} at {b}")
                 ok = False
     return ok
 
@@ -761,9 +778,8 @@ def _quasistatic_agrees(search: _Search, start_states: list[State], q0: tuple[fl
                 except PalmoptError as exc:
                     got, agrees = str(exc), False
                 if not agrees:
-                    search.uncertified[(label, a, b)] = (f"the quasistatic re-run shifted by ({dl:+g}, {dr:+g}) ends in {got}, "  # type: ignore[index]
-                                                         f"the region map says {planned}")
-                    search.cache.pop((label, a, b), None)  # type: ignore[arg-type]
+                    search.blacklist(label, a, b, (f"the quasistatic re-run shifted by ({dl:+g}, {dr:+g}) ends in {got}, "  # type: ignore[arg-type]
+                                                   f"the region map says {planned}"))
                     return False
             label = planned
     return True
