@@ -11,12 +11,14 @@ import sys
 import numpy as np
 import pytest
 from PIL import Image
+import shapely
 from shapely.geometry import Point
 
 from palmopt.cli_show import configure_show_parser
 from palmopt.continuation import follow
 from palmopt.device import Device
 from palmopt.errors import DeviceError, PartError, PlanningError
+from palmopt.flush import flush_state_exists
 from palmopt.graph import PSEUDO_NODES, transition_graph
 from palmopt.part import Part
 from palmopt.part_io import part_to_dict
@@ -155,7 +157,7 @@ def test_the_potential_picture_shows_minima_off_the_palms_apart(tmp_path):
 
 def test_the_region_map_fills_every_region_and_draws_the_plan_path(house, region_map, house_plan, tmp_path):
     pic = draw_regions(house, DEVICE, region_map, plan=house_plan)
-    assert pic.labels == list(region_map)
+    assert pic.labels == list(region_map) and not pic.crowded  # 10 states: every piece labelled
     assert pic.path == HOUSE_PATH
     for label, fill in pic.fills.items():  # what is filled is the region (holes subtracted)
         assert path_area(fill.get_path()) == pytest.approx(region_map[label].geometry.area, rel=1e-9)
@@ -183,6 +185,51 @@ def test_one_state_of_the_region_map_with_a_marked_configuration(house, region_m
     assert text.startswith("<?xml") and "<svg" in text[:2000] and "to R:0-1" in text
     with pytest.raises(PlanningError, match=r"no region for state\(s\) 'X:9-9'"):
         draw_regions(house, DEVICE, region_map, states=["X:9-9"])
+
+
+def test_a_crowded_region_map_labels_each_outcome_once_inside_its_panel(house, region_map, tmp_path):
+    """The rules for many states (the 20-gon's 40 regions), forced on the house's 10 so the test is
+    quick: one label per outcome on its longest piece, at most 8 per panel, every label inside
+    its panel, and an overview that counts the regions holding each configuration."""
+    pic = draw_regions(house, DEVICE, region_map, crowded=True)
+    assert pic.crowded and not draw_regions(house, DEVICE, region_map, states=["L:0-1", "R:0-1"]).crowded
+    l01 = [(text, at is not None) for _, text, at in pic.pieces["L:0-1"]]
+    assert l01.count(("to R:1-2", True)) == 1 and l01.count(("to R:1-2", False)) == 1  # 51.7 and 39.8 deg: one label
+    for label, drawn in pic.pieces.items():
+        region = region_map[label]
+        labelled = [(text, k) for k, (_, text, at) in enumerate(drawn) if at is not None]
+        texts = [text for text, _ in labelled]
+        assert len(texts) == len(set(texts)) <= 8, label
+        for text, k in labelled:  # on the longest piece of its outcome
+            same = [p.line.length for p, (_, t, _) in zip(region.pieces, drawn) if t == text]
+            assert region.pieces[k].line.length == max(same)
+        outcomes = {text for _, text, _ in drawn if text}
+        long_enough = {t for p, (_, t, _) in zip(region.pieces, drawn) if t and p.line.length >= 3.0}
+        assert set(texts) <= long_enough and pic.unlabelled[label] == len(outcomes) - len(texts)
+        assert path_area(pic.fills[label].get_path()) == pytest.approx(region.geometry.area, rel=1e-9)
+    renderer = pic.figure.canvas.get_renderer()
+    for ax in pic.figure.axes[1:]:
+        frame = ax.get_window_extent(renderer)
+        for t in ax.texts:
+            box = t.get_window_extent(renderer)
+            assert frame.x0 - 1 <= box.x0 and box.x1 <= frame.x1 + 1 and frame.y0 - 1 <= box.y0 and box.y1 <= frame.y1 + 1
+    assert _texts_outside(pic.figure) == []
+    assert "how many regions hold each configuration" in pic.figure.axes[0].get_title()
+    # the overview's counts against the exact existence rule, at nodes clear of every boundary
+    xs, ys, counts = pic.counts
+    gx, gy = np.meshgrid(xs, ys)
+    truth = sum(flush_state_exists(house, DEVICE, r.palm, r.edge, gx.ravel(), gy.ravel()).astype(int)
+                for r in region_map.values()).reshape(gx.shape)
+    clear = np.ones(gx.shape, dtype=bool)
+    for r in region_map.values():
+        clear &= shapely.distance(r.boundary, shapely.points(gx, gy)) > 0.05
+    assert clear.sum() > 0.9 * clear.size and np.array_equal(counts[clear], truth[clear])
+    rows, cols = np.nonzero(clear & (gx + gy < 179.0))
+    for k in np.random.default_rng(3).choice(len(rows), 20, replace=False):  # and against the states there
+        here = stable_states(house, DEVICE, DEVICE.configuration(xs[cols[k]], ys[rows[k]]))
+        assert counts[rows[k], cols[k]] == sum(len(s.identities) for s in here if s.on_palms)
+    width, _ = _png_size(save_figure(pic.figure, tmp_path / "crowded.png", dpi=30))
+    assert width == round(30 * pic.figure.get_size_inches()[0])
 
 
 def path_area_of(pic, label: str) -> float:
@@ -237,9 +284,14 @@ def _texts_outside(fig) -> list[str]:
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     width, height = fig.bbox.width, fig.bbox.height
+    undrawn = set()  # tick labels of hidden axes, or of ticks beyond an axis' limits, exist but are not drawn
+    for ax in fig.axes:
+        for labels, (lo, hi), k in ((ax.get_xticklabels(), sorted(ax.get_xlim()), 0),
+                                    (ax.get_yticklabels(), sorted(ax.get_ylim()), 1)):
+            undrawn |= {id(t) for t in labels if not ax.axison or not lo - 1e-9 <= t.get_position()[k] <= hi + 1e-9}
     out = []
     for t in fig.findobj(Text):
-        if t.get_visible() and t.get_text().strip():
+        if t.get_visible() and t.get_text().strip() and id(t) not in undrawn:
             box = t.get_window_extent(renderer)
             if box.x0 < -1 or box.y0 < -1 or box.x1 > width + 1 or box.y1 > height + 1:
                 out.append(t.get_text())

@@ -10,6 +10,14 @@ The regions overlap (one palm configuration holds several states), so the pictur
 
 With a single state only its labelled panel is drawn.
 
+A map of many states (more than ``FULL_LABELS_MAX_REGIONS``, e.g. the 20-gon's 40) cannot show 40
+overlapping outlines or every piece's label: there the overview shows how many regions hold each
+configuration (the colour key beside it; a double flush counts in both its regions), the legend lists the kinds of piece only (each
+panel's title names its state in its colour), and each panel labels one piece per outcome, the
+longest, at most ``CROWDED_LABELS_PER_PANEL`` of them; its x-axis label says how many outcomes
+were left unlabelled, and the title says the rule. In every map, a label that would be pushed
+out of its panel to clear the others is left out instead.
+
 Example (computing the region map takes a few seconds, so not run as a doctest)::
 
     from palmopt.parts import default_part
@@ -25,7 +33,10 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+import shapely
+from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.colors import to_hex, to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, PathPatch
@@ -53,6 +64,12 @@ PANEL_COLUMNS = 4
 PANEL_INCHES = 3.4
 #: How far a piece's label sits inside its region, as a fraction of the plane's size.
 LABEL_INSET = 0.035
+#: Maps of up to this many states label every piece and draw every region in the overview.
+FULL_LABELS_MAX_REGIONS = 12
+#: In a larger map: at most this many piece labels per panel (one per outcome, on its longest piece).
+CROWDED_LABELS_PER_PANEL = 8
+#: Grid step (degrees) of the overview's count of states in a larger map.
+COUNT_STEP_DEG = 0.5
 
 
 @dataclass
@@ -60,8 +77,12 @@ class RegionPicture:
     """The figure and what is drawn on it (degrees).
 
     ``labels``: the states drawn, in order; ``fills``: each state's filled patch in the overview
-    (or its single panel); ``pieces``: per state, (kind, outcome text, label position or None)
-    for every boundary piece; ``path``: the plan's start configuration then its waypoints.
+    (or in its panel: a single state, or a map of more than ``FULL_LABELS_MAX_REGIONS`` states);
+    ``pieces``: per state, (kind, outcome text, label position or None) for every boundary piece
+    (None: not labelled); ``path``: the plan's start configuration then its waypoints;
+    ``crowded``: the map was drawn with the rules for many states (see the module);
+    ``unlabelled``: per state, how many of its outcomes got no label; ``counts``: in a crowded
+    map, the overview's grid (phi_L values, phi_R values) and number of regions holding each node.
     """
 
     figure: Figure
@@ -69,6 +90,9 @@ class RegionPicture:
     fills: dict[str, PathPatch] = field(default_factory=dict)
     pieces: dict[str, list[tuple[str, str, tuple[float, float] | None]]] = field(default_factory=dict)
     path: list[tuple[float, float]] = field(default_factory=list)
+    crowded: bool = False
+    unlabelled: dict[str, int] = field(default_factory=dict)
+    counts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def _piece_text(kind: str, next_label: str | None) -> str:
@@ -138,15 +162,46 @@ def _draw_path(ax: Axes, path: list[tuple[float, float]], faint: bool) -> None:
         ax.text(x, y, str(k), ha="center", va="center", fontsize=8, fontweight="bold", zorder=10)
 
 
+def _readable(colour: str) -> str:
+    """``colour``, darkened if it is too light to read as text on white (the light half of the palette)."""
+    r, g, b = to_rgb(colour)
+    luminance = 0.2126 * r + 0.7152 * g + 0.0722 * b
+    if luminance <= 0.55:
+        return colour
+    k = 0.55 / luminance
+    return to_hex((r * k, g * k, b * k))
+
+
+def _labelled_pieces(region: Region, crowded: bool) -> tuple[set[int], int]:
+    """Indices of the pieces to label, and how many outcomes are left without a label.
+
+    Every piece with a text and at least ``MIN_LABELLED_PIECE_DEG`` long; in a crowded map only the
+    longest piece of each outcome, at most ``CROWDED_LABELS_PER_PANEL`` outcomes (longest first).
+    """
+    candidates = [k for k, p in enumerate(region.pieces) if _piece_text(p.kind, p.next_label)
+                  and p.line.length >= MIN_LABELLED_PIECE_DEG]
+    if not crowded:
+        return set(candidates), 0
+    longest: dict[str, int] = {}
+    for k in sorted(candidates, key=lambda k: -region.pieces[k].line.length):
+        longest.setdefault(_piece_text(region.pieces[k].kind, region.pieces[k].next_label), k)
+    outcomes = {_piece_text(p.kind, p.next_label) for p in region.pieces} - {""}
+    chosen = list(longest.values())[:CROWDED_LABELS_PER_PANEL]
+    return set(chosen), len(outcomes) - len(chosen)
+
+
 def _draw_panel(ax: Axes, part: Part, device: Device, region: Region, path: list[tuple[float, float]],
-                fontsize: float) -> tuple[PathPatch | None, list[tuple[str, str, Text | None]]]:
+                fontsize: float, crowded: bool = False) -> tuple[PathPatch | None, list[tuple[str, str, Text | None]], int]:
     colour = colour_of(part, region.label)
     _setup_plane(ax, device, fontsize)
     fill = geometry_patch(region.geometry, facecolor=colour, alpha=0.28, edgecolor="none", zorder=1)
     if fill is not None:
         ax.add_patch(fill)
+    chosen, unlabelled = _labelled_pieces(region, crowded)
+    if unlabelled:
+        ax.set_xlabel(f"phi_L (deg); {unlabelled} outcome(s) not labelled", fontsize=fontsize + 0.5, labelpad=1)
     drawn = []
-    for piece in region.pieces:
+    for index, piece in enumerate(region.pieces):
         c, ls, lw = PIECE_STYLES.get(piece.kind, PIECE_STYLES["uncertain"])
         xy = np.asarray(piece.line.coords)
         ax.plot(xy[:, 0], xy[:, 1], color=c, ls=ls, lw=lw, zorder=4, solid_capstyle="butt")
@@ -155,14 +210,14 @@ def _draw_panel(ax: Axes, part: Part, device: Device, region: Region, path: list
             ax.plot([m.x], [m.y], marker="x", ms=6, mew=1.6, color=c, zorder=6, clip_on=False)
         text = _piece_text(piece.kind, piece.next_label)
         artist = None
-        if text and piece.line.length >= MIN_LABELLED_PIECE_DEG:
+        if index in chosen:
             at = _label_point(region, piece, device)
             artist = ax.text(*at, text, fontsize=fontsize - 0.5, color=c, zorder=8.5, **_alignment(at, device),
                              bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
         drawn.append((piece.kind, text, artist))
     _draw_path(ax, path, faint=True)
-    ax.set_title(region.label, fontsize=fontsize + 2, color=colour, fontweight="bold", pad=3)
-    return fill, drawn
+    ax.set_title(region.label, fontsize=fontsize + 2, color=_readable(colour), fontweight="bold", pad=3)
+    return fill, drawn, unlabelled
 
 
 def _chosen(region_map: dict[str, Region], states: Sequence[str] | None) -> list[str]:
@@ -178,7 +233,8 @@ def _chosen(region_map: dict[str, Region], states: Sequence[str] | None) -> list
 
 
 def draw_regions(part: Part, device: Device, region_map: dict[str, Region] | None = None, plan: Plan | None = None,
-                 states: Sequence[str] | None = None, mark_deg: tuple[float, float] | None = None) -> RegionPicture:
+                 states: Sequence[str] | None = None, mark_deg: tuple[float, float] | None = None,
+                 crowded: bool | None = None) -> RegionPicture:
     """Draw the region map of ``part`` (all states or the chosen ``states``), with ``plan``'s path.
 
     Parameters
@@ -193,6 +249,9 @@ def draw_regions(part: Part, device: Device, region_map: dict[str, Region] | Non
         State labels to draw (default: every region); an unknown label is a :class:`PlanningError`.
     mark_deg
         A configuration (phi_L, phi_R) to mark with a star.
+    crowded
+        Draw with the rules for many states (see the module); default: when more than
+        ``FULL_LABELS_MAX_REGIONS`` states are drawn. Ignored for a single state.
     """
     region_map = region_map if region_map is not None else regions(part, device)
     labels = _chosen(region_map, states)
@@ -202,46 +261,78 @@ def draw_regions(part: Part, device: Device, region_map: dict[str, Region] | Non
         fig = new_figure(6.4, 6.4)
         ax = fig.add_subplot()
         pic = RegionPicture(fig, labels, path=path)
-        fill, drawn = _draw_panel(ax, part, device, region_map[labels[0]], [], fontsize=9.0)
+        fill, drawn, _ = _draw_panel(ax, part, device, region_map[labels[0]], [], fontsize=9.0)
         _draw_path(ax, path, faint=False)
         if fill is not None:
             pic.fills[labels[0]] = fill
         _mark(ax, mark_deg)
         _legend(fig, part, [], path, mark_deg)
         ax.set_title(f"{part.name}: region of {labels[0]}" + (f"; plan to {plan.goal}" if plan is not None else ""),
-                     fontsize=11, color=colour_of(part, labels[0]), fontweight="bold", pad=4)
+                     fontsize=11, color=_readable(colour_of(part, labels[0])), fontweight="bold", pad=4)
         marks = [(ax, x, y, 15.0) for x, y in path] + ([(ax, *mark_deg, 15.0)] if mark_deg is not None else [])
         _place_labels(pic, {labels[0]: drawn}, {labels[0]: marks})
         return pic
 
+    crowded = n > FULL_LABELS_MAX_REGIONS if crowded is None else bool(crowded)
     cols = PANEL_COLUMNS
     cells_beside = 2 * (cols - 2)  # the overview takes a 2 x 2 block at the top left
     rows = 2 + max(0, math.ceil((n - cells_beside) / cols))
     fig = new_figure(cols * PANEL_INCHES, rows * PANEL_INCHES + 0.9)
     grid = fig.add_gridspec(rows, cols)
     overview = fig.add_subplot(grid[0:2, 0:2])
-    pic = RegionPicture(fig, labels, path=path)
+    pic = RegionPicture(fig, labels, path=path, crowded=crowded)
     _setup_plane(overview, device, 9.0)
-    for label in labels:
-        colour = colour_of(part, label)
-        fill = geometry_patch(region_map[label].geometry, facecolor=colour, alpha=OVERVIEW_ALPHA, edgecolor="none", zorder=1)
-        line = geometry_patch(region_map[label].geometry, facecolor="none", edgecolor=colour, lw=1.5, zorder=2)
-        if fill is not None and line is not None:
-            overview.add_patch(fill)
-            overview.add_patch(line)
-            pic.fills[label] = fill
+    if crowded:
+        pic.counts = _draw_counts(fig, overview, device, [region_map[label] for label in labels])
+    else:
+        for label in labels:
+            colour = colour_of(part, label)
+            fill = geometry_patch(region_map[label].geometry, facecolor=colour, alpha=OVERVIEW_ALPHA, edgecolor="none", zorder=1)
+            line = geometry_patch(region_map[label].geometry, facecolor="none", edgecolor=colour, lw=1.5, zorder=2)
+            if fill is not None and line is not None:
+                overview.add_patch(fill)
+                overview.add_patch(line)
+                pic.fills[label] = fill
     _draw_path(overview, path, faint=False)
     _mark(overview, mark_deg)
     title = f"{part.name}: {n} equivalence regions" + (f"; plan to {plan.goal}" if plan is not None else "")
+    if crowded:
+        title += (f"\noverview: how many regions hold each configuration; panels label each outcome once,\n"
+                  f"on its longest piece (at least {MIN_LABELLED_PIECE_DEG:g} deg), at most {CROWDED_LABELS_PER_PANEL} per panel")
     overview.set_title(title, fontsize=11, pad=4)
     cells = [(r, c) for r in range(2) for c in range(2, cols)] + [(r, c) for r in range(2, rows) for c in range(cols)]
     panels = {}
     for label, (r, c) in zip(labels, cells):
         ax = fig.add_subplot(grid[r, c])
-        _, panels[label] = _draw_panel(ax, part, device, region_map[label], path, fontsize=7.0)
-    _legend(fig, part, labels, path, mark_deg)
+        fill, panels[label], pic.unlabelled[label] = _draw_panel(ax, part, device, region_map[label], path,
+                                                                  fontsize=7.0, crowded=crowded)
+        if crowded and fill is not None:
+            pic.fills[label] = fill
+    _legend(fig, part, [] if crowded else labels, path, mark_deg, states_named=not crowded)
     _place_labels(pic, panels)
     return pic
+
+
+def _draw_counts(fig: Figure, ax: Axes, device: Device, region_list: list[Region]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The overview of a crowded map: how many of the regions hold each configuration; returns
+    the grid (phi_L values, phi_R values) and the counts, ``counts[i, j]`` at (xs[j], ys[i])."""
+    (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
+    xs = np.arange(l0, l1 + 1e-9, COUNT_STEP_DEG)
+    ys = np.arange(r0, r1 + 1e-9, COUNT_STEP_DEG)
+    gx, gy = np.meshgrid(xs, ys)
+    count = np.zeros(gx.shape, dtype=int)
+    for region in region_list:
+        count += shapely.contains_xy(region.geometry, gx, gy)
+    inside = shapely.intersects_xy(domain(device), gx, gy)  # the plane, its edges included
+    shown = np.ma.masked_where(~inside | (count == 0), count)
+    top = max(1, int(count.max()))
+    cmap = colormaps["viridis"].resampled(top)
+    image = ax.pcolormesh(xs, ys, shown, cmap=cmap, vmin=0.5, vmax=top + 0.5, shading="nearest", zorder=1,
+                          rasterized=True)
+    bar = fig.colorbar(image, ax=ax, shrink=0.8, pad=0.02, ticks=range(1, top + 1, max(1, top // 10)))
+    bar.set_label("regions holding the configuration", fontsize=9)
+    bar.ax.tick_params(labelsize=8)
+    return xs, ys, count
 
 
 def _place_labels(pic: RegionPicture, panels: dict[str, list[tuple[str, str, Text | None]]],
@@ -250,9 +341,21 @@ def _place_labels(pic: RegionPicture, panels: dict[str, list[tuple[str, str, Tex
     where they ended up."""
     declutter(pic.figure, [[t for _, _, t in drawn if t is not None] for drawn in panels.values()], -1,
               obstacles=[(marks or {}).get(label, []) for label in panels])
+    renderer = pic.figure.canvas.get_renderer()
+    for label, drawn in panels.items():  # a label pushed out of its panel is left out
+        for k, (kind, text, t) in enumerate(drawn):
+            if t is not None and not _within(t, renderer):
+                t.remove()
+                drawn[k] = (kind, text, None)
     for label, drawn in panels.items():
         pic.pieces[label] = [(kind, text, None if t is None else tuple(map(float, t.get_position())))
                              for kind, text, t in drawn]
+
+
+def _within(text: Text, renderer) -> bool:
+    """Whether a label lies wholly inside its axes (1 pixel of slack)."""
+    box, frame = text.get_window_extent(renderer), text.axes.get_window_extent(renderer)
+    return box.x0 >= frame.x0 - 1 and box.x1 <= frame.x1 + 1 and box.y0 >= frame.y0 - 1 and box.y1 <= frame.y1 + 1
 
 
 def _mark(ax: Axes, mark_deg: tuple[float, float] | None) -> None:
@@ -260,7 +363,7 @@ def _mark(ax: Axes, mark_deg: tuple[float, float] | None) -> None:
         ax.plot([mark_deg[0]], [mark_deg[1]], marker="*", ms=15, mfc="gold", mec="black", ls="", zorder=11)
 
 
-def _legend(fig: Figure, part: Part, labels: list[str], path, mark_deg) -> None:
+def _legend(fig: Figure, part: Part, labels: list[str], path, mark_deg, states_named: bool = True) -> None:
     handles: list = [Patch(facecolor=colour_of(part, s), edgecolor=colour_of(part, s), alpha=0.6, label=s) for s in labels]
     for kind, (c, ls, lw) in PIECE_STYLES.items():
         marker = {"marker": "x", "ms": 6, "mew": 1.6} if kind == "uncertain" else {}
@@ -273,4 +376,6 @@ def _legend(fig: Figure, part: Part, labels: list[str], path, mark_deg) -> None:
     ncol = min(len(handles), 8 if labels else 3)
     fig.legend(handles=handles, loc="outside lower center", ncol=ncol, fontsize=8.5, frameon=False,
                title="states (overview fills)   |   boundary pieces: what crossing outwards does" if labels else
-               "boundary pieces: what crossing outwards does", title_fontsize=8.5)
+               "boundary pieces: what crossing outwards does" + ("" if states_named else
+                                                                 " (each panel's title names its state)"),
+               title_fontsize=8.5)
