@@ -197,6 +197,7 @@ class _Search:
         self.uncertified_first: dict[tuple[tuple[float, float], tuple[float, float]], str] = {}
         self.beside: dict[tuple[str, tuple[float, float]], list[str]] = {}  # held wedges beside a state at a waypoint
         self.moves: dict[tuple[tuple[float, float], tuple[float, float]], dict[frozenset[str], tuple[_Move | None, str]]] = {}
+        self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
         self.exhaustive = False
@@ -645,7 +646,7 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     seen: dict[tuple[float, float], list[frozenset[str]]] = {}
     for q0, belief0 in starts:
         known = seen.setdefault(q0, [])
-        if not any(b <= belief0 for b in known):
+        if not any(map(belief0.issuperset, known)):
             known[:] = [b for b in known if not belief0 <= b] + [belief0]
             level.append((0.0, q0, belief0, [q0], []))
     search.smallest = min(((b, [q]) for q, b in starts), key=lambda e: len(e[0]))
@@ -669,7 +670,7 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
                     if released is not _UNCHECKED:  # else optimistic: checked when a plan uses it (see _solve)
                         belief2 |= released[0]
                         mv = _Move(mv.final, mv.records + released[1], mv.margin)
-                if any(b <= belief2 for b in known):
+                if any(map(belief2.issuperset, known)):
                     continue
                 cost = motion + max(abs(q2[0] - q[0]), abs(q2[1] - q[1]))
                 home = abs(path[0][0] - 45.0) + abs(path[0][1] - 45.0)
@@ -681,7 +682,7 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
         for _, _, order, entry in children:
             _, q2, belief2, path, _ = entry
             known = seen.setdefault(q2, [])
-            if any(b <= belief2 for b in known):
+            if any(map(belief2.issuperset, known)):
                 continue
             known[:] = [b for b in known if not belief2 <= b] + [belief2]
             if len(belief2) < len(search.smallest[0]):
@@ -769,18 +770,24 @@ def _quasistatic_agrees(search: _Search, start_states: list[State], q0: tuple[fl
         label: str | None = s.label
         for a, b in zip([q0] + path[:-1], path):
             planned = search.carry(label, a, b)[0]  # type: ignore[arg-type]
-            for dl, dr in shifts:
-                try:
-                    run = follow(search.part, device, label, [device.configuration(a[0] + dl, a[1] + dr),  # type: ignore[arg-type]
-                                                              device.configuration(b[0] + dl, b[1] + dr)])
-                    got = run.final.label if run.outcome == "resting" and run.final else run.outcome
-                    agrees = run.outcome == "resting" and run.final is not None and planned in run.final.identities
-                except PalmoptError as exc:
-                    got, agrees = str(exc), False
-                if not agrees:
-                    search.blacklist(label, a, b, (f"the quasistatic re-run shifted by ({dl:+g}, {dr:+g}) ends in {got}, "  # type: ignore[arg-type]
-                                                   f"the region map says {planned}"))
-                    return False
+            key = (label, a, b)
+            if key not in search.followed:  # a move that agreed once agrees again: moves recur across candidates
+                search.followed[key] = None
+                for dl, dr in shifts:
+                    try:
+                        run = follow(search.part, device, label, [device.configuration(a[0] + dl, a[1] + dr),  # type: ignore[arg-type]
+                                                                  device.configuration(b[0] + dl, b[1] + dr)])
+                        got = run.final.label if run.outcome == "resting" and run.final else run.outcome
+                        agrees = run.outcome == "resting" and run.final is not None and planned in run.final.identities
+                    except PalmoptError as exc:
+                        got, agrees = str(exc), False
+                    if not agrees:
+                        search.followed[key] = (f"the quasistatic re-run shifted by ({dl:+g}, {dr:+g}) ends in {got}, "
+                                                f"the region map says {planned}")
+                        break
+            if search.followed[key] is not None:
+                search.blacklist(label, a, b, search.followed[key])  # type: ignore[arg-type]
+                return False
             label = planned
     return True
 
