@@ -240,9 +240,8 @@ def _regions_table(region_map: "dict[str, Region]") -> str:
 
 
 def _cmd_regions(args: argparse.Namespace) -> int:
-    from .regions import regions
-
     from .progress import progress
+    from .regions import regions
 
     part = _part(args.part)
     device = _device(args)

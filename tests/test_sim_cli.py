@@ -68,7 +68,7 @@ def test_a_known_start_plan_is_verified_without_random_drops(tmp_path, capsys):
     from palmopt.planner import plan
     from palmopt.parts import default_part
 
-    p = plan(default_part(), goal="R:2-3", start="L:0-1", mu_max=0.3, start_deg=(45.0, 50.0))
+    p = plan(default_part(), goal="L:4-0", start="R:0-1", mu_max=0.3, start_deg=(45.0, 50.0))  # friction_plans.md: 20/20
     assert p.known_start and json.loads(p.to_json())["start"]["known"] is True
     path = tmp_path / "known.plan.json"
     path.write_text(p.to_json())
