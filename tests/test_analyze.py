@@ -41,7 +41,9 @@ def test_a_symmetric_part_has_every_state_named_as_indistinguishable():
 
 
 def test_every_reachable_state_has_a_plan_that_reaches_it_from_every_start_state():
-    report = analyze(load_part(f"{EXAMPLES}/house.json"), mu_max=0.0, grid_step_deg=20.0)
+    # the kite on a 15-degree grid (fast; the house's 15- and 20-degree grids reach no state now that
+    # waypoints keep one palm >= 30 degrees steep and refuse transitions that may overshoot)
+    report = analyze(load_part(f"{EXAMPLES}/kite.json"), mu_max=0.0, grid_step_deg=15.0)
     assert report.symmetry_order == 1
     assert report.reachable, report.table()
     for g in report.goals:

@@ -85,10 +85,18 @@ def test_bad_plan_requests(kwargs, error, message):
         plan(part, region_map=region_map, **kwargs)
 
 
-def test_a_transition_is_certified_only_where_friction_cannot_hold_the_part():
+def test_a_transition_is_certified_only_where_friction_cannot_hold_the_part(monkeypatch):
+    import palmopt.certify
+
     part, _ = _house()
-    # L:1-2 tips onto its roof R:3-4 at phi_L = 67.1624 (phi_R = 40) without friction
+    # L:1-2 tips onto its roof R:3-4 at phi_L = 67.1624 (phi_R = 40) without friction; it releases enough
+    # energy to roll on past R:3-4 into L:2-3 by the impact-aware margin, so it is refused as it is ...
     crossing = (67.1624, 40.0)
+    refused = certify_transition(part, DEVICE, 0.0, "L:1-2", "R:3-4", crossing, (70.0, 40.0))
+    assert not refused.certified and refused.overshoot_risk and refused.overshoot_beyond == "L:2-3"
+    assert "may overshoot its landing state R:3-4" in refused.reason and refused.impact_energy_margin_j < 0
+    # ... and the friction part of the certificate is checked with the overshoot rule off
+    monkeypatch.setattr(palmopt.certify, "ENFORCE_OVERSHOOT", False)
     assert certify_transition(part, DEVICE, 0.0, "L:1-2", "R:3-4", crossing, (70.0, 40.0)).certified
     held = certify_transition(part, DEVICE, 0.3, "L:1-2", "R:3-4", crossing, (70.0, 40.0))
     assert not held.certified and "friction up to mu_max = 0.3 can hold L:1-2" in held.reason
