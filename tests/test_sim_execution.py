@@ -17,7 +17,7 @@ from palmopt.sim import DROP, Pose, World, classify_pose, execute, one_waypoint_
 from palmopt.sim.drive import Watchdog, settle
 from palmopt.sim.placement import palm_gaps, place
 from palmopt.sim.shapes import convex_pieces
-from palmopt.sim.verify import _pool_map, trial_specs
+from palmopt.sim.verify import _pool, trial_specs
 
 DEVICE = Device()
 HOUSE = Part.from_vertices([[0, 0], [0.04, 0], [0.04, 0.04], [0.02, 0.06], [0, 0.04]], name="house")
@@ -129,7 +129,8 @@ def test_spawn_pool_gives_the_in_process_results():
     plan = one_waypoint_plan(SQUARE, DEVICE, (45, 45), [("L:3-0|R:0-1", 45.0, (0.0, 0.01 * math.sqrt(2)))], (40, 50),
                              "L:3-0|R:0-1")
     specs = trial_specs(plan, 2, seed=3)
-    assert _pool_map(plan, specs, processes=1) == [run_trial(plan, s) for s in specs]
+    pooled = sorted(_pool(plan, specs, processes=1), key=lambda r: r.spec.index)  # yielded as they finish
+    assert pooled == [run_trial(plan, s) for s in specs]
 
 
 @pytest.mark.parametrize("change, message", [
