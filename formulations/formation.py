@@ -32,13 +32,15 @@ UNIT_NORMAL_TOLERANCE = 1e-6
 RANK_TOLERANCE = 1e-10
 
 
-def _array(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
+def _array(name: str, value: object, shape: tuple[int | None, ...], free: str = "k") -> np.ndarray:
+    """``value`` as a finite float array of ``shape`` (None: any length, shown as ``free``), else a
+    one-line FormulationError naming ``name``."""
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise FormulationError(f"{name} must be numeric, got {value!r}") from None
     if array.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, array.shape)):
-        wanted = "(" + ", ".join("k" if s is None else str(s) for s in shape) + ")"
+        wanted = "(" + ", ".join(free if s is None else str(s) for s in shape) + ")"
         raise FormulationError(f"{name} must have shape {wanted}, got shape {array.shape}")
     if not np.all(np.isfinite(array)):
         raise FormulationError(f"{name} must be finite, got {array.tolist()}")

@@ -53,6 +53,7 @@ from formulations import clarabel_backend
 from formulations.certificates import Check
 from formulations.cone_program import ConeProgram
 from formulations.errors import FormulationError
+from formulations.formation import _array
 
 IMPACT_BACKENDS = ("clarabel", "kkt")
 #: Tolerance of the KKT check, relative to |v-|_M (velocities) and |v-|_M^2 (complementarity);
@@ -122,16 +123,7 @@ class ImpactResult:
 
 
 def _matrix(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise FormulationError(f"{name} must be numeric, got {value!r}") from None
-    if array.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, array.shape)):
-        wanted = "(" + ", ".join("?" if s is None else str(s) for s in shape) + ")"
-        raise FormulationError(f"{name} must have shape {wanted}, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise FormulationError(f"{name} must be finite, got {array.tolist()}")
-    return array
+    return _array(name, value, shape, free="?")
 
 
 @dataclass(frozen=True)
