@@ -326,8 +326,16 @@ def _placed(part: Part, device: Device, label: str, crossing: np.ndarray, toward
 
 
 def graph_cases(part: Part, device: Device, region_map: dict, mu_max: float, limit: int | None = None) -> list[Case]:
-    """The certified transition edges of the transition graph at ``mu_max``."""
-    g = transition_graph(part, device, mu_max, region_map)
+    """The certified transition edges of the transition graph at ``mu_max``, the overshoot rule off:
+    whether transitions overshoot is what this benchmark measures (benchmarks/overshoot_model.py
+    validates the rule on its CSV), so the transitions the rule refuses are kept."""
+    import palmopt.certify as certify
+
+    enforced, certify.ENFORCE_OVERSHOOT = certify.ENFORCE_OVERSHOOT, False
+    try:
+        g = transition_graph(part, device, mu_max, region_map)
+    finally:
+        certify.ENFORCE_OVERSHOOT = enforced
     cases = []
     for u, v, data in sorted(g.edges(data=True), key=lambda e: (e[0], e[1])):
         cert = data.get("certificate")

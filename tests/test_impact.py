@@ -114,6 +114,8 @@ def test_touching_lists_every_vertex_on_a_palm_at_a_breakpoint():
 
 
 def test_the_certificate_carries_the_impact_margin_and_flags_with_the_threshold(monkeypatch):
+    assert certify.ENFORCE_OVERSHOOT  # the planner refuses flagged transitions; here the flag is read with the rule off
+    monkeypatch.setattr(certify, "ENFORCE_OVERSHOOT", False)
     cert = certify_transition(HOUSE, DEVICE, 0.0, *OVERSHOOTS[:1], "R:3-4", OVERSHOOTS[1], OVERSHOOTS[2])
     d = cert.to_dict()
     assert cert.certified and d["impact_energy_margin_j"] < 0 and d["overshoot_risk"]
