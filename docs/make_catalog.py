@@ -15,7 +15,7 @@ Run from the repository root (it takes tens of minutes on a shared 2-core machin
 
 The planner's waypoint grid is 10 degrees unless ``GRID_STEP_DEG`` names a coarser one for a
 part (the page says so). None does now: every part, the 20-gon included, is analysed on the
-default grid, and each page records how long that took (the 20-gon's two analyses took 25 minutes
+default grid, and each page records how long that took (the 20-gon's two analyses took 4.3 minutes
 on the shared, heavily loaded machine).
 """
 
