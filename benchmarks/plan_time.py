@@ -1,0 +1,72 @@
+"""CPU and wall time of one ``palmopt.plan`` call per part, with a fingerprint of the plan file.
+
+The fingerprint (sha256 of the plan's JSON) shows whether a speed-up changed any result: run this
+before and after a change and compare the ``plan sha256`` column. Results are appended to
+benchmarks/results/plan_time.md, one table per run with the commit it ran at.
+
+    python benchmarks/plan_time.py [--parts house kite] [--mu 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import palmopt  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "plan_time.md"
+
+
+def revision() -> str:
+    """The commit this run used, with '+changes' when the working tree differs from it."""
+    try:
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "palmopt", "formulations"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        return head + ("+changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", nargs="+", default=["house", "kite"])
+    parser.add_argument("--mu", type=float, default=0.0)
+    args = parser.parse_args(argv)
+    rows = []
+    for name in args.parts:
+        part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
+        cpu, wall = time.process_time(), time.perf_counter()
+        try:
+            p = palmopt.plan(part, mu_max=args.mu)
+            outcome = f"plan to {p.goal}, {len(p.waypoints)} waypoints"
+            sha = hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
+        except palmopt.NoPlanError as exc:
+            outcome, sha = "no plan: " + str(exc).split(":")[0], "-"
+        rows.append((name, time.process_time() - cpu, time.perf_counter() - wall, outcome, sha))
+        print(rows[-1], flush=True)
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}", "",
+             f"`python benchmarks/plan_time.py {' '.join(sys.argv[1:])}` on {platform.machine()}, {os.cpu_count()} cores "
+             f"(load average at the end {load}), Python {platform.python_version()}.", "",
+             "| part | CPU s | wall s | outcome | plan sha256 |", "|---|---|---|---|---|"]
+    lines += [f"| {n} | {c:.1f} | {w:.1f} | {o} | {s} |" for n, c, w, o, s in rows]
+    head = "" if RESULTS.exists() else ("# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
+                                        "(CPU time is this process's; the machine is shared).\n\n")
+    with open(RESULTS, "a", encoding="utf-8") as f:
+        f.write(head + "\n".join(lines) + "\n\n")
+
+
+if __name__ == "__main__":
+    main()
