@@ -175,6 +175,15 @@ def test_the_region_map_fills_every_region_and_draws_the_plan_path(house, region
     assert width == round(40 * pic.figure.get_size_inches()[0]) and height > width
 
 
+def test_a_waypoint_visited_twice_shows_both_step_numbers(house, region_map, tmp_path):
+    doc = _plan_doc(house, HOUSE_PATH + [HOUSE_PATH[1]])  # back to waypoint 1's configuration as step 4
+    path = tmp_path / "again.plan.json"
+    path.write_text(json.dumps(doc))
+    pic = draw_regions(house, DEVICE, region_map, plan=load_plan(path))
+    texts = [t.get_text() for t in pic.figure.axes[0].texts]
+    assert "1,4" in texts and "1" not in texts and "4" not in texts and {"2", "3", "S"} <= set(texts)
+
+
 def test_one_state_of_the_region_map_with_a_marked_configuration(house, region_map, tmp_path):
     pic = draw_regions(house, DEVICE, region_map, states=["L:0-1"], mark_deg=(30.0, 50.0))
     assert pic.labels == ["L:0-1"] and len(pic.figure.axes) == 1

@@ -157,9 +157,22 @@ def _draw_path(ax: Axes, path: list[tuple[float, float]], faint: bool) -> None:
                     arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.4, "mutation_scale": 14}, zorder=9)
     ax.plot(xy[:1, 0], xy[:1, 1], "s", ms=11, mfc="white", mec="black", mew=1.5, zorder=9)
     ax.text(xy[0, 0], xy[0, 1], "S", ha="center", va="center", fontsize=7.5, fontweight="bold", zorder=10)
-    for k, (x, y) in enumerate(xy[1:], 1):
-        ax.plot([x], [y], "o", ms=13, mfc="white", mec="black", mew=1.5, zorder=9)
-        ax.text(x, y, str(k), ha="center", va="center", fontsize=8, fontweight="bold", zorder=10)
+    for (x, y), numbers in _numbered_stops(path[1:]):  # a configuration visited twice shows both numbers ("1,5")
+        text = ",".join(map(str, numbers))
+        ax.plot([x], [y], "o", ms=13 + 4 * (len(text) - 1), mfc="white", mec="black", mew=1.5, zorder=9)
+        ax.text(x, y, text, ha="center", va="center", fontsize=8 if len(text) == 1 else 7, fontweight="bold", zorder=10)
+
+
+def _numbered_stops(waypoints: list[tuple[float, float]]) -> list[tuple[tuple[float, float], list[int]]]:
+    """Each distinct waypoint with the numbers (from 1) of the steps that stop there, in order.
+
+    >>> _numbered_stops([(30.0, 10.0), (60.0, 60.0), (30.0, 10.0)])
+    [((30.0, 10.0), [1, 3]), ((60.0, 60.0), [2])]
+    """
+    stops: dict[tuple[float, float], list[int]] = {}
+    for k, (x, y) in enumerate(waypoints, 1):
+        stops.setdefault((round(float(x), 9), round(float(y), 9)), []).append(k)
+    return list(stops.items())
 
 
 def _readable(colour: str) -> str:
