@@ -39,6 +39,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import palmopt  # noqa: E402
 import palmopt.certify  # noqa: E402
@@ -202,18 +203,12 @@ def plans(name: str) -> dict:
 
 
 def machine() -> dict[str, str]:
+    """pipeline.py's machine description plus the GEOS version (walk reproduces its arithmetic)."""
     import shapely
 
-    model = "unknown"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": model, "cores": str(os.cpu_count()), "python": platform.python_version(), "numpy": np.__version__,
-            "shapely": shapely.__version__, "GEOS": ".".join(map(str, shapely.geos_version))}
+    from pipeline import machine as described
+
+    return {**described(), "GEOS": ".".join(map(str, shapely.geos_version))}
 
 
 def main(argv: list[str] | None = None) -> int:
