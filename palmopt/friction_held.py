@@ -117,7 +117,8 @@ def held_beside(part: Part, device: Device, config: Configuration, mu_max: float
     turning into it as the palms move.
 
     An L-bracket plan whose waypoints had the wedge L:2|R:4 beside the expected state failed 129
-    of 200 simulated trials at mu >= 0.1, every one resting in that wedge (benchmarks/experiments.py).
+    of 200 simulated trials at mu >= 0.1, every one resting in that wedge (benchmarks/experiments.py
+    run at 628296b, before this check).
 
     >>> from palmopt.part import Part
     >>> bracket = Part.from_vertices([[0, 0], [0.05, 0], [0.05, 0.015], [0.015, 0.015], [0.015, 0.04], [0, 0.04]])

@@ -55,8 +55,8 @@ MAX_LEVEL_NODES = 3000
 #: Both palms at least this steep at the start and at every waypoint. On a flatter palm a part dropped
 #: in, or arriving from a move, slides for long without friction: at mu = 0 a simulated part on a
 #: 1.41-degree palm was still sliding after a 6 s pause in 35 of 200 kite trials, and drops slid off
-#: (docs/experiments.md before the rule, benchmarks/experiments.py); the quasistatic model assumes it
-#: has settled.
+#: (docs/experiments.md as benchmarks/experiments.py wrote it at f6c74f8, before the rule); the
+#: quasistatic model assumes it has settled.
 MIN_PALM_DEG = 10.0
 #: The steeper palm at least this steep at the start and at every waypoint: where both palms are
 #: shallow a frictionless part slides to and fro along them (benchmarks/results/settling_map.md:
@@ -343,10 +343,24 @@ def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> floa
     return abs(float(tangent[0] * direction[1] - tangent[1] * direction[0]))
 
 
+def palms_settle(q: tuple[float, float], min_palm_deg: float | None = None, min_steeper_deg: float | None = None) -> bool:
+    """Whether a frictionless part comes to rest at configuration ``q`` (degrees): both palms at
+    least ``min_palm_deg`` (default :data:`MIN_PALM_DEG`) and one at least ``min_steeper_deg``
+    (default :data:`MIN_STEEPER_PALM_DEG`) steep.
+
+    >>> palms_settle((10.0, 30.0)), palms_settle((20.0, 20.0)), palms_settle((5.0, 60.0))
+    (True, False, False)
+    """
+    floor = MIN_PALM_DEG if min_palm_deg is None else min_palm_deg
+    steeper = MIN_STEEPER_PALM_DEG if min_steeper_deg is None else min_steeper_deg
+    return min(q) >= floor and max(q) >= steeper
+
+
 def candidate_waypoints(device: Device, calibration: float, step: float,
                         min_palm_deg: float | None = None, min_steeper_deg: float | None = None) -> list[tuple[float, float]]:
-    """Grid waypoints (and the extremes) at least calibration x sqrt 2 inside the joint limits,
-    with both palms at least ``min_palm_deg`` steep.
+    """Grid waypoints (and the extremes) at least calibration x sqrt 2 inside the joint limits
+    where a frictionless part settles (:func:`palms_settle` with ``min_palm_deg`` and
+    ``min_steeper_deg``).
 
     Palms flatter than atan(mu_max) but steeper than ``min_palm_deg`` are allowed at waypoints: a
     state at rest there is a frictionless equilibrium; what friction may do on a flat palm matters
@@ -358,8 +372,6 @@ def candidate_waypoints(device: Device, calibration: float, step: float,
     (10.0, 88.585786, 77)
     """
     edge = calibration * math.sqrt(2.0)
-    floor = MIN_PALM_DEG if min_palm_deg is None else min_palm_deg
-    steeper = MIN_STEEPER_PALM_DEG if min_steeper_deg is None else min_steeper_deg
     (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
 
     def axis(lo: float, hi: float) -> list[float]:
@@ -371,7 +383,7 @@ def candidate_waypoints(device: Device, calibration: float, step: float,
     out = []
     for x in xs:
         for y in ys:
-            if (min(x, y) >= floor and max(x, y) >= steeper and device.contains(float(x), float(y))
+            if (palms_settle((x, y), min_palm_deg, min_steeper_deg) and device.contains(float(x), float(y))
                     and edge < 180.0 - x - y < 180.0 - edge):
                 out.append((float(x), float(y)))
     return out
@@ -390,7 +402,7 @@ def _forcing_waypoints(part: Part, device: Device, mu: float, region_map: dict[s
         cert = data.get("certificate")
         if data.get("usable") and cert and cert.get("end_deg"):
             q = (round(cert["end_deg"][0], 3), round(cert["end_deg"][1], 3))
-            if (min(q) >= MIN_PALM_DEG and max(q) >= MIN_STEEPER_PALM_DEG and device.contains(q[0] - edge, q[1] - edge) and device.contains(q[0] + edge, q[1] + edge)
+            if (palms_settle(q) and device.contains(q[0] - edge, q[1] - edge) and device.contains(q[0] + edge, q[1] + edge)
                     and q not in grid):
                 extra.append(q)
     return sorted(set(extra))
@@ -544,12 +556,13 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
         if min(q0) < floor:
             raise PlanningError(f"start configuration {q0} has a palm flatter than {floor:.3g} degrees (the least start slope "
                                 f"at mu_max {mu:g}, calibration {calibration_deg:g}); choose steeper palms")
-        if max(q0) < MIN_STEEPER_PALM_DEG:
+        if not palms_settle(q0, min_palm_deg=0.0):
             raise PlanningError(f"start configuration {q0} has no palm at least {MIN_STEEPER_PALM_DEG:g} degrees steep: "
                                 f"a part without friction slides to and fro between two shallow palms; choose a steeper one")
-        if start is None and drop_reach(part, device, q0) > DROP_CATCH_FRACTION:
+        reach = drop_reach(part, device, q0)
+        if start is None and reach > DROP_CATCH_FRACTION:
             raise PlanningError(f"start configuration {q0} is too narrow a V for a part dropped in: it may rest "
-                                f"{drop_reach(part, device, q0):.2f} palm lengths from the hinge (at most {DROP_CATCH_FRACTION:g}); "
+                                f"{reach:.2f} palm lengths from the hinge (at most {DROP_CATCH_FRACTION:g}); "
                                 f"open the palms or give the start state")
         states = _robust_start(search, part, device, q0)
         if not states:
@@ -600,7 +613,6 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
             break
     else:
         raise NoPlanError(_why_not(search, beliefs, goal) + f"; {MAX_CERTIFICATION_ROUNDS} candidate plans had uncertified transitions")
-    start_states = next(states for q, states in ctx.starts if q == q0)
     belief0 = frozenset(s.label for s in start_states)
     moves = [_with_certificates(search, mv, a, b) for mv, a, b in zip(moves, [q0] + path[:-1], path)]
     held = ctx.held.get(q0, ())

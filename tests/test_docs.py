@@ -91,15 +91,16 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 FENCE = re.compile(r"^(```|~~~)")
 
 
-def _prose(text: str) -> str:
-    """The markdown without fenced code blocks and inline code (links there are not links)."""
+def _prose(text: str, inline_code: bool = False) -> str:
+    """The markdown without fenced code blocks and, unless ``inline_code``, without inline code
+    (links there are not links)."""
     out, fenced = [], False
     for line in text.splitlines():
         if FENCE.match(line.strip()):
             fenced = not fenced
             continue
         if not fenced:
-            out.append(re.sub(r"`[^`]*`", "", line))
+            out.append(line if inline_code else re.sub(r"`[^`]*`", "", line))
     return "\n".join(out)
 
 
@@ -111,19 +112,8 @@ def _slug(heading: str) -> str:
 
 def _anchors(path: Path) -> set[str]:
     text = path.read_text(encoding="utf-8")
-    heads = [m.group(1) for m in re.finditer(r"^#{1,6}\s+(.*)$", _prose_keep_code(text), re.M)]
+    heads = [m.group(1) for m in re.finditer(r"^#{1,6}\s+(.*)$", _prose(text, inline_code=True), re.M)]
     return {_slug(h) for h in heads}
-
-
-def _prose_keep_code(text: str) -> str:
-    out, fenced = [], False
-    for line in text.splitlines():
-        if FENCE.match(line.strip()):
-            fenced = not fenced
-            continue
-        if not fenced:
-            out.append(line)
-    return "\n".join(out)
 
 
 def _links(path: Path) -> list[str]:
