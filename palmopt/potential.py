@@ -6,6 +6,14 @@ on every interval of ``theta`` over which the support vertex on each palm stays 
 *piece*). Pieces end at *breakpoints*, the orientations where a hull edge lies flush on a palm;
 they are computed in closed form, never by sampling.
 
+A curve is built tens of thousands of times per plan, so construction avoids per-call numpy work
+on tiny arrays: what depends only on the part (hull edges, their outward-normal angles, the
+vertices and their quarter turns) is computed once per part and kept while the part lives; the
+support vertices of the pieces follow from the breakpoints (after the breakpoint of edge
+``(i, j)`` on a palm, vertex ``i`` touches that palm); the rest is plain float arithmetic in the
+same operations and order as the direct numpy formulation, so the numbers are the same to the bit
+(``benchmarks/potential_speed.py`` checks that against the earlier code).
+
 >>> from palmopt.part import Part
 >>> from palmopt.device import Device
 >>> square = Part.from_vertices([[-0.01, -0.01], [0.01, -0.01], [0.01, 0.01], [-0.01, 0.01]])
@@ -18,7 +26,9 @@ they are computed in closed form, never by sampling.
 
 from __future__ import annotations
 
+import bisect
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -33,6 +43,12 @@ GRAVITY = 9.81
 TWO_PI = 2.0 * math.pi
 #: Breakpoints of the two palms closer than this (radians) are one double-flush breakpoint.
 COINCIDENT_BREAKPOINTS_RAD = 1e-10
+#: Pieces shorter than this (radians), or so short against the shortest hull edge that the
+#: support could not be told apart numerically, get their support vertices from the midpoint solve.
+_SHORT_PIECE_RAD = 1e-7
+_SHORT_PIECE_EDGE = 1e-10
+#: Within this (radians) of a piece's ends, :meth:`PotentialCurve.piece_at` scans every piece.
+_PIECE_END_RAD = 1e-13
 
 
 def wrap(theta: float) -> float:
@@ -63,8 +79,12 @@ def wedged_position(part: Part, config: Configuration, theta: float) -> FloatArr
     >>> wedged_position(tri, Device().configuration(45, 45), math.radians(45)).round(12).tolist() == [0.0, 0.0]
     True
     """
-    n = _normal_matrix(config)
-    pts = part.hull_points @ rotation(theta).T
+    return _wedged_translation(part.hull_points, _normal_matrix(config), theta)
+
+
+def _wedged_translation(hull_points: FloatArray, n: FloatArray, theta: float) -> FloatArray:
+    """The 2x2 solve of :func:`wedged_position` with the palm normals ``n`` as rows."""
+    pts = hull_points @ rotation(theta).T
     b = -np.min(pts @ n.T, axis=0)
     return np.linalg.solve(n, b)
 
@@ -137,6 +157,77 @@ class Piece:
         return wrap(theta - self.start) < self.length
 
 
+_new = object.__new__
+_set = object.__setattr__
+
+
+def _breakpoint(theta: float, edges: tuple[tuple[Palm, tuple[int, int]], ...]) -> Breakpoint:
+    """``Breakpoint(theta, edges)`` without the frozen dataclass's per-field ``__setattr__``."""
+    b = _new(Breakpoint)
+    _set(b, "__dict__", {"theta": theta, "edges": edges})
+    return b
+
+
+def _piece(start: float, length: float, support: tuple[int, int], alpha: float, beta: float) -> Piece:
+    """``Piece(start, length, support, alpha, beta)``, built as :func:`_breakpoint` is."""
+    p = _new(Piece)
+    _set(p, "__dict__", {"start": start, "length": length, "support": support, "alpha": alpha, "beta": beta})
+    return p
+
+
+class _PartGeometry:
+    """What a potential curve needs of a part that does not depend on the palm configuration."""
+
+    __slots__ = ("edges", "outward", "rows", "hull_points", "com", "min_edge", "diameter")
+
+    def __init__(self, part: Part) -> None:
+        pts = part.vertices
+        self.edges = part.hull_edges()
+        outward = []
+        for i, j in self.edges:
+            d = pts[j] - pts[i]
+            outward.append(math.atan2(-d[0], d[1]))  # (d_y, -d_x) for a counter-clockwise hull
+        self.outward = outward
+        vertices = np.ascontiguousarray(pts, dtype=float)
+        #: every vertex and, below them, its quarter turn: ``rows @ n`` gives n . v and n . J v
+        self.rows = np.ascontiguousarray(np.concatenate([vertices, perp(vertices)]))
+        self.hull_points = np.ascontiguousarray(part.hull_points)
+        self.com = (float(part.center_of_mass[0]), float(part.center_of_mass[1]))
+        self.min_edge = min(math.hypot(*(pts[j] - pts[i])) for i, j in self.edges)
+        self.diameter = part.diameter
+
+
+_GEOMETRY: "weakref.WeakKeyDictionary[Part, _PartGeometry]" = weakref.WeakKeyDictionary()
+
+
+def _geometry(part: Part) -> _PartGeometry:
+    """The part's :class:`_PartGeometry`, computed once per part object."""
+    try:
+        return _GEOMETRY[part]
+    except KeyError:
+        geometry = _GEOMETRY[part] = _PartGeometry(part)
+        return geometry
+
+
+def _inverse_second_row(n: FloatArray) -> tuple[float, float]:
+    """Row 1 of ``inv(n)`` for a 2x2 matrix, in the operations of LAPACK's ``getrf``/``getrs``
+    (partial pivoting, division by a pivot as multiplication by its reciprocal), so the result is
+    the same as ``np.linalg.inv(n)[1]``.
+
+    >>> n = np.array([[0.6, 0.8], [-0.28, 0.96]])
+    >>> np.allclose(_inverse_second_row(n), np.linalg.inv(n)[1], rtol=1e-15, atol=0)
+    True
+    """
+    (a, b), (c, d) = n.tolist()
+    if abs(a) >= abs(c):  # the first row is the pivot
+        low = c * (1.0 / a)
+        inv_u = 1.0 / (d - low * b)
+        return (-low) * inv_u, inv_u
+    low = a * (1.0 / c)
+    inv_u = 1.0 / (b - low * d)
+    return inv_u, (-low) * inv_u
+
+
 class PotentialCurve:
     """U(theta) of one part at one palm configuration, as exact pieces.
 
@@ -151,6 +242,17 @@ class PotentialCurve:
         Sorted by theta in [0, 2 pi).
     pieces : list of Piece
         ``pieces[k]`` starts at ``breakpoints[k]``.
+
+    Examples
+    --------
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> curve = PotentialCurve(default_part(), Device().configuration(30, 55))
+    >>> len(curve.breakpoints), len(curve.pieces)
+    (10, 10)
+    >>> piece = curve.piece_at(1.0)
+    >>> abs(piece.height(1.0) - float(com_world(curve.part, curve.config, 1.0)[1])) < 1e-15
+    True
     """
 
     def __init__(self, part: Part, config: Configuration) -> None:
@@ -159,39 +261,49 @@ class PotentialCurve:
             raise MechanicsError(f"no wedged pose: the opening must be in (0, 180) deg, got {opening:g}")
         self.part = part
         self.config = config
-        self._n = _normal_matrix(config)
-        self._m_inv = np.linalg.inv(self._n)
+        self._geo = _geometry(part)
+        s_l, c_l, s_r, c_r = math.sin(config.phi_left), math.cos(config.phi_left), math.sin(config.phi_right), math.cos(config.phi_right)
+        self._n = np.array([[s_l, c_l], [-s_r, c_r]])  # the palm normals as rows (Configuration.palm_normal)
         self.breakpoints = self._breakpoints()
         self.pieces = self._pieces()
+        self._starts = [p.start for p in self.pieces]
 
     # construction -----------------------------------------------------------------------------
     def _breakpoints(self) -> list[Breakpoint]:
-        part, config = self.part, self.config
-        raw: list[tuple[float, Palm, tuple[int, int]]] = []
-        pts = part.vertices
-        for i, j in part.hull_edges():
-            d = pts[j] - pts[i]
-            outward = math.atan2(-d[0], d[1])  # (d_y, -d_x) for a counter-clockwise hull
-            for palm in PALMS:
-                into_palm = -config.palm_normal(palm)
-                raw.append((wrap(math.atan2(into_palm[1], into_palm[0]) - outward), palm, (i, j)))
-        raw.sort(key=lambda r: r[0])
-        merged: list[Breakpoint] = []
-        for theta, palm, edge in raw:
-            if merged:
-                last = merged[-1]
-                close = abs(theta - last.theta) < COINCIDENT_BREAKPOINTS_RAD
-                if close and last.edge_on(palm) is None:
-                    merged[-1] = Breakpoint(last.theta, last.edges + ((palm, edge),))
+        config = self.config
+        geo = self._geo
+        edges = geo.edges
+        # the angle of -n per palm: the orientation at which an edge's outward normal points into it
+        into_l = math.atan2(-math.cos(config.phi_left), -math.sin(config.phi_left))
+        into_r = math.atan2(-math.cos(config.phi_right), math.sin(config.phi_right))
+        fmod = math.fmod
+        thetas: list[float] = []
+        for outward in geo.outward:  # entry 2e: edge e on L, 2e + 1: on R (wrap() inlined)
+            w = fmod(into_l - outward, TWO_PI)
+            thetas.append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
+            w = fmod(into_r - outward, TWO_PI)
+            thetas.append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
+        order = sorted(range(len(thetas)), key=thetas.__getitem__)  # stable, as list.sort
+        merged_t: list[float] = []
+        merged_e: list[tuple[tuple[Palm, tuple[int, int]], ...]] = []
+        for idx in order:
+            theta = thetas[idx]
+            palm: Palm = "R" if idx & 1 else "L"
+            if merged_t and abs(theta - merged_t[-1]) < COINCIDENT_BREAKPOINTS_RAD:
+                last = merged_e[-1]
+                if all(p != palm for p, _ in last):
+                    merged_e[-1] = last + ((palm, edges[idx >> 1]),)
                     continue
-            merged.append(Breakpoint(theta, ((palm, edge),)))
-        if len(merged) > 1 and TWO_PI - merged[-1].theta + merged[0].theta < COINCIDENT_BREAKPOINTS_RAD:
-            last, first = merged.pop(), merged[0]
-            if first.edge_on(last.edges[0][0]) is None:
-                merged[0] = Breakpoint(first.theta, first.edges + last.edges)
+            merged_t.append(theta)
+            merged_e.append(((palm, edges[idx >> 1]),))
+        if len(merged_t) > 1 and TWO_PI - merged_t[-1] + merged_t[0] < COINCIDENT_BREAKPOINTS_RAD:
+            last_t, last = merged_t.pop(), merged_e.pop()
+            if all(p != last[0][0] for p, _ in merged_e[0]):
+                merged_e[0] = merged_e[0] + last
             else:  # pragma: no cover - two edges of one palm cannot be flush at once
-                merged.append(last)
-        return [Breakpoint(b.theta, tuple(sorted(b.edges))) for b in merged]
+                merged_t.append(last_t)
+                merged_e.append(last)
+        return [_breakpoint(t, e if len(e) == 1 else tuple(sorted(e))) for t, e in zip(merged_t, merged_e)]
 
     def support_vertex(self, palm: Palm, theta: float) -> int:
         """Hull vertex (file index) touching ``palm`` at ``theta`` (lowest index on a tie)."""
@@ -199,38 +311,96 @@ class PotentialCurve:
         heights = self.part.hull_points @ (rotation(theta).T @ n)
         return int(self.part.hull[int(np.argmin(heights))])
 
-    def _pieces(self) -> list[Piece]:
+    def _support_from_breakpoints(self) -> tuple[list[int], list[int]] | None:
+        """Support vertices (L, R) per piece: after the breakpoint of edge (i, j) on a palm, vertex
+        i touches it (n . R(theta) (v_j - v_i) grows through zero there). None if a palm has none."""
         bps = self.breakpoints
-        starts = np.array([b.theta for b in bps])
-        lengths = (np.roll(starts, -1) - starts) % TWO_PI
+        current: dict[str, int] = {}
+        for b in reversed(bps):  # the support at the start: the one left by each palm's last breakpoint
+            for palm, edge in b.edges:
+                current.setdefault(palm, edge[0])
+            if len(current) == 2:
+                break
+        else:
+            return None
+        cur_l, cur_r = current["L"], current["R"]
+        sup_l, sup_r = [], []
+        for b in bps:
+            for palm, edge in b.edges:
+                if palm == "L":
+                    cur_l = edge[0]
+                else:
+                    cur_r = edge[0]
+            sup_l.append(cur_l)
+            sup_r.append(cur_r)
+        return sup_l, sup_r
+
+    def _support_at_midpoints(self, starts: list[float]) -> tuple[list[int], list[int]]:
+        """Support vertices (L, R) per piece from the hull's heights at each piece's midpoint."""
+        start = np.array(starts)
+        lengths = (np.roll(start, -1) - start) % TWO_PI
         lengths[lengths == 0.0] = TWO_PI  # a single breakpoint (cannot happen for a polygon)
-        mids = starts + 0.5 * lengths
+        mids = start + 0.5 * lengths
         hull, pts = self.part.hull, self.part.hull_points
         cos_m, sin_m = np.cos(mids), np.sin(mids)
         support = []
         for row in self._n:  # n . R(theta) v = cos (n . v) + sin (n . J v), per piece and vertex
             heights = np.outer(cos_m, pts @ row) + np.outer(sin_m, perp(pts) @ row)
-            support.append(hull[np.argmin(heights, axis=1)])
-        va, vb = self.part.vertices[support[0]], self.part.vertices[support[1]]
-        n_l, n_r = self._n
-        c = self.part.center_of_mass
-        m_y = self._m_inv[1]  # only the height of t is needed
-        alpha = c[1] - (m_y[0] * (va @ n_l) + m_y[1] * (vb @ n_r))
-        beta = c[0] - (m_y[0] * (perp(va) @ n_l) + m_y[1] * (perp(vb) @ n_r))
-        return [Piece(float(starts[k]), float(lengths[k]), (int(support[0][k]), int(support[1][k])), float(alpha[k]), float(beta[k]))
-                for k in range(len(bps))]
+            support.append(hull[np.argmin(heights, axis=1)].tolist())
+        return support[0], support[1]
+
+    def _pieces(self) -> list[Piece]:
+        bps = self.breakpoints
+        geo = self._geo
+        starts = [b.theta for b in bps]
+        count = len(starts)
+        lengths = []
+        for k in range(count):
+            length = (starts[k + 1 if k + 1 < count else 0] - starts[k]) % TWO_PI
+            lengths.append(TWO_PI if length == 0.0 else length)
+        shortest = min(lengths)
+        support = None
+        if shortest > _SHORT_PIECE_RAD and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter:
+            support = self._support_from_breakpoints()
+        if support is None:  # degenerate: let the heights at the midpoints decide
+            support = self._support_at_midpoints(starts)
+        sup_l, sup_r = support
+        n = self._n
+        rows = geo.rows
+        count_v = len(rows) // 2
+        on_l, on_r = (rows @ n[0]).tolist(), (rows @ n[1]).tolist()  # n . v, then n . J v, per vertex
+        m0, m1 = _inverse_second_row(n)  # only the height of t is needed
+        c0, c1 = geo.com
+        pieces = []
+        for k in range(count):
+            i, j = sup_l[k], sup_r[k]
+            alpha = c1 - (m0 * on_l[i] + m1 * on_r[j])
+            beta = c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])
+            pieces.append(_piece(starts[k], lengths[k], (i, j), alpha, beta))
+        return pieces
 
     # evaluation -------------------------------------------------------------------------------
     def piece_at(self, theta: float, side: int = +1) -> Piece:
         """The piece containing ``theta``; at a breakpoint, the one after (side=+1) or before (-1)."""
         th = wrap(theta)
-        for k, b in enumerate(self.breakpoints):
-            if abs(wrap(th - b.theta + math.pi) - math.pi) < 1e-15:
-                return self.pieces[k] if side > 0 else self.pieces[k - 1]
-        for p in self.pieces:
+        starts, pieces = self._starts, self.pieces
+        near = 10.0 * _PIECE_END_RAD  # every breakpoint within 1e-15 of th is in this window
+        lo, hi = bisect.bisect_left(starts, th - near), bisect.bisect_right(starts, th + near)
+        candidates = list(range(lo, hi))
+        if th < near:
+            candidates += range(bisect.bisect_left(starts, TWO_PI - near), len(starts))
+        elif th > TWO_PI - near:
+            candidates = list(range(bisect.bisect_right(starts, near))) + candidates
+        for k in sorted(set(candidates)):  # the lowest index first, as a scan would find them
+            if abs(wrap(th - starts[k] + math.pi) - math.pi) < 1e-15:
+                return pieces[k] if side > 0 else pieces[k - 1]
+        piece = pieces[bisect.bisect_right(starts, th) - 1]
+        if _PIECE_END_RAD < wrap(th - piece.start) < piece.length - _PIECE_END_RAD:
+            return piece
+        for p in pieces:  # within rounding of a piece's end: the first piece that contains it
             if p.contains(th):
                 return p
-        return self.pieces[-1]  # pragma: no cover - rounding at 2 pi
+        return pieces[-1]  # pragma: no cover - rounding at 2 pi
 
     def height(self, theta: float) -> float:
         """Centre-of-mass height of the wedged part at ``theta`` (metres), from the pieces."""
@@ -247,7 +417,7 @@ class PotentialCurve:
 
     def pose(self, theta: float) -> tuple[FloatArray, FloatArray]:
         """(t, com) of the wedged part at ``theta``: translation and world centre of mass."""
-        t = wedged_position(self.part, self.config, theta)
+        t = _wedged_translation(self._geo.hull_points, self._n, theta)
         return t, t + rotation(theta) @ self.part.center_of_mass
 
     def sample(self, count: int) -> Iterator[tuple[float, float]]:
