@@ -36,7 +36,7 @@ import numpy as np
 
 import formulations as fm
 
-from .certify import TransitionCertificate, certify_transition, quick_reject
+from .certify import TransitionCertificate, _held_closed_form, certify_transition, quick_reject
 from .continuation import follow
 from .friction_held import HeldConfiguration, friction_held, held_beside
 from .held_start import held_outcomes, release_modes_modelled
@@ -45,7 +45,7 @@ from .errors import NoPlanError, PalmoptError, PlanningError
 from .part import Part
 from .regions import Region, regions
 from .states import State, stable_states
-from .walk import Walk, walk
+from .walk import Walk, walks
 
 DEFAULT_CALIBRATION_DEG = 1.0
 DEFAULT_GRID_STEP_DEG = 10.0
@@ -69,6 +69,8 @@ MIN_STEEPER_PALM_DEG = 30.0
 DROP_CATCH_FRACTION = 0.5
 MAX_FRICTION_STARTS = 16  # with friction: the start configurations with the fewest states and held configurations
 MAX_CERTIFICATION_ROUNDS = 80
+#: Candidate plans of one search checked before the search is run again with what the checks refused.
+MAX_CANDIDATES_PER_ROUND = 1000
 
 
 @dataclass(frozen=True)
@@ -197,6 +199,10 @@ class _Search:
         self.uncertified_first: dict[tuple[tuple[float, float], tuple[float, float]], str] = {}
         self.beside: dict[tuple[str, tuple[float, float]], list[str]] = {}  # held wedges beside a state at a waypoint
         self.moves: dict[tuple[tuple[float, float], tuple[float, float]], dict[frozenset[str], tuple[_Move | None, str]]] = {}
+        self.waypoints: list[tuple[float, float]] = []  # the candidate waypoints (set by _setup)
+        self.waypoint_set: frozenset[tuple[float, float]] = frozenset()
+        self.depths: dict[tuple[str, tuple[float, float]], float] = {}
+        self.held_at_zero: dict[tuple[str, tuple[float, float]], bool] = {}
         self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
@@ -205,20 +211,55 @@ class _Search:
         self.waypoint_count = 0
 
     def depth(self, label: str, q: tuple[float, float]) -> float:
-        region = self.region_map.get(label)
-        return -math.inf if region is None else region.depth(*q)
+        """Signed depth of ``q`` in the region of ``label`` (degrees; memoised: ``q`` is a waypoint)."""
+        key = (label, q)
+        if key not in self.depths:
+            region = self.region_map.get(label)
+            self.depths[key] = -math.inf if region is None else region.depth(*q)
+        return self.depths[key]
 
     def carry(self, label: str, a: tuple[float, float], b: tuple[float, float]) -> tuple[str | None, tuple, float, str]:
-        """(final label or None, crossings, calibration margin, reason) for one state on one move."""
+        """(final label or None, crossings, calibration margin, reason) for one state on one move.
+
+        From a candidate waypoint, the motions of ``label`` to every other waypoint are computed at
+        once (the search asks for nearly all of them, and :func:`palmopt.walk.walks` shares work
+        between them)."""
         key = (label, a, b)
         if key in self.uncertified:
             return None, (), 0.0, f"{label}: {self.uncertified[key]}"
         if key not in self.cache:
-            self.cache[key] = self._carry(label, a, b)
+            row = [b] if b not in self.waypoint_set or a not in self.waypoint_set else [
+                q for q in self.waypoints if q != a and (label, a, q) not in self.cache and (label, a, q) not in self.uncertified]
+            for q, result in zip(row, self._carries(label, a, row)):
+                self.cache[(label, a, q)] = result
         return self.cache[key]
 
-    def _carry(self, label: str, a: tuple[float, float], b: tuple[float, float]):
-        w: Walk = walk(self.region_map, label, a, b)
+    def _carries(self, label: str, a: tuple[float, float], targets: list[tuple[float, float]]) -> list[tuple[str | None, tuple, float, str]]:
+        """The carries of state ``label`` from ``a`` to each of ``targets``: the nominal motions
+        first, then, for those that pass every other test, the motions shifted by the corners of
+        the calibration box, each batch in one :func:`palmopt.walk.walks` call."""
+        nominal = walks(self.region_map, label, [(a, b) for b in targets])
+        results = [self._nominal_verdict(label, a, b, w) for b, w in zip(targets, nominal)]
+        d = self.calibration
+        corners = ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ()
+        pending = [k for k, r in enumerate(results) if r[0] is not None]
+        if not corners or not pending:
+            return results
+        motions = [((a[0] + dl, a[1] + dr), (targets[k][0] + dl, targets[k][1] + dr)) for k in pending for dl, dr in corners]
+        shifted = walks(self.region_map, label, motions)
+        for n, k in enumerate(pending):
+            w = nominal[k]
+            chain = [(c.from_label, c.to_label) for c in w.crossings]
+            for (dl, dr), moved in zip(corners, shifted[n * len(corners):(n + 1) * len(corners)]):
+                if moved.final_label != w.final_label or [(c.from_label, c.to_label) for c in moved.crossings] != chain:
+                    results[k] = (None, (), results[k][2], f"{label}: a calibration-shifted motion ends elsewhere "
+                                                           f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
+                    break
+        return results
+
+    def _nominal_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk
+                         ) -> tuple[str | None, tuple, float, str]:
+        """Every test of one carry but the shifted motions', on its nominal walk ``w``."""
         if w.outcome != "resting" or w.final_label is None:
             return None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"
         steep = math.degrees(math.atan(self.mu_max)) + self.calibration
@@ -242,17 +283,21 @@ class _Search:
             if c.piece.kind == "transition":
                 why = quick_reject(self.part, self.device, self.mu_max, c.from_label, c.at, until, self.calibration,
                                    c.to_label, self.region_map)
+                if not why and self.mu_max <= 0 and self.held_without_friction(c.from_label, until):
+                    # certification's first test, in closed form: the part must move by the end (else it is
+                    # refused there, after a search that relied on it)
+                    why = f"friction up to mu_max = 0 may hold {c.from_label} at {tuple(round(v, 3) for v in until)}"
                 if why:
                     return None, (), margin, f"{label}: {why}"
-        # the same motion shifted by the corners of the calibration box must do the same
-        d = self.calibration
-        chain = [(c.from_label, c.to_label) for c in w.crossings]
-        for dl, dr in ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ():
-            shifted = walk(self.region_map, label, (a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr))
-            if shifted.final_label != w.final_label or [(c.from_label, c.to_label) for c in shifted.crossings] != chain:
-                return None, (), margin, (f"{label}: a calibration-shifted motion ends elsewhere "
-                                          f"(by ({dl:+g}, {dr:+g}) in {shifted.final_label or shifted.outcome})")
         return w.final_label, tuple(w.crossings), margin, ""
+
+    def held_without_friction(self, label: str, q: tuple[float, float]) -> bool:
+        """Whether the closed form does not rule out that the formation of ``label`` is a
+        frictionless equilibrium at ``q`` (memoised: ``q`` is mostly a grid waypoint)."""
+        key = (label, q)
+        if key not in self.held_at_zero:
+            self.held_at_zero[key] = _held_closed_form(self.part, self.device, label, np.asarray(q, dtype=float), 0.0) != "infeasible"
+        return self.held_at_zero[key]
 
     def known_held_move(self, held: tuple[HeldConfiguration, ...], a: tuple[float, float], b: tuple[float, float]):
         """:meth:`held_move` if it has been computed for this first move, else ``_UNCHECKED``."""
@@ -537,6 +582,7 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
     if mu > 0:
         waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints)
     search.waypoint_count = len(waypoints)
+    search.waypoints, search.waypoint_set = waypoints, frozenset(waypoints)
     if not waypoints:
         raise NoPlanError(f"no candidate waypoint: the joint limits leave no room for calibration_deg = {calibration_deg:g} "
                           f"with both palms at least {MIN_PALM_DEG:g} and one at least {MIN_STEEPER_PALM_DEG:g} degrees steep")
@@ -598,21 +644,33 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
                         known_start=ctx.known_start)
     beliefs = [(q0, frozenset(s.label for s in states)) for q0, states in ctx.starts]
     search.rejections = {}  # the reasons given are this request's (analyze shares one search across goals)
+    accepted = None
     for _round in range(MAX_CERTIFICATION_ROUNDS):
-        result = _breadth_first(search, beliefs, ctx.waypoints, goal, ctx.held)
-        if result is None:
+        found = _breadth_first(search, beliefs, ctx.waypoints, goal, ctx.held)
+        if not found:
             raise NoPlanError(_why_not(search, beliefs, goal))
-        q0, path, moves = result
-        held = ctx.held.get(q0, ())
-        if held and search.known_held_move(held, q0, path[0]) is _UNCHECKED:
-            search.held_move(held, q0, path[0])  # now known: the next search uses what it found
-            continue
-        start_states = next(states for q, states in ctx.starts if q == q0)
-        if (_certify_moves(search, q0, path, moves, held) and _no_wedge_beside(search, q0, path, moves)
-                and _quasistatic_agrees(search, start_states, q0, path)):
+        # Check the cheapest candidates in order: the first that passes is the plan if it is the
+        # search's cheapest; otherwise the failures found on the way (blacklisted) make the next
+        # search skip the candidates before it, and that search confirms it (its checks are cached).
+        accepted = None
+        for k, (q0, path, moves) in enumerate(found[:MAX_CANDIDATES_PER_ROUND]):
+            if k and not _still_open(search, ctx, q0, path, moves):
+                continue  # uses a move that failed a check this round
+            held = ctx.held.get(q0, ())
+            if held and search.known_held_move(held, q0, path[0]) is _UNCHECKED:
+                search.held_move(held, q0, path[0])  # now known: the next search uses what it found
+                continue
+            start_states = next(states for q, states in ctx.starts if q == q0)
+            if (_certify_moves(search, q0, path, moves, held) and _no_wedge_beside(search, q0, path, moves)
+                    and _quasistatic_agrees(search, start_states, q0, path)):
+                accepted = k, q0, path, moves, start_states
+                break
+        if accepted is not None and accepted[0] == 0:
             break
     else:
-        raise NoPlanError(_why_not(search, beliefs, goal) + f"; {MAX_CERTIFICATION_ROUNDS} candidate plans had uncertified transitions")
+        raise NoPlanError(_why_not(search, beliefs, goal) + f"; {MAX_CERTIFICATION_ROUNDS} searches found only candidate plans "
+                          "with uncertified transitions")
+    _, q0, path, moves, start_states = accepted
     belief0 = frozenset(s.label for s in start_states)
     moves = [_with_certificates(search, mv, a, b) for mv, a, b in zip(moves, [q0] + path[:-1], path)]
     held = ctx.held.get(q0, ())
@@ -644,8 +702,9 @@ def resting_robust_margin(part: Part, device: Device, label: str, q: tuple[float
 
 def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], frozenset[str]]], waypoints, goal,
                    held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] | None = None):
-    """Breadth-first over (waypoint, belief) from every start (configuration, belief); returns
-    (start configuration, path of waypoints, moves) or None.
+    """Breadth-first over (waypoint, belief) from every start (configuration, belief); returns the
+    candidate plans of the first depth that reaches the goal, cheapest first, as (start
+    configuration, path of waypoints, moves); [] if none.
 
     A node (q, B) is pruned when a belief B' contained in B was already reached at q (whatever
     works for B works for B'), so the search is exhaustive over the waypoint set within MAX_MOVES
@@ -704,18 +763,32 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
             candidates.append((len(belief2), entry[0], order, entry))
         search.depth_reached = depth
         if goals:
-            _, _, _, path, moves = goals[0]  # the cheapest: children are sorted by cost
             search.exhaustive = False  # stopped at the first goal: says nothing about other paths
-            return path[0], path[1:], moves
+            return [(path[0], path[1:], moves) for _, _, _, path, moves in goals]  # cheapest first: children are sorted by cost
         if not candidates:
-            return None
+            return []
         candidates.sort()
         if len(candidates) > MAX_LEVEL_NODES:
             search.exhaustive = False
             candidates = candidates[:MAX_LEVEL_NODES]
         level = [c[3] for c in candidates]
     search.exhaustive = False
-    return None
+    return []
+
+
+def _still_open(search: _Search, ctx: "_Context", q0: tuple[float, float], path: list[tuple[float, float]],
+                moves: list[_Move]) -> bool:
+    """Whether a candidate plan of the last search is still made of moves no check has refused
+    since: each move still robust for the belief it starts from (the keys of its ``final``), the
+    first still releasing what friction holds at ``q0``."""
+    held = ctx.held.get(q0, ())
+    if held and path and search.known_held_move(held, q0, path[0]) is None:
+        return False
+    for a, b, mv in zip([q0] + path[:-1], path, moves):
+        now = search.move(frozenset(mv.final), a, b)
+        if now is None or now.final != mv.final:
+            return False
+    return True
 
 
 def _certify_moves(search: _Search, q0, path, moves, held: tuple[HeldConfiguration, ...] = ()) -> bool:
