@@ -161,15 +161,9 @@ _new = object.__new__
 _set = object.__setattr__
 
 
-def _breakpoint(theta: float, edges: tuple[tuple[Palm, tuple[int, int]], ...]) -> Breakpoint:
-    """``Breakpoint(theta, edges)`` without the frozen dataclass's per-field ``__setattr__``."""
-    b = _new(Breakpoint)
-    _set(b, "__dict__", {"theta": theta, "edges": edges})
-    return b
-
-
 def _piece(start: float, length: float, support: tuple[int, int], alpha: float, beta: float) -> Piece:
-    """``Piece(start, length, support, alpha, beta)``, built as :func:`_breakpoint` is."""
+    """``Piece(start, length, support, alpha, beta)`` without the frozen dataclass's per-field
+    ``__setattr__`` (a plain instance dictionary; the dataclass has no ``__post_init__``)."""
     p = _new(Piece)
     _set(p, "__dict__", {"start": start, "length": length, "support": support, "alpha": alpha, "beta": beta})
     return p
@@ -178,7 +172,7 @@ def _piece(start: float, length: float, support: tuple[int, int], alpha: float, 
 class _PartGeometry:
     """What a potential curve needs of a part that does not depend on the palm configuration."""
 
-    __slots__ = ("edges", "outward", "rows", "hull_points", "com", "min_edge", "diameter")
+    __slots__ = ("edges", "entries", "outward", "rows", "hull_points", "com", "min_edge", "diameter")
 
     def __init__(self, part: Part) -> None:
         pts = part.vertices
@@ -188,6 +182,8 @@ class _PartGeometry:
             d = pts[j] - pts[i]
             outward.append(math.atan2(-d[0], d[1]))  # (d_y, -d_x) for a counter-clockwise hull
         self.outward = outward
+        #: breakpoint entry 2e is edge e on the left palm, 2e + 1 the same edge on the right one
+        self.entries = [((palm, edge),) for edge in self.edges for palm in PALMS]
         vertices = np.ascontiguousarray(pts, dtype=float)
         #: every vertex and, below them, its quarter turn: ``rows @ n`` gives n . v and n . J v
         self.rows = np.ascontiguousarray(np.concatenate([vertices, perp(vertices)]))
@@ -272,68 +268,51 @@ class PotentialCurve:
     def _breakpoints(self) -> list[Breakpoint]:
         config = self.config
         geo = self._geo
-        edges = geo.edges
         # the angle of -n per palm: the orientation at which an edge's outward normal points into it
         into_l = math.atan2(-math.cos(config.phi_left), -math.sin(config.phi_left))
         into_r = math.atan2(-math.cos(config.phi_right), math.sin(config.phi_right))
         fmod = math.fmod
         thetas: list[float] = []
+        append = thetas.append
         for outward in geo.outward:  # entry 2e: edge e on L, 2e + 1: on R (wrap() inlined)
             w = fmod(into_l - outward, TWO_PI)
-            thetas.append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
+            append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
             w = fmod(into_r - outward, TWO_PI)
-            thetas.append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
+            append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
         order = sorted(range(len(thetas)), key=thetas.__getitem__)  # stable, as list.sort
+        entries = geo.entries
         merged_t: list[float] = []
         merged_e: list[tuple[tuple[Palm, tuple[int, int]], ...]] = []
+        last_t = -math.inf
         for idx in order:
             theta = thetas[idx]
-            palm: Palm = "R" if idx & 1 else "L"
-            if merged_t and abs(theta - merged_t[-1]) < COINCIDENT_BREAKPOINTS_RAD:
-                last = merged_e[-1]
-                if all(p != palm for p, _ in last):
-                    merged_e[-1] = last + ((palm, edges[idx >> 1]),)
+            if theta - last_t < COINCIDENT_BREAKPOINTS_RAD:  # sorted: |theta - last_t| = theta - last_t
+                last, entry = merged_e[-1], entries[idx]
+                if all(p != entry[0][0] for p, _ in last):
+                    merged_e[-1] = last + entry
                     continue
             merged_t.append(theta)
-            merged_e.append(((palm, edges[idx >> 1]),))
+            merged_e.append(entries[idx])
+            last_t = theta
         if len(merged_t) > 1 and TWO_PI - merged_t[-1] + merged_t[0] < COINCIDENT_BREAKPOINTS_RAD:
-            last_t, last = merged_t.pop(), merged_e.pop()
+            last_theta, last = merged_t.pop(), merged_e.pop()
             if all(p != last[0][0] for p, _ in merged_e[0]):
                 merged_e[0] = merged_e[0] + last
             else:  # pragma: no cover - two edges of one palm cannot be flush at once
-                merged_t.append(last_t)
+                merged_t.append(last_theta)
                 merged_e.append(last)
-        return [_breakpoint(t, e if len(e) == 1 else tuple(sorted(e))) for t, e in zip(merged_t, merged_e)]
+        out = []
+        for t, e in zip(merged_t, merged_e):  # Breakpoint(t, edges), sorted by palm when two
+            b = _new(Breakpoint)
+            _set(b, "__dict__", {"theta": t, "edges": e if len(e) == 1 else tuple(sorted(e))})
+            out.append(b)
+        return out
 
     def support_vertex(self, palm: Palm, theta: float) -> int:
         """Hull vertex (file index) touching ``palm`` at ``theta`` (lowest index on a tie)."""
         n = self.config.palm_normal(palm)
         heights = self.part.hull_points @ (rotation(theta).T @ n)
         return int(self.part.hull[int(np.argmin(heights))])
-
-    def _support_from_breakpoints(self) -> tuple[list[int], list[int]] | None:
-        """Support vertices (L, R) per piece: after the breakpoint of edge (i, j) on a palm, vertex
-        i touches it (n . R(theta) (v_j - v_i) grows through zero there). None if a palm has none."""
-        bps = self.breakpoints
-        current: dict[str, int] = {}
-        for b in reversed(bps):  # the support at the start: the one left by each palm's last breakpoint
-            for palm, edge in b.edges:
-                current.setdefault(palm, edge[0])
-            if len(current) == 2:
-                break
-        else:
-            return None
-        cur_l, cur_r = current["L"], current["R"]
-        sup_l, sup_r = [], []
-        for b in bps:
-            for palm, edge in b.edges:
-                if palm == "L":
-                    cur_l = edge[0]
-                else:
-                    cur_r = edge[0]
-            sup_l.append(cur_l)
-            sup_r.append(cur_r)
-        return sup_l, sup_r
 
     def _support_at_midpoints(self, starts: list[float]) -> tuple[list[int], list[int]]:
         """Support vertices (L, R) per piece from the hull's heights at each piece's midpoint."""
@@ -350,34 +329,55 @@ class PotentialCurve:
         return support[0], support[1]
 
     def _pieces(self) -> list[Piece]:
+        """The pieces between consecutive breakpoints.
+
+        The support vertices follow from the breakpoints: after the breakpoint of edge (i, j) on a
+        palm, vertex i touches it (n . R(theta) (v_j - v_i) grows through zero there). Where a
+        piece is too short for the heights at its midpoint to tell the vertices apart reliably, the
+        heights at the midpoints decide instead, as a sampled check would.
+        """
         bps = self.breakpoints
         geo = self._geo
-        starts = [b.theta for b in bps]
-        count = len(starts)
-        lengths = []
-        for k in range(count):
-            length = (starts[k + 1 if k + 1 < count else 0] - starts[k]) % TWO_PI
-            lengths.append(TWO_PI if length == 0.0 else length)
-        shortest = min(lengths)
-        support = None
-        if shortest > _SHORT_PIECE_RAD and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter:
-            support = self._support_from_breakpoints()
-        if support is None:  # degenerate: let the heights at the midpoints decide
-            support = self._support_at_midpoints(starts)
-        sup_l, sup_r = support
         n = self._n
         rows = geo.rows
         count_v = len(rows) // 2
         on_l, on_r = (rows @ n[0]).tolist(), (rows @ n[1]).tolist()  # n . v, then n . J v, per vertex
         m0, m1 = _inverse_second_row(n)  # only the height of t is needed
         c0, c1 = geo.com
+        cur = {}
+        for b in reversed(bps):  # the support at 0: the one left by each palm's last breakpoint
+            for palm, edge in b.edges:
+                cur.setdefault(palm, edge[0])
+            if len(cur) == 2:
+                break
+        count = len(bps)
+        starts = [b.theta for b in bps]
+        nexts = starts[1:] + starts[:1]
+        i, j = cur.get("L", -1), cur.get("R", -1)
+        shortest = math.inf
         pieces = []
-        for k in range(count):
-            i, j = sup_l[k], sup_r[k]
-            alpha = c1 - (m0 * on_l[i] + m1 * on_r[j])
-            beta = c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])
-            pieces.append(_piece(starts[k], lengths[k], (i, j), alpha, beta))
-        return pieces
+        for b, start, nxt in zip(bps, starts, nexts):
+            for palm, edge in b.edges:
+                if palm == "L":
+                    i = edge[0]
+                else:
+                    j = edge[0]
+            length = (nxt - start) % TWO_PI
+            if length == 0.0:  # a single breakpoint (cannot happen for a polygon)
+                length = TWO_PI
+            if length < shortest:
+                shortest = length
+            p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta)
+            _set(p, "__dict__", {"start": start, "length": length, "support": (i, j),
+                                 "alpha": c1 - (m0 * on_l[i] + m1 * on_r[j]),
+                                 "beta": c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])})
+            pieces.append(p)
+        if len(cur) == 2 and shortest > _SHORT_PIECE_RAD and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter:
+            return pieces
+        sup_l, sup_r = self._support_at_midpoints(starts)  # degenerate: the midpoints decide
+        return [_piece(p.start, p.length, (a, b), c1 - (m0 * on_l[a] + m1 * on_r[b]),
+                       c0 - (m0 * on_l[count_v + a] + m1 * on_r[count_v + b]))
+                for p, a, b in zip(pieces, sup_l, sup_r)]
 
     # evaluation -------------------------------------------------------------------------------
     def piece_at(self, theta: float, side: int = +1) -> Piece:
