@@ -39,7 +39,7 @@ from .device import PALMS, Configuration, Device, Palm
 from .flush import FlushRule
 from .part import Part
 from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, Breakpoint, PotentialCurve, wrap
-from .states import State, kink_state
+from .states import SLOPE_TOLERANCE, State, is_kink_minimum, kink_state
 
 GRID_STEP_DEG = 1.0
 BOUNDARY_TOLERANCE_DEG = 0.01
@@ -441,18 +441,287 @@ def _crossing_outcome(part: Part, device: Device, palm: Palm, edge: tuple[int, i
     return "transition", target.label, ""
 
 
+#: Relative margin of the batched crossing decisions (:class:`_Curves`): a slope, contact distance
+#: or height closer than this fraction of its scale (a bound on the terms it is summed from) to a
+#: threshold of the scalar rule is left to :func:`_crossing_outcome`. The two differ by a few
+#: rounding errors (~1e-15 of the scale); the thresholds the margin must resolve are 1e-12 of the
+#: part's diameter (kink slopes) and 1e-9 of it (contacts at the hinge).
+DECISION_MARGIN = 1e-13
+#: Rows per batch of :class:`_Curves` (bounds the (rows, breakpoints, hull) arrays).
+_BATCH_ROWS = 256
+
+
+def _wrap(theta: np.ndarray) -> np.ndarray:
+    """:func:`palmopt.potential.wrap` elementwise (the same operations, so bitwise the same angles)."""
+    w = np.fmod(theta, TWO_PI)
+    return np.where(w < 0, w + TWO_PI, np.where(w >= TWO_PI, 0.0, w))
+
+
+class _Curves:
+    """U(theta) of one part at many configurations at once: the batched form of :class:`_Curve`.
+
+    The breakpoints are computed with the operations of :meth:`_Curve._breakpoints` (bitwise the
+    same angles, so the same order and the same angular tests); slopes, contact distances and
+    heights agree with the scalar curve to rounding, and every decision drawn from them comes with
+    a flag that says whether it is clear of the scalar rule's threshold by ``DECISION_MARGIN``.
+    Rows whose breakpoints lie within ``2 COINCIDENT_BREAKPOINTS_RAD`` of each other (a double
+    flush, merged by the scalar curve) are marked unsafe.
+    """
+
+    def __init__(self, part: Part, directions: _Directions, q_deg: np.ndarray) -> None:
+        outward, _ = directions
+        self.part = part
+        self.d = part.diameter
+        hull = part.hull_points
+        self.hx, self.hy = hull[:, 0], hull[:, 1]
+        self.hull = np.asarray(part.hull)
+        h = len(hull)
+        self.edges = part.hull_edges()
+        rad_l = [math.radians(float(x)) for x in q_deg[:, 0]]  # as Device.configuration does it
+        rad_r = [math.radians(float(x)) for x in q_deg[:, 1]]
+        sl = np.array([math.sin(x) for x in rad_l])
+        cl = np.array([math.cos(x) for x in rad_l])
+        sr = np.array([math.sin(x) for x in rad_r])
+        cr = np.array([math.cos(x) for x in rad_r])
+        self.nl0, self.nl1, self.nr0, self.nr1 = sl, cl, -sr, cr
+        self.ul0, self.ul1, self.ur0, self.ur1 = -cl, sl, cr, sr
+        # the palms' into-palm angles exactly as _Curve computes them (math.atan2 of -n)
+        ang = np.array([[math.atan2(-c, -s) for s, c in zip(sl, cl)], [math.atan2(-c, s) for s, c in zip(sr, cr)]]).T
+        theta = (ang[:, None, :] - outward[None, :, None]).reshape(len(q_deg), 2 * h)
+        w = _wrap(theta)
+        self.order = np.argsort(w, axis=1, kind="stable")
+        self.theta = np.take_along_axis(w, self.order, axis=1)  # (n, B): sorted breakpoints
+        gaps = np.diff(self.theta, axis=1)
+        wrap_gap = TWO_PI - self.theta[:, -1] + self.theta[:, 0]
+        self.safe = (gaps.min(axis=1) >= 2 * COINCIDENT_BREAKPOINTS_RAD) & (wrap_gap >= 2 * COINCIDENT_BREAKPOINTS_RAD)
+        self.palm_of = self.order % 2           # 0: L, 1: R (entries are edge-major, palm-minor)
+        self.edge_of = self.order // 2
+        # pieces: the support vertex on each palm at each piece's middle (PotentialCurve._pieces)
+        starts = self.theta
+        lengths = (np.roll(starts, -1, axis=1) - starts) % TWO_PI
+        mids = starts + 0.5 * lengths
+        cos_m, sin_m = np.cos(mids)[:, :, None], np.sin(mids)[:, :, None]
+        support = []
+        for n0, n1 in ((self.nl0, self.nl1), (self.nr0, self.nr1)):
+            a = self.hx[None, :] * n0[:, None] + self.hy[None, :] * n1[:, None]      # pts . n
+            b = -self.hy[None, :] * n0[:, None] + self.hx[None, :] * n1[:, None]     # perp(pts) . n
+            heights = cos_m * a[:, None, :] + sin_m * b[:, None, :]
+            col = np.argmin(heights, axis=2)
+            if h > 1:
+                two = np.partition(heights, 1, axis=2)
+                self.safe &= ((two[:, :, 1] - two[:, :, 0]) > DECISION_MARGIN * self.d).all(axis=1)
+            support.append(col)
+        self.sup_l, self.sup_r = support   # hull columns, (n, B)
+        det = sl * cr + cl * sr             # det of [n_L; n_R]: small where the palms are nearly parallel
+        # solving with [n_L; n_R] loses up to 1/|det| of the precision (the scalar curve's inverse and
+        # solve too): every margin is scaled by it
+        self.cond = 1.0 / np.abs(det)
+        my0, my1 = (sr / det)[:, None], (sl / det)[:, None]
+        cx, cy = float(part.center_of_mass[0]), float(part.center_of_mass[1])
+        vax, vay = self.hx[self.sup_l], self.hy[self.sup_l]
+        vbx, vby = self.hx[self.sup_r], self.hy[self.sup_r]
+        nl0, nl1, nr0, nr1 = sl[:, None], cl[:, None], -sr[:, None], cr[:, None]
+        self.alpha = cy - (my0 * (vax * nl0 + vay * nl1) + my1 * (vbx * nr0 + vby * nr1))
+        self.beta = cx - (my0 * (-vay * nl0 + vax * nl1) + my1 * (-vby * nr0 + vbx * nr1))
+        s_k, c_k = np.sin(self.theta), np.cos(self.theta)
+        a_prev, b_prev = np.roll(self.alpha, 1, axis=1), np.roll(self.beta, 1, axis=1)
+        self.before = -a_prev * s_k + b_prev * c_k
+        self.after = -self.alpha * s_k + self.beta * c_k
+        reach = float(np.hypot(self.hx, self.hy).max())
+        scale = abs(cx) + abs(cy) + 2.0 * reach * (np.abs(my0) + np.abs(my1))  # bounds |alpha|, |beta| and their terms
+        self.slope_margin = np.broadcast_to(DECISION_MARGIN * 2.0 * scale * self.cond[:, None], self.before.shape)
+        tol = SLOPE_TOLERANCE * self.d
+        self.tol = tol
+        self.is_min = is_kink_minimum(self.before, self.after, self.d)
+        m = self.slope_margin
+        self.min_sure = ((np.abs(self.before - tol) > m) & (np.abs(self.before + tol) > m)
+                         & (np.abs(self.after - tol) > m) & (np.abs(self.after + tol) > m))
+
+    def position(self, palm: Palm, edge: tuple[int, int]) -> np.ndarray:
+        """Per row, the sorted index of the breakpoint where ``edge`` is flush on ``palm``."""
+        entry = 2 * self.edges.index(edge) + PALMS.index(palm)
+        return np.argmax(self.order == entry, axis=1)
+
+    def label(self, row: int, k: int) -> str:
+        """The state label of (single-flush) breakpoint ``k`` in ``row``."""
+        i, j = self.edges[int(self.edge_of[row, k])]
+        return f"{PALMS[int(self.palm_of[row, k])]}:{i}-{j}"
+
+    def formation(self, row: int, k: int) -> str:
+        """The formation at (single-flush) breakpoint ``k`` in ``row``: the flush edge and the vertex
+        of the piece after it on the other palm (as :func:`palmopt.states.kink_state` names it)."""
+        i, j = self.edges[int(self.edge_of[row, k])]
+        if self.palm_of[row, k] == 0:
+            return f"L:{i}-{j}|R:{int(self.hull[self.sup_r[row, k]])}"
+        return f"L:{int(self.hull[self.sup_l[row, k]])}|R:{i}-{j}"
+
+    def _pose(self, rows: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Rotated hull (rows, ..., h) and translation of the wedged part at ``theta`` (rows, ...)."""
+        shape = (len(rows),) + (1,) * (theta.ndim - 1)
+        nl0, nl1 = self.nl0[rows].reshape(shape), self.nl1[rows].reshape(shape)
+        nr0, nr1 = self.nr0[rows].reshape(shape), self.nr1[rows].reshape(shape)
+        c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
+        rx = c * self.hx - s * self.hy
+        ry = s * self.hx + c * self.hy
+        b_l = -(rx * nl0[..., None] + ry * nl1[..., None]).min(axis=-1)
+        b_r = -(rx * nr0[..., None] + ry * nr1[..., None]).min(axis=-1)
+        det = nl0 * nr1 - nl1 * nr0
+        tx = (b_l * nr1 - nl1 * b_r) / det
+        ty = (nl0 * b_r - nr0 * b_l) / det
+        return rx, ry, tx, ty, (np.abs(tx) + np.abs(ty) + self.d) * self.cond[rows].reshape(shape)
+
+    def on_palms(self, rows: np.ndarray, k: np.ndarray, palm_length: float) -> tuple[np.ndarray, np.ndarray]:
+        """Whether the state at breakpoint ``k[r]`` of each row has every contact on the palms, and
+        whether that is clear of the scalar rule's thresholds. Only meaningful where it is a minimum."""
+        theta = self.theta[rows, k]
+        rx, ry, tx, ty, size = self._pose(rows, theta)
+        flush_palm = self.palm_of[rows, k]
+        i_j = np.array(self.edges)[self.edge_of[rows, k]]
+        hull_col = {int(v): m for m, v in enumerate(self.hull)}
+        col_i = np.array([hull_col[int(v)] for v in i_j[:, 0]], dtype=int)
+        col_j = np.array([hull_col[int(v)] for v in i_j[:, 1]], dtype=int)
+        other = np.where(flush_palm == 0, self.sup_r[rows, k], self.sup_l[rows, k])  # the piece after k
+        r = np.arange(len(rows))
+        slack = 1e-9 * self.d
+        margin = DECISION_MARGIN * size
+        ok = np.ones(len(rows), dtype=bool)
+        sure = np.ones(len(rows), dtype=bool)
+        u_flush = (np.where(flush_palm == 0, self.ul0[rows], self.ur0[rows]), np.where(flush_palm == 0, self.ul1[rows], self.ur1[rows]))
+        u_other = (np.where(flush_palm == 0, self.ur0[rows], self.ul0[rows]), np.where(flush_palm == 0, self.ur1[rows], self.ul1[rows]))
+        for col, (u0, u1) in ((col_i, u_flush), (col_j, u_flush), (other, u_other)):
+            dist = (tx + rx[r, col]) * u0 + (ty + ry[r, col]) * u1
+            ok &= (dist >= -slack) & (dist <= palm_length + slack)
+            sure &= (np.abs(dist + slack) > margin) & (np.abs(dist - palm_length - slack) > margin)
+        return ok, sure
+
+    def path_leaves(self, rows: np.ndarray, start: np.ndarray, direction: np.ndarray, distance: np.ndarray,
+                    palm_length: float) -> tuple[np.ndarray, np.ndarray]:
+        """descend()'s check along the way down: per row the first palm (0 L, 1 R) whose contact
+        passes its end, -1 for none, and whether that is clear of the threshold."""
+        steps = np.linspace(0.0, 1.0, 65)
+        theta = start[:, None] + direction[:, None] * (distance[:, None] * steps[None, :])
+        rx, ry, tx, ty, size = self._pose(rows, theta)
+        hx, hy = rx + tx[..., None], ry + ty[..., None]
+        margin = (DECISION_MARGIN * size)[..., None]
+        result = np.full(len(rows), -1)
+        sure = np.ones(len(rows), dtype=bool)
+        undecided = np.ones(len(rows), dtype=bool)
+        for p, (n0, n1, u0, u1) in enumerate(((self.nl0, self.nl1, self.ul0, self.ul1), (self.nr0, self.nr1, self.ur0, self.ur1))):
+            heights = hx * n0[rows, None, None] + hy * n1[rows, None, None]
+            reach = hx * u0[rows, None, None] + hy * u1[rows, None, None]
+            tied = heights <= heights.min(axis=-1, keepdims=True) + margin   # the support, or a near tie
+            hi = np.where(tied, reach, -np.inf).max(axis=-1).max(axis=-1)
+            lo = np.where(tied, reach, np.inf).min(axis=-1).max(axis=-1)
+            m = margin[:, 0, 0]
+            leaves = lo > palm_length + m
+            stays = hi < palm_length - m
+            sure &= ~undecided | leaves | stays
+            result = np.where(undecided & leaves, p, result)
+            undecided &= stays
+        return result, sure
+
+
+def _batched_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int], probes: np.ndarray,
+                      normals: np.ndarray, directions: _Directions) -> list[tuple[PieceKind, str | None, str] | None]:
+    """:func:`_crossing_outcome` for many probes at once; None where the batch is not sure (the
+    caller asks the scalar rule there). Every answer given is the scalar rule's answer."""
+    results: list[tuple[PieceKind, str | None, str] | None] = [None] * len(probes)
+    area = _prepared_domain(device)
+    active = np.arange(len(probes))
+    for step in (0.0, 1e-5, 1e-3, 1e-2):
+        if not len(active):
+            return results
+        q = probes[active] + step * normals[active]
+        inside = shapely.contains_xy(area, q[:, 0], q[:, 1])
+        for r in active[~inside]:
+            results[r] = ("joint limit", None, "the crossing leaves the device's joint limits")
+        active, q = active[inside], q[inside]
+        still = []
+        for lo in range(0, len(active), _BATCH_ROWS):
+            rows = active[lo:lo + _BATCH_ROWS]
+            held = _decide_batch(part, device, palm, edge, _Curves(part, directions, q[lo:lo + _BATCH_ROWS]), rows, results)
+            still.append(held)
+        active = np.concatenate(still) if still else active
+    for r in active:  # the state held at every step
+        results[r] = ("uncertain", None, f"the state still holds 0.01 deg beyond its computed boundary near {probes[r].round(4).tolist()}")
+    return results
+
+
+def _decide_batch(part: Part, device: Device, palm: Palm, edge: tuple[int, int], curves: _Curves,
+                  rows: np.ndarray, results: list) -> np.ndarray:
+    """Decide the crossings of one batch at one step; returns the rows where the state still holds."""
+    n = len(rows)
+    r = np.arange(n)
+    kf = curves.position(palm, edge)
+    is_min, sure = curves.is_min[r, kf], curves.min_sure[r, kf] & curves.safe
+    on, on_sure = curves.on_palms(r, kf, device.palm_length)
+    sure &= ~is_min | on_sure
+    holds = sure & is_min & on
+    for row in np.flatnonzero(sure & is_min & ~on).tolist():
+        results[rows[row]] = ("left the palms", None, f"a contact of {curves.formation(row, int(kf[row]))} passes a palm end")
+    go = sure & ~is_min  # the state is gone: formation change or descent (left the palms -> scalar)
+    # a formation change: another minimum at the same orientation (within SAME_MINIMUM_RAD)
+    flush_theta = curves.theta[r, kf]
+    close = np.abs(_wrap(curves.theta - flush_theta[:, None] + math.pi) - math.pi) < SAME_MINIMUM_RAD
+    close[r, kf] = False
+    if close.any():
+        cand_rows, cand_k = np.nonzero(close & go[:, None])
+        if len(cand_rows):
+            c_on, c_sure = curves.on_palms(cand_rows, cand_k, device.palm_length)
+            decided: set[int] = set()
+            for cr, ck, con, csure in zip(cand_rows.tolist(), cand_k.tolist(), c_on.tolist(), c_sure.tolist()):
+                if cr in decided or not go[cr]:
+                    continue
+                if not curves.min_sure[cr, ck] or (curves.is_min[cr, ck] and not csure):
+                    go[cr] = False  # unsure: leave it to the scalar rule
+                elif curves.is_min[cr, ck] and con:
+                    results[rows[cr]] = ("formation change", curves.label(cr, ck), "")
+                    decided.add(cr)
+                    go[cr] = False
+    # descend from the flush breakpoint
+    tol = curves.tol
+    left, right, m = curves.before[r, kf], curves.after[r, kf], curves.slope_margin[r, kf]
+    up = (left > tol) & (right > tol)
+    down = (left < -tol) & (right < -tol)
+    clear = (np.abs(left - tol) > m) & (np.abs(left + tol) > m) & (np.abs(right - tol) > m) & (np.abs(right + tol) > m)
+    go &= clear & (up | down)
+    idx = np.flatnonzero(go)
+    if len(idx):
+        direction = np.where(up[idx], -1.0, 1.0)
+        ahead = _wrap(direction[:, None] * (curves.theta[idx] - flush_theta[idx, None]))
+        eligible = ahead > SAME_MINIMUM_RAD
+        key = np.where(eligible, ahead, np.inf)
+        by_distance = np.argsort(key, axis=1, kind="stable")  # ties: the smaller k first, as min() of (d, k)
+        stop = (curves.is_min[idx] | ~curves.min_sure[idx])
+        stop_sorted = np.take_along_axis(stop & eligible, by_distance, axis=1)
+        first = np.argmax(stop_sorted, axis=1)
+        found = stop_sorted[np.arange(len(idx)), first]
+        target = by_distance[np.arange(len(idx)), first]
+        ok = found & curves.min_sure[idx, target] & curves.is_min[idx, target]
+        idx, direction, target = idx[ok], direction[ok], target[ok]
+        if len(idx):
+            distance = ahead[np.flatnonzero(ok), target]
+            leaves, leaves_sure = curves.path_leaves(idx, flush_theta[idx], direction, distance, device.palm_length)
+            t_on, t_sure = curves.on_palms(idx, target, device.palm_length)
+            for row, tk, lv, ls, ton, ts in zip(idx.tolist(), target.tolist(), leaves.tolist(), leaves_sure.tolist(),
+                                                t_on.tolist(), t_sure.tolist()):
+                if not ls:
+                    continue
+                if lv >= 0:
+                    results[rows[row]] = ("left the palms", None, f"a contact passes the end of palm {PALMS[lv]} while the part descends")
+                elif ts and ton:
+                    results[rows[row]] = ("transition", curves.label(row, tk), "")
+    return rows[holds]
+
+
 #: Boundary outcomes are computed at least every this many degrees of boundary, and exactly at
 #: every change between two such samples (binary search over the chords in between).
 LABEL_SPACING_DEG = 2.0
 
 
-def _probes(exists: _Existence, rings: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """For each chord of each ring: a point just outside the true boundary near its midpoint, and
-    the outward normal (all rings' chords evaluated together)."""
-    if not rings:
-        return []
-    p = np.concatenate([c[:-1] for c in rings])
-    q = np.concatenate([c[1:] for c in rings])
+def _probes(exists: _Existence, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For chords p -> q: a point just outside the true boundary near each chord's midpoint, and
+    the chord's outward normal. Each chord's answer depends on that chord alone."""
     d = q - p
     length = np.hypot(d[:, 0], d[:, 1])
     safe = np.where(length > 0, length, 1.0)
@@ -463,50 +732,72 @@ def _probes(exists: _Existence, rings: list[np.ndarray]) -> list[tuple[np.ndarra
     if good.any():
         _, b = _bisect(exists, inside[good], outside[good])
         probe[good] = b
-    probe = probe + CROSSING_STEP_DEG * out
-    bounds = np.cumsum([0] + [len(c) - 1 for c in rings])
-    return [(probe[bounds[r]:bounds[r + 1]], out[bounds[r]:bounds[r + 1]]) for r in range(len(rings))]
+    return probe + CROSSING_STEP_DEG * out, out
 
 
-def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int], coords: np.ndarray,
-                   grid: _Grid, probes: np.ndarray, normals: np.ndarray,
-                   directions: _Directions) -> list[tuple[PieceKind, str | None, str]]:
-    """The outcome of crossing each chord of a ring, by sampling and binary search."""
-    n = len(coords) - 1
-    border = grid.chord_on_border(coords[:-1], coords[1:]).tolist()
-    cache: dict[int, tuple[PieceKind, str | None, str]] = {}
+Outcome = tuple[PieceKind, str | None, str]
 
-    def outcome(k: int) -> tuple[PieceKind, str | None, str]:
-        if k not in cache:
-            cache[k] = ("joint limit", None, "joint limit") if border[k] else _crossing_outcome(
-                part, device, palm, edge, probes[k], normals[k], directions)
-        return cache[k]
 
-    lengths = np.hypot(*(coords[1:] - coords[:-1]).T).tolist()
-    samples, run = [0], 0.0
-    for k in range(1, n):
-        run += lengths[k - 1]
-        if run >= LABEL_SPACING_DEG or border[k] != border[k - 1]:
-            samples.append(k)
-            run = 0.0
-    samples.append(n)  # wraps to chord 0
-    for a, b in zip(samples[:-1], samples[1:]):
-        # chords strictly between two samples: binary search for changes where the ends differ
-        stack = [(a, b)]  # b == n stands for chord 0 (the ring wraps)
-        while stack:
-            i, j = stack.pop()
-            oi = outcome(i)
-            oj = outcome(j % n)
-            if j - i <= 1:
-                continue
-            if oi[:2] == oj[:2]:
-                for k in range(i + 1, j):
-                    cache.setdefault(k, oi)
-                continue
-            mid = (i + j) // 2
-            outcome(mid)
-            stack.extend([(i, mid), (mid, j)])
-    return [outcome(k) for k in range(n)]
+class _Ring:
+    """One ring's labelling: its chords, which lie on a joint-limit border, the samples (at least
+    every ``LABEL_SPACING_DEG`` and at every change of border) and the outcomes known so far."""
+
+    def __init__(self, coords: np.ndarray, grid: _Grid) -> None:
+        self.coords = coords
+        self.n = n = len(coords) - 1
+        self.border = grid.chord_on_border(coords[:-1], coords[1:]).tolist()
+        self.known: dict[int, Outcome] = {}
+        lengths = np.hypot(*(coords[1:] - coords[:-1]).T).tolist()
+        samples, run = [0], 0.0
+        for k in range(1, n):
+            run += lengths[k - 1]
+            if run >= LABEL_SPACING_DEG or self.border[k] != self.border[k - 1]:
+                samples.append(k)
+                run = 0.0
+        samples.append(n)  # wraps to chord 0
+        self.pending = list(zip(samples[:-1], samples[1:]))  # (i, j): j == n stands for chord 0
+
+
+def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int], rings: list[_Ring],
+                   exists: _Existence, directions: _Directions) -> list[list[Outcome]]:
+    """The outcome of crossing each chord of each ring, by sampling and binary search.
+
+    Between two samples with the same outcome every chord gets that outcome; where they differ the
+    chord halfway between is computed, recursively. The search runs in rounds over every ring at
+    once: each round computes the outcomes at the ends of all open intervals in one batch (probes,
+    then :func:`_batched_outcomes`, then :func:`_crossing_outcome` for what the batch leaves
+    open), so the chords computed, and their outcomes, are those of a chord-by-chord search.
+    """
+    while any(r.pending for r in rings):
+        need = sorted({(m, k % r.n) for m, r in enumerate(rings) for i, j in r.pending for k in (i, j)} -
+                      {(m, k) for m, r in enumerate(rings) for k in r.known})
+        todo = []
+        for m, k in need:
+            if rings[m].border[k]:
+                rings[m].known[k] = ("joint limit", None, "joint limit")
+            else:
+                todo.append((m, k))
+        if todo:
+            p = np.array([rings[m].coords[k] for m, k in todo])
+            q = np.array([rings[m].coords[k + 1] for m, k in todo])
+            probes, normals = _probes(exists, p, q)
+            found = _batched_outcomes(part, device, palm, edge, probes, normals, directions)
+            for (m, k), probe, normal, outcome in zip(todo, probes, normals, found):
+                rings[m].known[k] = outcome if outcome is not None else _crossing_outcome(
+                    part, device, palm, edge, probe, normal, directions)
+        for r in rings:
+            pending, r.pending = r.pending, []
+            for i, j in pending:
+                if j - i <= 1:
+                    continue
+                oi, oj = r.known[i], r.known[j % r.n]
+                if oi[:2] == oj[:2]:
+                    for k in range(i + 1, j):
+                        r.known.setdefault(k, oi)
+                    continue
+                mid = (i + j) // 2
+                r.pending += [(i, mid), (mid, j)]
+    return [[r.known[k] for k in range(r.n)] for r in rings]
 
 
 def _label_boundary(part: Part, device: Device, palm: Palm, edge: tuple[int, int], geometry: BaseGeometry, grid: _Grid) -> list[BoundaryPiece]:
@@ -518,8 +809,9 @@ def _label_boundary(part: Part, device: Device, palm: Palm, edge: tuple[int, int
     for poly in polys:
         poly = orient(poly, sign=1.0)  # region on the left of every ring
         rings += [np.asarray(ring.coords) for ring in [poly.exterior, *poly.interiors]]
-    for coords, (probes, normals) in zip(rings, _probes(exists, rings)):
-        segs = _ring_outcomes(part, device, palm, edge, coords, grid, probes, normals, directions)
+    labelled = [_Ring(coords, grid) for coords in rings]
+    for ring, segs in zip(labelled, _ring_outcomes(part, device, palm, edge, labelled, exists, directions)):
+        coords = ring.coords
         # group consecutive chords with the same outcome (the ring wraps around)
         n = len(segs)
         if n == 0:
