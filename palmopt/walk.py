@@ -116,6 +116,9 @@ def _homogeneous(x1: float, y1: float, x2: float, y2: float) -> tuple[int, int, 
     """The line through two points in exact homogeneous coordinates: integers (lx, ly, lw, k) with
     lx = (y1 - y2) 2^k, ly = (x2 - x1) 2^k, lw = (x1 y2 - x2 y1) 2^2k (every double is an integer
     times a power of two)."""
+    if x1.is_integer() and y1.is_integer() and x2.is_integer() and y2.is_integer():  # k = 0 (grid motions)
+        a, b, c, d = int(x1), int(y1), int(x2), int(y2)
+        return b - d, c - a, a * d - c * b, 0
     ratios = [v.as_integer_ratio() for v in (x1, y1, x2, y2)]
     k = max(den.bit_length() for _, den in ratios) - 1
     a, b, c, d = [num << (k - den.bit_length() + 1) for num, den in ratios]
@@ -175,6 +178,44 @@ def _point_segment_distance(px: float, py: float, ax: float, ay: float, bx: floa
         return _point_distance(px, py, bx, by)
     s = ((ay - py) * (bx - ax) - (ax - px) * (by - ay)) / len2
     return abs(s) * math.sqrt(len2)
+
+
+def _segment_distances(px: np.ndarray, py: np.ndarray, ax: np.ndarray, ay: np.ndarray, bx: np.ndarray, by: np.ndarray) -> np.ndarray:
+    """:func:`_point_segment_distance` elementwise (the same arithmetic, so the same doubles).
+
+    >>> _segment_distances(np.array([1.0, 3.0]), np.array([1.0, 0.0]), np.zeros(2), np.zeros(2), np.array([2.0, 2.0]), np.zeros(2)).tolist()
+    [1.0, 1.0]
+    """
+    ux, uy = bx - ax, by - ay
+    len2 = ux * ux + uy * uy
+    point = (ax == bx) & (ay == by)
+    safe = np.where(point, 1.0, len2)
+    r = ((px - ax) * ux + (py - ay) * uy) / safe
+    s = ((ay - py) * ux - (ax - px) * uy) / safe
+    dax, day, dbx, dby = px - ax, py - ay, px - bx, py - by
+    to_a, to_b = np.sqrt(dax * dax + day * day), np.sqrt(dbx * dbx + dby * dby)
+    return np.where(point | (r <= 0.0), to_a, np.where(r >= 1.0, to_b, np.abs(s) * np.sqrt(len2)))
+
+
+def _orientations(p1x: np.ndarray, p1y: np.ndarray, p2x: np.ndarray, p2y: np.ndarray,
+                  qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+    """:func:`_orientation` elementwise: its floating-point filter on arrays, the exact test for
+    the few it cannot decide.
+
+    >>> _orientations(np.array([0.0, 0.0]), np.zeros(2), np.array([1.0, 3.0]), np.array([0.0, 3.0]),
+    ...               np.array([0.5, 0.1]), np.array([1e-300, 0.1])).tolist()
+    [1, 0]
+    """
+    detleft = (p1x - qx) * (p2y - qy)
+    detright = (p1y - qy) * (p2x - qx)
+    det = detleft - detright
+    side = np.sign(det).astype(np.intp)
+    pos = (detleft > 0.0) & (detright > 0.0)
+    neg = (detleft < 0.0) & (detright < 0.0)
+    errbound = 1e-15 * np.where(pos, detleft + detright, -detleft - detright)
+    for k in np.nonzero((pos | neg) & ~((det >= errbound) | (-det >= errbound)))[0].tolist():
+        side[k] = _orientation(float(p1x[k]), float(p1y[k]), float(p2x[k]), float(p2y[k]), float(qx[k]), float(qy[k]))
+    return side
 
 
 def _in_envelope(p1x: float, p1y: float, p2x: float, p2y: float, qx: float, qy: float) -> bool:
@@ -282,6 +323,27 @@ def _measure(start: float, length: float, r: float) -> float:
 _CLEAR_DEG = 4.0 * STEP_PAST_DEG
 #: Start points whose containment each region remembers (the memo is emptied when it grows past this).
 _MEMO_POINTS = 20000
+#: Chords per block in :meth:`_Boundary.hits_many` (a motion is tested against blocks' boxes first).
+_BLOCK = 16
+#: Padding of a block's box for its side-of-the-line test, degrees (far more than its rounding error).
+_BLOCK_PAD_DEG = 1e-9
+#: Runs in one region from which :func:`_step` tests them all with arrays (:meth:`_Boundary.hits_many`).
+_VECTOR_MIN = 8
+
+
+class _Hits:
+    """Where many runs meet a region's chords (:meth:`_Boundary.hits_many`): the runs' starts,
+    directions and lengths, the runs only GEOS can step (``bad``), and per point met its run,
+    fraction, chord, coordinates and whether it is a proper crossing."""
+
+    __slots__ = ("a0", "a1", "d0", "d1", "length", "bad", "run", "f", "chord", "x", "y", "proper")
+
+    def __init__(self, a0: np.ndarray, a1: np.ndarray, d0: np.ndarray, d1: np.ndarray, length: np.ndarray) -> None:
+        self.a0, self.a1, self.d0, self.d1, self.length = a0, a1, d0, d1, length
+        self.bad: list[int] = []
+        self.run = self.chord = np.empty(0, dtype=np.intp)
+        self.f = self.x = self.y = np.empty(0)
+        self.proper = np.empty(0, dtype=bool)
 
 
 class _Boundary:
@@ -324,6 +386,15 @@ class _Boundary:
         if chords:
             self._neighbourhoods(region, chords)
         self.exact = self._same_chords(region, chords)
+        self.xa, self.ya = self.xy[:, 0].copy(), self.xy[:, 1].copy()
+        self.side_from_a, self.side_to_a = np.array(self.side_from), np.array(self.side_to)
+        self.piece_a, self.start_a, self.length_a = np.array(piece, dtype=np.intp), np.array(start), np.array(length)
+        self.piece_lengths_a, self.piece_rings_a = np.array(self.piece_lengths + [0.0]), np.array(self.piece_rings + [False])
+        self.pos_a = np.array(pos, dtype=np.intp)
+        # the neighbour lists in one array: chord j's are near_index[near_first[j]:near_first[j + 1]]
+        sizes = [len(self.neighbours.get(j, ())) for j in range(len(piece))]
+        self.near_first = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+        self.near_index = np.array([c for j in range(len(piece)) for c in self.neighbours.get(j, ())], dtype=np.intp)
         self.prepared = region._prepared
         self.inside_at: dict[tuple[float, float], bool] = {}
         # per axis, the chords sorted by their low end on it, with their end sums and differences
@@ -337,6 +408,25 @@ class _Boundary:
             width = float((high[:, axis] - low[:, axis]).max()) if len(valid) else 0.0
             sums_diffs = np.ascontiguousarray(np.concatenate([ends_a + ends_b, ends_a - ends_b], 1)[order])
             self.axes.append((low[order, axis].tolist(), width, sums_diffs, valid[order]))
+        # for many motions at once (:meth:`hits_many`): the chords in their own order as arrays, and
+        # blocks of _BLOCK consecutive chords (compact: consecutive along a piece) with their boxes
+        self.rows = valid
+        self.px, self.py = ends_a[:, 0].copy(), ends_a[:, 1].copy()
+        self.qx, self.qy = ends_b[:, 0].copy(), ends_b[:, 1].copy()
+        self.xlo, self.ylo = low[:, 0].copy(), low[:, 1].copy()
+        self.xhi, self.yhi = high[:, 0].copy(), high[:, 1].copy()
+        first = np.arange(0, len(valid), _BLOCK)
+        self.block_first = first
+        self.block_count = np.minimum(_BLOCK, len(valid) - first)
+        if len(valid):
+            self.block_xlo, self.block_xhi = np.minimum.reduceat(self.xlo, first), np.maximum.reduceat(self.xhi, first)
+            self.block_ylo, self.block_yhi = np.minimum.reduceat(self.ylo, first), np.maximum.reduceat(self.yhi, first)
+        else:
+            self.block_xlo = self.block_xhi = self.block_ylo = self.block_yhi = np.empty(0)
+        # centre and half-size, the half-size padded by _BLOCK_PAD_DEG (more than their rounding)
+        self.block_cx, self.block_cy = 0.5 * (self.block_xlo + self.block_xhi), 0.5 * (self.block_ylo + self.block_yhi)
+        self.block_hw = 0.5 * (self.block_xhi - self.block_xlo) + _BLOCK_PAD_DEG
+        self.block_hh = 0.5 * (self.block_yhi - self.block_ylo) + _BLOCK_PAD_DEG
 
     def _neighbourhoods(self, region: Region, chords: list[int]) -> None:
         x, y = self.x, self.y
@@ -428,7 +518,7 @@ class _Boundary:
             w = sums_diffs[i0:i1] @ np.array([[d1, 0.0], [-d0, 0.0], [0.0, d1], [0.0, -d0]])
             w[:, 0] -= 2.0 * (r.a0 * d1 - r.a1 * d0)
             np.abs(w, out=w)
-            return [chord[i0:i1][w[:, 0] <= w[:, 1] + 2.0 * r.tol].tolist()]
+            return [chord[i0:i1][w[:, 0] <= w[:, 1] + 4.0 * r.tol].tolist()]
         extent0 = max(abs(r.d0) for r in runs) + max(r.a0 for r in runs) - min(r.a0 for r in runs)
         extent1 = max(abs(r.d1) for r in runs) + max(r.a1 for r in runs) - min(r.a1 for r in runs)
         axis = 0 if extent0 <= extent1 else 1
@@ -449,7 +539,7 @@ class _Boundary:
         w = sums_diffs[i0:i1] @ normal  # columns: n . (A + B) per run, then n . (A - B) per run
         w[:, :g] -= [2.0 * (r.a0 * r.d1 - r.a1 * r.d0) for r in runs]
         np.abs(w, out=w)
-        keep = w[:, :g] <= w[:, g:] + [2.0 * r.tol for r in runs]
+        keep = w[:, :g] <= w[:, g:] + [4.0 * r.tol for r in runs]
         window = chord[i0:i1]
         if g == 1:
             return [window[keep[:, 0]].tolist()]
@@ -478,6 +568,8 @@ class _Boundary:
                 continue  # envelopes apart: no intersection (GEOS's first test)
             sp = (px - a0) * d1 - (py - a1) * d0
             sq = (qx - a0) * d1 - (qy - a1) * d0
+            if not ((sp <= tol or sq <= tol) and (sp >= -tol or sq >= -tol)):
+                continue  # both ends beyond tol on one side (the rule hits_many applies too)
             if (sp > tol and sq < -tol) or (sp < -tol and sq > tol):  # the chord's ends strictly straddle the motion's line
                 den = sp - sq
                 if abs(den) < 1e-6 * size * (abs(qx - px) + abs(qy - py)):
@@ -509,6 +601,159 @@ class _Boundary:
                     found.append((f, j, ix, iy, False))
         return found
 
+    def hits_many(self, runs: list[_Run]) -> _Hits:
+        """:meth:`hits` of many runs at once, with arrays over runs x chords; only the exact
+        intersection points (and GEOS's rules at chord ends) are left to Python.
+
+        Each run is tested against the blocks' boxes first (the boxes overlap, and the block's box
+        reaches within 2 tol of the run's line), then against the chords of those blocks with
+        exactly the floating-point expressions of :meth:`hits`, elementwise (so the same
+        decisions, bit for bit): envelope, side of each end, straddle, near-parallel, the fraction
+        t and its slack.
+        """
+        g = len(runs)
+        a0, a1, b0, b1, length, after = np.array([(r.a0, r.a1, r.b0, r.b1, r.length, r.fraction) for r in runs]).reshape(g, 6).T
+        d0, d1 = b0 - a0, b1 - a1
+        found = _Hits(a0, a1, d0, d1, length)
+        if not len(self.rows):
+            return found
+        size = np.abs(d0) + np.abs(d1)
+        big = np.maximum(np.maximum(np.abs(a0), np.abs(a1)), max(self.scale, 1.0))
+        err = 4e-15 * big * size
+        tol = 250.0 * err
+        xmin, xmax = np.minimum(a0, b0), np.maximum(a0, b0)
+        ymin, ymax = np.minimum(a1, b1), np.maximum(a1, b1)
+        # runs x blocks: boxes overlap, and the block's box reaches the run's line
+        keep = ((self.block_xlo <= xmax[:, None]) & (self.block_xhi >= xmin[:, None])
+                & (self.block_ylo <= ymax[:, None]) & (self.block_yhi >= ymin[:, None]))
+        ri, bi = np.nonzero(keep)
+        sc = (self.block_cx[bi] - a0[ri]) * d1[ri] - (self.block_cy[bi] - a1[ri]) * d0[ri]
+        near = np.abs(sc) <= self.block_hw[bi] * np.abs(d1[ri]) + self.block_hh[bi] * np.abs(d0[ri]) + 2.0 * tol[ri]
+        ri, bi = ri[near], bi[near]
+        if not len(ri):
+            return found
+        # runs x the chords of their blocks
+        counts = self.block_count[bi]
+        pr = np.repeat(ri, counts)
+        pc = np.arange(len(pr)) + np.repeat(self.block_first[bi] - (np.cumsum(counts) - counts), counts)
+        env = (self.xhi[pc] >= xmin[pr]) & (self.xlo[pc] <= xmax[pr]) & (self.yhi[pc] >= ymin[pr]) & (self.ylo[pc] <= ymax[pr])
+        pr, pc = pr[env], pc[env]
+        px, py, qx, qy = self.px[pc], self.py[pc], self.qx[pc], self.qy[pc]
+        A0, A1, D0, D1, T = a0[pr], a1[pr], d0[pr], d1[pr], tol[pr]
+        sp = (px - A0) * D1 - (py - A1) * D0
+        sq = (qx - A0) * D1 - (qy - A1) * D0
+        side = ((sp <= T) | (sq <= T)) & ((sp >= -T) | (sq >= -T))
+        if not side.all():
+            pr, pc, px, py, qx, qy, A0, A1, D0, D1, T, sp, sq = (
+                v[side] for v in (pr, pc, px, py, qx, qy, A0, A1, D0, D1, T, sp, sq))
+        if not len(pr):
+            return found
+        straddle = ((sp > T) & (sq < -T)) | ((sp < -T) & (sq > T))
+        along = ~straddle & (np.abs(sp) <= T) & (np.abs(sq) <= T)
+        den = np.where(straddle, sp - sq, 1.0)
+        ext = np.abs(qx - px) + np.abs(qy - py)
+        S = size[pr]
+        parallel = straddle & (np.abs(den) < 1e-6 * S * ext)
+        found.bad = np.unique(pr[along | parallel]).tolist()  # GEOS's answer: along the line, or nearly parallel
+        u = sp / den
+        L2 = length[pr] * length[pr]
+        t = ((px + u * (qx - px) - A0) * D0 + (py + u * (qy - py) - A1) * D1) / L2
+        slack = 4.0 * ((err[pr] * ext / np.abs(den) + 1e-15 * big[pr]) * S) / L2 + 1e-15
+        off = (t + slack < 0.0) | (t - slack > 1.0) | (t + slack < after[pr])
+        proper = (slack < t) & (t < 1.0 - slack)
+        # 0: no point; 1: a proper crossing (exact point, GEOS's rules if it fails); 2: GEOS's rules
+        code = np.where(straddle, np.where(off, 0, np.where(proper, 1, 2)), 2)
+        if found.bad:
+            code[np.isin(pr, found.bad)] = 0
+        rows = self.rows[pc]
+        B0, B1, L2, F = b0[pr], b1[pr], L2, after[pr]
+        x, y, lines = self.x, self.y, self.lines
+        got: list[tuple[np.ndarray, ...]] = []  # (runs, fractions, chords, x, y, proper)
+        # 1: proper crossings, at the exact intersection point correctly rounded
+        one = np.nonzero(code == 1)[0]
+        if len(one):
+            points = []
+            for i, j in zip(pr[one].tolist(), rows[one].tolist()):
+                line = lines[j]
+                if line is None:
+                    line = lines[j] = _homogeneous(x[j], y[j], x[j + 1], y[j + 1])
+                r = runs[i]
+                if r.line is None:
+                    r.line = _homogeneous(r.a0, r.a1, r.b0, r.b1)
+                points.append(_meet(r.line, line) or (math.nan, math.nan))
+            ix, iy = np.array(points).reshape(-1, 2).T
+            lo0, hi0, lo1, hi1 = xmin[pr[one]], xmax[pr[one]], ymin[pr[one]], ymax[pr[one]]
+            cx0, cx1, cy0, cy1 = px[one], qx[one], py[one], qy[one]
+            inside = ((lo0 <= ix) & (ix <= hi0) & (lo1 <= iy) & (iy <= hi1)
+                      & (np.minimum(cx0, cx1) <= ix) & (ix <= np.maximum(cx0, cx1)) & (np.minimum(cy0, cy1) <= iy) & (iy <= np.maximum(cy0, cy1)))
+            f = ((ix - A0[one]) * D0[one] + (iy - A1[one]) * D1[one]) / L2[one]
+            k = inside & (f > F[one])
+            got.append((pr[one][k], f[k], rows[one][k], ix[k], iy[k], np.ones(int(k.sum()), dtype=bool)))
+            code[one[~inside]] = 2  # GEOS's rules decide
+        # 2: GEOS's rules (_segment_points): none, or an end of one on the other's line, vectorised;
+        # a crossing point near the ends, in Python
+        two = np.nonzero(code == 2)[0]
+        if len(two):
+            a0t, a1t, b0t, b1t = A0[two], A1[two], B0[two], B1[two]
+            p0, p1, q0, q1 = px[two], py[two], qx[two], qy[two]
+            pq1, pq2 = _orientations(a0t, a1t, b0t, b1t, p0, p1), _orientations(a0t, a1t, b0t, b1t, q0, q1)
+            qp1, qp2 = _orientations(p0, p1, q0, q1, a0t, a1t), _orientations(p0, p1, q0, q1, b0t, b1t)
+            apart = (pq1 * pq2 > 0) | (qp1 * qp2 > 0)
+            zero = (pq1 == 0) | (pq2 == 0) | (qp1 == 0) | (qp2 == 0)
+            collinear = (pq1 == 0) & (pq2 == 0) & (qp1 == 0) & (qp2 == 0)
+            touch = ~apart & zero & ~collinear
+            a_end = ((a0t == p0) & (a1t == p1)) | ((a0t == q0) & (a1t == q1))
+            b_end = ((b0t == p0) & (b1t == p1)) | ((b0t == q0) & (b1t == q1))
+            which = [a_end, b_end, pq1 == 0, pq2 == 0, qp1 == 0]
+            ix = np.select(which, [a0t, b0t, p0, q0, a0t], b0t)
+            iy = np.select(which, [a1t, b1t, p1, q1, a1t], b1t)
+            f = ((ix - a0t) * D0[two] + (iy - a1t) * D1[two]) / L2[two]
+            k = touch & (f > F[two])
+            got.append((pr[two][k], f[k], rows[two][k], ix[k], iy[k], np.zeros(int(k.sum()), dtype=bool)))
+            hi, hf, hj, hx, hy = [], [], [], [], []
+            for i, j in zip(pr[two][~apart & ~touch].tolist(), rows[two][~apart & ~touch].tolist()):
+                r = runs[i]
+                for sx, sy in _segment_points(r.a0, r.a1, r.b0, r.b1, x[j], y[j], x[j + 1], y[j + 1]):
+                    fs = ((sx - r.a0) * r.d0 + (sy - r.a1) * r.d1) / (r.length * r.length)
+                    if fs > r.fraction:
+                        hi.append(i), hf.append(fs), hj.append(j), hx.append(sx), hy.append(sy)
+            if hi:
+                got.append((np.array(hi, dtype=np.intp), np.array(hf), np.array(hj, dtype=np.intp), np.array(hx), np.array(hy),
+                            np.zeros(len(hi), dtype=bool)))
+        if got:
+            found.run, found.f, found.chord, found.x, found.y, found.proper = (np.concatenate(v) for v in zip(*got))
+        return found
+
+    def exits_many(self, region: Region, found: _Hits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Of the hits of many runs, each run's first exit (where the motion goes from inside to
+        outside): (runs, fractions, chords), as :func:`_step` decides them for one run (by the side
+        of the chord crossed where no other chord is near, else by shapely, all in one call)."""
+        i, f, j = found.run, found.f, found.chord
+        if not len(i):
+            return i, f, j
+        s = np.minimum(f + STEP_PAST_DEG / found.length[i], 1.0)
+        sx, sy = found.a0[i] + s * found.d0[i], found.a1[i] + s * found.d1[i]
+        x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
+        dx, dy = found.x - x0, found.y - y0
+        ex, ey = found.x - x1, found.y - y1
+        clear = found.proper & (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
+        side = np.zeros(len(i), dtype=np.intp)
+        if clear.any():
+            side[clear] = _orientations(x0[clear], y0[clear], x1[clear], y1[clear], sx[clear], sy[clear])
+        decided = side != 0
+        leaves = decided & (side < 0)
+        first = np.full(len(found.a0), math.inf)
+        np.minimum.at(first, i[leaves], f[leaves])
+        probe = ~decided & (f <= first[i])  # a later point cannot be the first exit
+        if probe.any():
+            leaves[probe] = ~shapely.contains_xy(region._prepared, sx[probe], sy[probe])
+        k = np.nonzero(leaves)[0]
+        k = k[np.lexsort((j[k], f[k], i[k]))]  # by run, then fraction, then chord: min((f, j)) per run
+        keep = np.ones(len(k), dtype=bool)
+        keep[1:] = i[k[1:]] != i[k[:-1]]
+        k = k[keep]
+        return i[k], f[k], j[k]
+
     def inside(self, j: int, ix: float, iy: float, sx: float, sy: float) -> bool | None:
         """Whether s, within STEP_PAST_DEG of the crossing (ix, iy) of chord j, is inside the region,
         from its side of the chord; None where that does not decide it (near another chord)."""
@@ -529,6 +774,58 @@ class _Boundary:
             xs, ys = zip(*todo)
             known.update(zip(todo, shapely.contains_xy(self.prepared, xs, ys).tolist()))
         return [known[q] for q in points]
+
+    def pieces_and_clearances(self, j: np.ndarray, at0: np.ndarray, at1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`piece_and_clearance` of points on chords ``j``, elementwise (the same arithmetic);
+        piece -1 where none of the chords near ``j`` passes within 1e-7 degrees (ask that method).
+
+        >>> from palmopt.parts import default_part
+        >>> from palmopt.device import Device
+        >>> from palmopt.regions import regions
+        >>> b = _boundary(regions(default_part(), Device())["L:1-2"])
+        >>> j = np.array([0, 1]); at0, at1 = 0.5 * (b.xa[j] + b.xa[j + 1]), 0.5 * (b.ya[j] + b.ya[j + 1])
+        >>> [b.piece_and_clearance(None, int(c), float(x), float(y)) for c, x, y in zip(j, at0, at1)] == list(zip(*(v.tolist() for v in b.pieces_and_clearances(j, at0, at1))))
+        True
+        """
+        if not len(j):
+            return j, np.empty(0)
+        x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
+        dx, dy, ex, ey = at0 - x0, at1 - y0, at0 - x1, at1 - y1
+        alone = (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
+        k = np.where(alone, self.piece_a[j], -1)
+        c = j.copy()  # the chord along which to measure
+        crowd = np.nonzero(~alone)[0]
+        if len(crowd):
+            # the chords near j: the nearest (its first piece, its first chord there) is the one
+            counts = self.near_first[j[crowd] + 1] - self.near_first[j[crowd]]
+            m = np.repeat(crowd, counts)
+            near = self.near_index[np.arange(len(m)) + np.repeat(self.near_first[j[crowd]] - (np.cumsum(counts) - counts), counts)]
+            dist = _segment_distances(at0[m], at1[m], self.xa[near], self.ya[near], self.xa[near + 1], self.ya[near + 1])
+            starts = np.cumsum(counts) - counts
+            best = np.minimum.reduceat(dist, starts)
+            ok = best < 0.1 * _NEIGHBOUR_DEG
+            on = dist == np.repeat(best, counts)
+            pieces = self.piece_a[near]
+            kk = np.minimum.reduceat(np.where(on, pieces, np.iinfo(np.intp).max), starts)
+            mine = np.nonzero(on & (pieces == np.repeat(kk, counts)))[0]
+            mine = mine[np.lexsort((near[mine], self.pos_a[near[mine]], m[mine]))]
+            first = np.ones(len(mine), dtype=bool)
+            first[1:] = m[mine[1:]] != m[mine[:-1]]
+            mine = mine[first]  # one per crowded crossing, in the order of crowd
+            k[crowd] = np.where(ok, kk, -1)
+            c[crowd] = near[mine]
+        # _projection_factor of the point on chord c, then _measure
+        cx0, cy0, cx1, cy1 = self.xa[c], self.ya[c], self.xa[c + 1], self.ya[c + 1]
+        ux, uy = cx1 - cx0, cy1 - cy0
+        len2 = ux * ux + uy * uy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(len2 > 0.0, ((at0 - cx0) * ux + (at1 - cy0) * uy) / np.where(len2 > 0.0, len2, 1.0), math.nan)
+        r = np.where((at0 == cx0) & (at1 == cy0), 0.0, np.where((at0 == cx1) & (at1 == cy1), 1.0, r))
+        start, length = self.start_a[c], self.length_a[c]
+        s = np.where(r <= 0.0, start, np.where(r <= 1.0, start + r * length, start + length))
+        total = self.piece_lengths_a[np.maximum(k, 0)]
+        clearance = np.where(self.piece_rings_a[np.maximum(k, 0)], math.inf, np.minimum(s, total - s))
+        return k, clearance
 
     def piece_and_clearance(self, region: Region, j: int, at0: float, at1: float) -> tuple[int, float]:
         """The piece nearest to ``at`` (a point on chord ``j``; the first piece on a tie, as
@@ -586,14 +883,15 @@ class _Run:
 
     __slots__ = ("result", "label", "fraction", "a0", "a1", "b0", "b1", "d0", "d1", "length", "big", "err", "tol", "line", "done")
 
-    def __init__(self, label: str, start_deg: tuple[float, float], end_deg: tuple[float, float]) -> None:
+    def __init__(self, label: str, start_deg: tuple[float, float], end_deg: tuple[float, float], measure: bool = True) -> None:
         self.result = Walk(label)
         self.label: str | None = label
         self.fraction = 0.0
         self.a0, self.a1 = float(start_deg[0]), float(start_deg[1])
         self.b0, self.b1 = float(end_deg[0]), float(end_deg[1])
         self.d0, self.d1 = self.b0 - self.a0, self.b1 - self.a1
-        self.length = float(np.hypot(self.d0, self.d1))
+        # np.hypot, elementwise the same on arrays (walks() measures many runs in one call)
+        self.length = float(np.hypot(self.d0, self.d1)) if measure else math.nan
         self.big = self.err = self.tol = 0.0  # set per region in _step
         self.line: tuple[int, int, int, int] | None = None
         self.done = False
@@ -616,6 +914,9 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
     A run that has not moved yet (fraction 0) must start where its state exists.
     """
     bnd = _boundary(region)
+    if bnd.exact and len(runs) >= _VECTOR_MIN:
+        _step_many(region, label, runs, bnd)
+        return
     if not bnd.exact:  # the pieces are cut from the region's own rings, so never seen yet
         starting = [r for r in runs if r.fraction == 0.0]
         inside = shapely.contains_xy(region._prepared, [r.a0 for r in starting], [r.a1 for r in starting]).tolist()
@@ -636,7 +937,7 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
     for r in tiny:
         _reference_step(region, r)
     runs = [r for r in runs if r.length * r.length != 0.0]
-    found = [bnd.hits(r, c) for r, c in zip(runs, bnd.candidates(runs))] if runs else []
+    found = [bnd.hits(r, bnd.candidates([r])[0]) for r in runs]
     for r, hits in zip(runs, found):
         if hits is None:
             _reference_step(region, r)
@@ -683,6 +984,42 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
         _cross(r, region, f, at0, at1, k, clearance)
 
 
+def _step_many(region: Region, label: str, runs: list[_Run], bnd: _Boundary) -> None:
+    """:func:`_step` for many runs in one region, with arrays (:meth:`_Boundary.hits_many`,
+    :meth:`_Boundary.exits_many`); the same decisions, so the same crossings bit for bit."""
+    starting = [r for r in runs if r.fraction == 0.0]
+    if starting:  # a + 0 d: the start, where the state must exist
+        _start_check(region, label, [r for r, v in zip(starting, bnd.contains([(r.a0, r.a1) for r in starting]), strict=True) if not v])
+        runs = [r for r in runs if not r.done]
+    if not all(r.length * r.length != 0.0 and math.isfinite(r.a0 + r.a1 + r.b0 + r.b1) for r in runs):
+        for r in runs:  # its square underflows: GEOS's arithmetic copes (or not a number: one by one)
+            if r.length * r.length == 0.0:
+                _reference_step(region, r)
+        odd = [r for r in runs if not r.done and not math.isfinite(r.a0 + r.a1 + r.b0 + r.b1)]
+        if odd:
+            _step(region, label, odd)
+        runs = [r for r in runs if not r.done]
+    if not runs:
+        return
+    found = bnd.hits_many(runs)
+    for i in found.bad:
+        _reference_step(region, runs[i])
+    crossed = [False] * len(runs)
+    i, f, j = bnd.exits_many(region, found)
+    at0, at1 = found.a0[i] + f * found.d0[i], found.a1[i] + f * found.d1[i]
+    k, clearance = bnd.pieces_and_clearances(j, at0, at1)
+    for i, f, j, at0, at1, k, clearance in zip(*(v.tolist() for v in (i, f, j, at0, at1, k, clearance))):
+        crossed[i] = True
+        if k < 0:  # pragma: no cover - a crossing lies on its chord
+            k, clearance = bnd.piece_and_clearance(region, j, at0, at1)
+        _cross(runs[i], region, f, at0, at1, k, clearance)
+    for i in found.bad:
+        crossed[i] = True
+    for r, c in zip(runs, crossed):
+        if not c:
+            r.result.final_label, r.done = r.label, True
+
+
 def _reference_step(region: Region, r: _Run) -> None:
     """One step of ``r`` as :func:`_walk_reference` takes it (shapely/GEOS throughout)."""
     a, b = np.array([r.a0, r.a1]), np.array([r.b0, r.b1])
@@ -716,7 +1053,10 @@ def walks(region_map: dict[str, Region], start_label: str,
     >>> [(w.outcome, w.reason) for w in walks({}, "L:0-1", [((10.0, 10.0), (20.0, 20.0)), ((0.0, 0.0), (0.0, 0.0))])]
     [('uncertain', "no region for state 'L:0-1'"), ('uncertain', "no region for state 'L:0-1'")]
     """
-    runs = [_Run(start_label, a, b) for a, b in motions]
+    runs = [_Run(start_label, a, b, measure=False) for a, b in motions]
+    if runs:
+        for r, length in zip(runs, np.hypot([r.d0 for r in runs], [r.d1 for r in runs]).tolist()):
+            r.length = length
     active = runs
     for _ in range(MAX_CROSSINGS):
         if not active:
