@@ -783,8 +783,9 @@ class _Boundary:
         >>> from palmopt.device import Device
         >>> from palmopt.regions import regions
         >>> b = _boundary(regions(default_part(), Device())["L:1-2"])
-        >>> j = np.array([0, 1]); at0, at1 = 0.5 * (b.xa[j] + b.xa[j + 1]), 0.5 * (b.ya[j] + b.ya[j + 1])
-        >>> [b.piece_and_clearance(None, int(c), float(x), float(y)) for c, x, y in zip(j, at0, at1)] == list(zip(*(v.tolist() for v in b.pieces_and_clearances(j, at0, at1))))
+        >>> j = b.rows[:3]; at0, at1 = b.xa[j], b.ya[j]   # at chord ends: the neighbours decide
+        >>> k, clearance = b.pieces_and_clearances(j, at0, at1)
+        >>> list(zip(k.tolist(), clearance.tolist())) == [b.piece_and_clearance(None, *v) for v in zip(j.tolist(), at0.tolist(), at1.tolist())]
         True
         """
         if not len(j):
