@@ -57,7 +57,7 @@ import formulations as fm
 from .continuation import descend
 from .device import Device, Palm
 from .errors import MechanicsError
-from .formation import flush_formation
+from .formation import flush_formation, flush_formation_arrays
 from .impact import ImpactDescent, impact_descent, transition_impact
 from .part import Part
 from .potential import GRAVITY, PotentialCurve, wrap
@@ -76,6 +76,11 @@ OVERSHOOT_MARGIN_FRACTION = 0.01
 #: that may overshoot dynamically is not robust).
 ENFORCE_OVERSHOOT = True
 BISECTION_STEPS = 30
+#: Closed-form margins (weights) farther than this beyond the decision band decide a screening step
+#: without clarabel: the two compute the same LP optimum, clarabel to about 1e-8.
+DECISIVE_MARGIN = 1e-4
+#: Bisection steps evaluated per vectorised closed-form batch (2**n - 1 points).
+BISECTION_ROUND = 6
 
 
 @dataclass
@@ -136,6 +141,85 @@ def formation_held(part: Part, device: Device, label: str, q: np.ndarray, mu: fl
     palm, edge = _palm_edge(label)
     f = flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge)
     return fm.equilibrium(f.contact_formation(part, mu))
+
+
+def held_margins(part: Part, label: str, qs: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """The closed form's (statuses, margins in weights) of holding flush state ``label``'s formation
+    with friction ``mu`` at many configurations ``qs`` ((N, 2) degrees, each within the device), in
+    one vectorised batch (:func:`formulations.equilibrium_batch`).
+
+    >>> from palmopt.parts import default_part
+    >>> status, margin = held_margins(default_part(), "L:1-2", np.array([[30.0, 50.0], [80.0, 40.0]]), 0.3)
+    >>> status.tolist()
+    ['feasible', 'infeasible']
+    """
+    palm, edge = _palm_edge(label)
+    points, normals, com = flush_formation_arrays(part, np.asarray(qs, dtype=float).reshape(-1, 2), palm, edge)
+    return fm.equilibrium_batch(points, normals, np.full(len(points), float(mu)), com, part.mass,
+                                length_scale=part.diameter)
+
+
+#: Levels of the closed-form bisection (from the deepest) whose bracket clarabel is asked to confirm
+#: before it bisects on from there itself; level 0 is [0, 1] (clarabel does every step).
+CONFIRM_LEVELS = (30, 27, 22, 14, 0)
+
+
+def _bisect_statuses(lo: float, hi: float, steps: int, status_at) -> list[tuple[float, float]]:
+    """``steps`` bisection steps on [lo, hi] (held at lo, not at hi): ``status_at(mid)`` says
+    whether the formation is held ('feasible') at the fraction mid. Returns the bracket after
+    every step."""
+    brackets = []
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if status_at(mid) == "feasible":
+            lo = mid
+        else:
+            hi = mid
+        brackets.append((lo, hi))
+    return brackets
+
+
+def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: np.ndarray, mu: float,
+                     steps: int = BISECTION_STEPS) -> float:
+    """The fraction h of the motion x -> b (degrees) where friction ``mu`` stops holding state
+    ``label``'s formation: the end ``hi`` of a ``steps``-step bisection of [0, 1] that keeps the
+    formation held (clarabel 'feasible') at ``lo`` and not held at ``hi``.
+
+    The bisection first runs on the vectorised closed form (:func:`held_margins`, 2**BISECTION_ROUND - 1
+    points per batch: every midpoint the next BISECTION_ROUND steps can visit). Clarabel has the
+    final word: it must find the formation held at the bracket's ``lo`` and not held at its ``hi``
+    (wherever the bisection evaluated them), first for the final bracket, else for a coarser one of
+    the same bisection (CONFIRM_LEVELS), from which clarabel bisects on by itself. The midpoints are
+    dyadic fractions, so every bisection visits bit-identical configurations: with one crossing on
+    the confirmed bracket, the result is the all-clarabel bisection's.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> h = release_fraction(default_part(), Device(), "L:1-2", np.array([60.0, 40.0]), np.array([80.0, 40.0]), 0.3)
+    >>> 0.0 < h < 1.0
+    True
+    """
+    x, b = np.asarray(x, dtype=float), np.asarray(b, dtype=float)
+    brackets = [(0.0, 1.0)]
+    while len(brackets) <= steps:
+        lo, hi = brackets[-1]
+        r = min(BISECTION_ROUND, steps + 1 - len(brackets))
+        n = 2 ** r
+        fractions = lo + (hi - lo) * np.arange(1, n) / n  # exact: lo and hi are dyadic
+        status, _ = held_margins(part, label, x[None, :] + fractions[:, None] * (b - x)[None, :], mu)
+        brackets += _bisect_statuses(lo, hi, r, dict(zip(fractions.tolist(), status.tolist())).__getitem__)
+    seen: dict[float, str] = {}
+
+    def clarabel_status(t: float) -> str:
+        if t not in seen:
+            seen[t] = formation_held(part, device, label, x + t * (b - x), mu).status
+        return seen[t]
+
+    for level in sorted({min(level, steps) for level in CONFIRM_LEVELS}, reverse=True):
+        lo, hi = brackets[level]
+        if (lo == 0.0 or clarabel_status(lo) == "feasible") and (hi == 1.0 or clarabel_status(hi) != "feasible"):
+            return (_bisect_statuses(lo, hi, steps - level, clarabel_status)[-1] if level < steps else (lo, hi))[1]
+    raise AssertionError("unreachable: level 0 is always confirmed")  # pragma: no cover
 
 
 def _held_closed_form(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> str:
@@ -255,14 +339,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         cert.friction_margin = float(mu_min.value) - mu_max
     # 2. the release stretch [X, X_mu]
     if mu_max > 0:
-        lo, hi = 0.0, 1.0  # along x -> b: held at lo (mu_max), not at hi
-        for _ in range(BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            if formation_held(part, device, label, x + mid * (b - x), mu_max).status == "feasible":
-                lo = mid
-            else:
-                hi = mid
-        x_mu = x + hi * (b - x)
+        x_mu = x + release_fraction(part, device, label, x, b, mu_max) * (b - x)
     else:
         x_mu = x
     cert.release_span_deg = ((float(x[0]), float(x[1])), (float(x_mu[0]), float(x_mu[1])))

@@ -24,7 +24,9 @@ import networkx as nx
 import numpy as np
 from shapely.geometry import Point
 
-from .certify import certify_transition, formation_held
+from formulations.closed_form import DEFAULT_BAND
+
+from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins
 from .device import Device
 from .part import Part
 from .regions import Region, regions
@@ -51,11 +53,25 @@ def _probe(region: Region, piece, beyond: float) -> tuple[tuple[float, float], n
 def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[float, float], normal: np.ndarray,
                    step: float) -> tuple[float, float] | None:
     """The first point along the outward normal, in steps of ``step`` degrees, where mu cannot
-    hold the old formation (one more step beyond it), or None if the device ends first."""
+    hold the old formation (clarabel says 'infeasible'; one more step beyond it), or None if the
+    device ends first.
+
+    The steps are screened in one vectorised closed-form batch: a step whose closed-form margin
+    lies more than DECISIVE_MARGIN above the decision band is held, so clarabel cannot call it
+    infeasible, and is passed over; clarabel decides every other step, in order.
+    """
+    steps = []
     for k in range(1, int(60 / step) + 1):
         q = np.asarray(at) + k * step * normal
         if not device.contains(float(q[0]), float(q[1])):
-            return None
+            break
+        steps.append(q)
+    if not steps:
+        return None
+    _, margins = held_margins(part, label, np.array(steps), mu)
+    for q, margin in zip(steps, margins):
+        if margin > DEFAULT_BAND + DECISIVE_MARGIN:
+            continue
         if formation_held(part, device, label, q, mu).status == "infeasible":
             q = q + step * normal
             return (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
