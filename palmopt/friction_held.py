@@ -142,16 +142,51 @@ def held_beside(part: Part, device: Device, config: Configuration, mu_max: float
     return out
 
 
+#: Levels of the bisection decided by one batched closed-form call (2**BISECTION_LEVELS_PER_CALL - 1 poses).
+BISECTION_LEVELS_PER_CALL = 4
+
+
 def _edge(part, config, supports, mu, inside: float, outside: float) -> float:
-    """Bisect between a held and a not-held orientation (or a piece end) for the interval's end."""
+    """Bisect between a held and a not-held orientation (or a piece end) for the interval's end.
+
+    BISECTION_STEPS halvings, the same as one pose at a time: every midpoint the next
+    BISECTION_LEVELS_PER_CALL halvings may visit is judged in one vectorised call, and the walk
+    down that tree of midpoints picks the ones bisection would have visited."""
     a, b = inside, outside
-    for _ in range(BISECTION_STEPS):
-        m = 0.5 * (a + b)
-        if _held(part, config, np.array([m]), supports, mu)[0]:
-            a = m
-        else:
-            b = m
+    steps = 0
+    while steps < BISECTION_STEPS:
+        levels = min(BISECTION_LEVELS_PER_CALL, BISECTION_STEPS - steps)
+        tree = _midpoint_tree(a, b, levels)
+        held = _held(part, config, np.array(tree), supports, mu)
+        node = 0  # the tree in heap order: node n has children 2n + 1 (towards a) and 2n + 2 (towards b)
+        for _ in range(levels):
+            if held[node]:
+                a = tree[node]
+                node = 2 * node + 2
+            else:
+                b = tree[node]
+                node = 2 * node + 1
+        steps += levels
     return a
+
+
+def _midpoint_tree(a: float, b: float, levels: int) -> list[float]:
+    """The midpoints bisection of [a, b] may visit in ``levels`` halvings, in heap order, each
+    computed as bisection computes it (0.5 * (lo + hi) of its own bracket).
+
+    >>> _midpoint_tree(0.0, 1.0, 2)
+    [0.5, 0.25, 0.75]
+    """
+    brackets = [(a, b)]
+    tree: list[float] = []
+    for _ in range(levels):
+        nxt = []
+        for lo, hi in brackets:
+            m = 0.5 * (lo + hi)
+            tree.append(m)
+            nxt += [(lo, m), (m, hi)]  # held at m: the bracket moves to [m, hi]; else to [lo, m]
+        brackets = nxt
+    return tree
 
 
 def _record(part, config, curve, label, kind, lo, hi, device) -> HeldConfiguration | None:
