@@ -16,12 +16,18 @@
     the planner is the same), checking that the plans are the same. A third plan run serves the
     planner's four shifted walks from one batched :func:`palmopt.walk.walks` call (a caching
     stand-in for the planner change proposed in walk.py's report) to measure what that would save.
+(c) Batches: the planner's calls ``walks(m, label, motions)`` from a grid waypoint a of
+    ``candidate_waypoints(Device(), 1.0, 10.0)`` to every other b, each with its four (+-1, +-1)
+    shifted copies (about 380 motions per call, for every state at a), on some waypoints per part:
+    CPU us per motion for batches of 5, 50 and 400 motions against walk() one by one, and every walk of
+    every batch compared bit for bit with walk() as it was at ``--baseline`` (default 52f19e4, loaded
+    from git), as is walk() over the whole segment set of (a).
 
 Writes benchmarks/results/walk_speed.md (``--quick``: a tenth of the segments, no plans, the report printed only).
 Times are CPU seconds of this process (``time.process_time``; the 2-core machine is shared, so
 wall-clock times swing with the load) and wall seconds beside them.
 
-    python benchmarks/walk_speed.py [--quick]
+    python benchmarks/walk_speed.py [--quick] [--baseline REV]
 """
 
 from __future__ import annotations
@@ -150,6 +156,54 @@ def compare(region_map: dict[str, Region], cases: Iterable[Segment]) -> tuple[in
     return count, same, problems
 
 
+def baseline_walk(rev: str):  # type: ignore[no-untyped-def]
+    """palmopt/walk.py as it was at git revision ``rev``, loaded as the module palmopt._walk_baseline
+    (it imports palmopt's other modules as they are now: the same region maps)."""
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:palmopt/walk.py"], check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / "walk_baseline.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location("palmopt._walk_baseline", path)
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    sys.modules[spec.name] = module  # type: ignore[union-attr]
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
+def planner_batches(region_map: dict[str, Region], waypoints: int, rng: np.random.Generator) -> list[tuple[str, list]]:
+    """The planner's walks() calls from ``waypoints`` grid waypoints: (label, motions) per state there,
+    the motions to every other grid waypoint, each followed by its four shifted copies."""
+    grid = candidate_waypoints(Device(), 1.0, 10.0)
+    out = []
+    for i in sorted(rng.choice(len(grid), min(waypoints, len(grid)), replace=False).tolist()):
+        a = grid[i]
+        motions = [m for b in grid if b != a for m in [(a, b)] + [((a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for dl, dr in CORNERS]]
+        out += [(label, motions) for label in labels_at(region_map, a)]
+    return out
+
+
+BATCH_SIZES = (5, 50, 400)
+
+
+def batch_timing(region_map: dict[str, Region], batches: list[tuple[str, list]], old) -> dict:  # type: ignore[no-untyped-def]
+    """CPU seconds of walk() one by one (now and at the baseline) and of walks() in batches of each
+    size, over the same motions; and how many walks of the batches differ from the baseline's bit for bit."""
+    motions = sum(len(m) for _, m in batches)
+    row: dict = {"motions": motions}
+    row["baseline walk"], _, before = timed(lambda: [[old.walk(region_map, label, a, b) for a, b in m] for label, m in batches])
+    row["walk"], _, single = timed(lambda: [[walk(region_map, label, a, b) for a, b in m] for label, m in batches])
+    differ = sum(1 for xs, ys in zip(single, before) for x, y in zip(xs, ys) if not identical(x, y))  # type: ignore[arg-type]
+    for size in BATCH_SIZES:
+        row[size], _, got = timed(lambda: [[w for k in range(0, len(m), size) for w in walks(region_map, label, m[k:k + size])]
+                                           for label, m in batches])
+        differ += sum(1 for xs, ys in zip(got, before) for x, y in zip(xs, ys) if not identical(x, y))  # type: ignore[arg-type]
+    row["differ"] = differ
+    return row
+
+
 def timed(fn: Callable[[], object]) -> tuple[float, float, object]:
     """(CPU seconds, wall seconds, result) of one call."""
     c0, t0 = time.process_time(), time.perf_counter()
@@ -214,12 +268,14 @@ def machine() -> dict[str, str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="a tenth of the segments and no plans")
+    ap.add_argument("--baseline", default="52f19e4", help="git revision whose walk() the new one must equal bit for bit")
     args = ap.parse_args(argv)
+    old = baseline_walk(args.baseline)
     scale = 0.1 if args.quick else 1.0
     rng = np.random.default_rng(2024)
     load_start = os.getloadavg()
     rows, problems, families, timing = [], [], {}, {"new": [0.0, 0.0], "reference": [0.0, 0.0]}
-    batch_rows = []
+    batch_rows, batch_rows2 = [], []
     total = 0
     for name in PARTS:
         part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
@@ -227,6 +283,18 @@ def main(argv: list[str] | None = None) -> int:
         by_family = segments(region_map, rng, scale)
         cases = [c for family in by_family.values() for c in family]
         count, same, found = compare(region_map, cases)
+        before = [old.walk(region_map, *c) for c in cases]
+        # against the baseline: walk() one by one, and walks() on all of one start state's segments at once
+        off = sum(1 for c, w in zip(cases, before) if not identical(walk(region_map, *c), w))
+        by_label: dict[str, list[int]] = {}
+        for k, c in enumerate(cases):
+            by_label.setdefault(c[0], []).append(k)
+        for label, ks in by_label.items():
+            got = walks(region_map, label, [(cases[k][1], cases[k][2]) for k in ks])
+            off += sum(1 for k, w in zip(ks, got) if not identical(w, before[k]))
+        if off:
+            problems.append(f"{name}: {off} walks differ bit for bit from walk() at {args.baseline}")
+        batch_rows2.append((name, batch_timing(region_map, planner_batches(region_map, 2 if args.quick else 10, rng), old), off, count))
         total += count
         problems += [f"{name}: {p}" for p in found]
         for family, cs in by_family.items():
@@ -251,6 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in plan_rows:
         print(r["part"], {k: v[:3] for k, v in r.items() if k != "part"}, flush=True)
     report = render(rows, families, timing, total, batch_rows, plan_rows, problems, load_start, os.getloadavg(), args.quick)
+    report += render_batches(batch_rows2, args.baseline)
     if args.quick:  # a check, not a result: printed only
         print(report)
     else:
@@ -308,6 +377,24 @@ def render(rows, families, timing, total, batch_rows, plan_rows, problems, load_
                          f"{r['reference'][0] / r['batched'][0]:.2f}x (batched), CPU | | | {'same plan' if same else 'PLANS DIFFER'} |")
         lines += [""]
     return "\n".join(lines)
+
+
+def render_batches(rows, baseline: str) -> str:  # type: ignore[no-untyped-def]
+    lines = ["## Batches: the planner's walks() calls", "",
+             f"Every walk above, by walk() one by one and by walks() on all segments of one start state at once, compared bit for bit "
+             f"with walk() at {baseline}; then the planner's calls: from 10 grid waypoints (2 with --quick) of "
+             "candidate_waypoints(Device(), 1.0, 10.0) per part, for every state there, walks() of the motions to every other grid "
+             "waypoint each with its four (+-1, +-1) shifted copies (about 380 per call), cut into batches of 5, 50 or 400, "
+             "against walk() one by one (now, and at the baseline); CPU us per motion, every walk of every batch compared "
+             f"bit for bit with walk() at {baseline}.", "",
+             "| part | segment walks differing from the baseline | batch motions | walk() at baseline | walk() | "
+             + " | ".join(f"walks(), batches of {n}" for n in BATCH_SIZES) + " | batch walks differing |",
+             "| --- | --- | --- | --- | --- | " + " | ".join("---" for _ in BATCH_SIZES) + " | --- |"]
+    for name, r, off, count in rows:
+        n = r["motions"]
+        lines.append(f"| {name} | {off} of {2 * count} | {n} | {r['baseline walk'] / n * 1e6:.1f} | {r['walk'] / n * 1e6:.1f} | "
+                     + " | ".join(f"{r[k] / n * 1e6:.1f}" for k in BATCH_SIZES) + f" | {r['differ']} of {n * (1 + len(BATCH_SIZES))} |")
+    return "\n".join(lines + [""])
 
 
 if __name__ == "__main__":
