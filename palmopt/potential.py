@@ -158,14 +158,14 @@ class Piece:
 
 
 _new = object.__new__
-_set = object.__setattr__
 
 
 def _piece(start: float, length: float, support: tuple[int, int], alpha: float, beta: float) -> Piece:
     """``Piece(start, length, support, alpha, beta)`` without the frozen dataclass's per-field
     ``__setattr__`` (a plain instance dictionary; the dataclass has no ``__post_init__``)."""
     p = _new(Piece)
-    _set(p, "__dict__", {"start": start, "length": length, "support": support, "alpha": alpha, "beta": beta})
+    d = p.__dict__  # filled key by key, in field order, it shares its keys like an __init__-built one
+    d["start"], d["length"], d["support"], d["alpha"], d["beta"] = start, length, support, alpha, beta
     return p
 
 
@@ -304,7 +304,8 @@ class PotentialCurve:
         out = []
         for t, e in zip(merged_t, merged_e):  # Breakpoint(t, edges), sorted by palm when two
             b = _new(Breakpoint)
-            _set(b, "__dict__", {"theta": t, "edges": e if len(e) == 1 else tuple(sorted(e))})
+            d = b.__dict__
+            d["theta"], d["edges"] = t, (e if len(e) == 1 else tuple(sorted(e)))
             out.append(b)
         return out
 
@@ -367,10 +368,11 @@ class PotentialCurve:
                 length = TWO_PI
             if length < shortest:
                 shortest = length
-            p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta)
-            _set(p, "__dict__", {"start": start, "length": length, "support": (i, j),
-                                 "alpha": c1 - (m0 * on_l[i] + m1 * on_r[j]),
-                                 "beta": c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])})
+            p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta), as _piece builds it
+            d = p.__dict__
+            d["start"], d["length"], d["support"] = start, length, (i, j)
+            d["alpha"] = c1 - (m0 * on_l[i] + m1 * on_r[j])
+            d["beta"] = c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])
             pieces.append(p)
         if len(cur) == 2 and shortest > _SHORT_PIECE_RAD and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter:
             return pieces
