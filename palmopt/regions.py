@@ -156,26 +156,153 @@ def domain(device: Device) -> Polygon:
     return box.intersection(valid)
 
 
-class _Existence:
-    """Batched existence of one state, counting evaluations."""
+#: Parts with at most this many hull corners are evaluated on every corner (gathering the three
+#: that matter costs more than it saves).
+_FEW_COLUMNS_MIN_HULL = 8
+#: Angular guard (radians) around a change of the vertex touching the other palm: within it every
+#: corner is evaluated, so that the support is the one the full rule finds.
+_SUPPORT_GUARD_RAD = 1e-7
+#: Rows per evaluation of :class:`_Rules` (bounds the (rows, hull) arrays).
+_RULE_ROWS = 1 << 15
 
-    def __init__(self, part: Part, device: Device, palm: Palm, edge: tuple[int, int]) -> None:
-        self.part, self.device, self.palm, self.edge = part, device, palm, edge
-        self.rule = FlushRule(part, palm, edge)
+
+class _Rules:
+    """The existence rules (:class:`palmopt.flush.FlushRule`) of several states of one part,
+    evaluated together: row ``r`` of a call is tested against state ``which[r]``.
+
+    Bitwise the same booleans as ``FlushRule.exists``: every row sees the very operations of the
+    rule. For parts with more than ``_FEW_COLUMNS_MIN_HULL`` hull corners only three corners are
+    evaluated per row: the flush edge's two ends (the lowest on palm P; every other corner lies
+    higher by at least ``gap_p``, checked once per part) and the corner lowest on the other palm,
+    found from the normal cone its direction falls in. Rows within ``_SUPPORT_GUARD_RAD`` of a
+    change of that corner are evaluated on every corner. The minimum and argmin of the full rule
+    then pick exactly the values computed here.
+
+    >>> from palmopt.parts import default_part
+    >>> rules = _Rules(default_part(), Device(), [("L", (1, 2)), ("R", (4, 0))])
+    >>> rules(np.array([[20.0, 40.0], [20.0, 40.0]]), np.array([0, 1])).tolist()
+    [True, False]
+    """
+
+    def __init__(self, part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]]) -> None:
+        self.part, self.device, self.states = part, device, states
+        self.rules = [FlushRule(part, palm, edge) for palm, edge in states]
+        self.is_left = np.array([palm == "L" for palm, _ in states])
+        self.outward = np.array([r.outward for r in self.rules])
+        self.col_i = np.array([r.col_i for r in self.rules], dtype=int)
+        self.col_j = np.array([r.col_j for r in self.rules], dtype=int)
+        first = self.rules[0]
+        self.hx, self.hy, self.cx, self.cy, self.slack = first.hx, first.hy, first.cx, first.cy, first.slack
         self.evaluations = 0
+        hull = part.hull_points
+        h = len(hull)
+        radius = float(np.hypot(hull[:, 0], hull[:, 1]).max())
+        edge_vectors = np.roll(hull, -1, axis=0) - hull
+        outward = np.arctan2(-edge_vectors[:, 0], edge_vectors[:, 1])  # only for the lookup and guard
+        self.outward_first = float(outward[0])
+        self.cone = np.mod(outward - outward[0], TWO_PI)  # increasing for a counter-clockwise hull
+        shortest = float(np.hypot(edge_vectors[:, 0], edge_vectors[:, 1]).min())
+        # every corner off the flush edge lies above palm P by at least gap_p
+        gap_p = min(float(np.min(np.delete((hull[r.col_i] - hull) @ np.array([math.cos(r.outward), math.sin(r.outward)]),
+                                           [r.col_i, r.col_j]))) if h > 2 else math.inf for r in self.rules)
+        self.few = (h > _FEW_COLUMNS_MIN_HULL and bool(np.all(np.diff(self.cone) > 0))
+                    and gap_p > 1e-9 * radius and shortest * _SUPPORT_GUARD_RAD > 1e-11 * radius)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
+    def __call__(self, points: np.ndarray, which: np.ndarray) -> np.ndarray:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        which = np.asarray(which, dtype=int)
         self.evaluations += len(pts)
-        return self.rule.exists(self.device, pts[:, 0], pts[:, 1])
+        if len(pts) <= _RULE_ROWS:
+            return self._exists(pts, which)
+        return np.concatenate([self._exists(pts[k:k + _RULE_ROWS], which[k:k + _RULE_ROWS]) for k in range(0, len(pts), _RULE_ROWS)])
+
+    def _exists(self, pts: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """FlushRule.__call__ and .exists, row by row for the row's state (the same operations)."""
+        phi_l = np.radians(pts[:, 0])
+        phi_r = np.radians(pts[:, 1])
+        cl, sl, cr, sr = np.cos(phi_l), np.sin(phi_l), np.cos(phi_r), np.sin(phi_r)
+        nl0, nl1, nr0, nr1 = sl, cl, -sr, cr
+        left = self.is_left[which]
+        n0, n1 = np.where(left, nl0, nr0), np.where(left, nl1, nr1)
+        no0, no1 = np.where(left, nr0, nl0), np.where(left, nr1, nl1)
+        u0, u1 = np.where(left, -cl, cr), np.where(left, sl, sr)
+        uo0, uo1 = np.where(left, cr, -cl), np.where(left, sr, sl)
+        theta = np.where(left, -0.5 * math.pi - phi_l, phi_r - 0.5 * math.pi) - self.outward[which]
+        c, s = np.cos(theta), np.sin(theta)
+        col_i, col_j = self.col_i[which], self.col_j[which]
+        rows = np.arange(len(pts))
+        full = np.ones(len(pts), dtype=bool)
+        if self.few:
+            # the corner lowest on the other palm: the normal cone holding -R(-theta) n_Q
+            dx, dy = c * no0 + s * no1, -s * no0 + c * no1
+            rel = np.mod(np.arctan2(-dy, -dx) - self.outward_first, TWO_PI)
+            k = np.searchsorted(self.cone, rel, side="right")
+            lo = self.cone[k - 1]
+            hi = np.where(k < len(self.cone), self.cone[np.minimum(k, len(self.cone) - 1)], TWO_PI)
+            full = (rel - lo < _SUPPORT_GUARD_RAD) | (hi - rel < _SUPPORT_GUARD_RAD)
+            w_col = k % len(self.cone)
+            cols = np.stack([col_i, col_j, w_col], -1)
+            rx = c[:, None] * self.hx[cols] - s[:, None] * self.hy[cols]
+            ry = s[:, None] * self.hx[cols] + c[:, None] * self.hy[cols]
+            on_p = rx[:, :2] * n0[:, None] + ry[:, :2] * n1[:, None]
+            b_p = -np.minimum(on_p[:, 0], on_p[:, 1])
+            b_q = -(rx[:, 2] * no0 + ry[:, 2] * no1)
+            b_l, b_r = np.where(left, b_p, b_q), np.where(left, b_q, b_p)
+            pi_x, pi_y, pj_x, pj_y, pw_x, pw_y = rx[:, 0], ry[:, 0], rx[:, 1], ry[:, 1], rx[:, 2], ry[:, 2]
+        if full.any():
+            f = np.flatnonzero(full)
+            cf, sf = c[f, None], s[f, None]
+            rx_all = cf * self.hx[None, :] - sf * self.hy[None, :]
+            ry_all = sf * self.hx[None, :] + cf * self.hy[None, :]
+            heights_l = rx_all * nl0[f, None] + ry_all * nl1[f, None]
+            heights_r = rx_all * nr0[f, None] + ry_all * nr1[f, None]
+            w_full = np.where(left[f], np.argmin(heights_r, axis=1), np.argmin(heights_l, axis=1))
+            r_f = np.arange(len(f))
+            if self.few:
+                b_l[f], b_r[f] = -heights_l.min(axis=1), -heights_r.min(axis=1)
+                pi_x[f], pi_y[f] = rx_all[r_f, col_i[f]], ry_all[r_f, col_i[f]]
+                pj_x[f], pj_y[f] = rx_all[r_f, col_j[f]], ry_all[r_f, col_j[f]]
+                pw_x[f], pw_y[f] = rx_all[r_f, w_full], ry_all[r_f, w_full]
+            else:
+                b_l, b_r = -heights_l.min(axis=1), -heights_r.min(axis=1)
+                pi_x, pi_y = rx_all[rows, col_i], ry_all[rows, col_i]
+                pj_x, pj_y = rx_all[rows, col_j], ry_all[rows, col_j]
+                pw_x, pw_y = rx_all[rows, w_full], ry_all[rows, w_full]
+        det = nl0 * nr1 - nl1 * nr0
+        valid = np.abs(det) > 1e-12
+        det = np.where(valid, det, 1.0)
+        cross_palms = np.where(valid, n0 * no1 - n1 * no0, 1.0)
+        tx = (b_l * nr1 - b_r * nl1) / det
+        ty = (nl0 * b_r - nr0 * b_l) / det
+        pix, piy = tx + pi_x, ty + pi_y
+        pjx, pjy = tx + pj_x, ty + pj_y
+        pwx, pwy = tx + pw_x, ty + pw_y
+        comx = tx + (c * self.cx - s * self.cy)
+
+        def centre_x(pax: np.ndarray, pay: np.ndarray) -> np.ndarray:
+            s_a = ((pwx - pax) * no1 - (pwy - pay) * no0) / cross_palms
+            return pax + s_a * n0
+
+        before = comx - centre_x(pjx, pjy)
+        after = comx - centre_x(pix, piy)
+        dist_i = pix * u0 + piy * u1
+        dist_j = pjx * u0 + pjy * u1
+        dist_w = pwx * uo0 + pwy * uo1
+        near, far = np.minimum(dist_i, dist_j), np.maximum(dist_i, dist_j)
+        opening = math.pi - phi_l - phi_r
+        valid &= (opening > 0) & (opening < math.pi)
+        slack, length = self.slack, self.device.palm_length
+        return (valid & is_kink_minimum(before, after, self.part.diameter) & (near >= -slack)
+                & (far <= length) & (dist_w >= -slack) & (dist_w <= length))
 
 
-def _bisect(exists: _Existence, inside: np.ndarray, outside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched bisection between points known inside and outside; returns the final pairs."""
+def _bisect(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched bisection between points known inside and outside (row r: state ``which[r]``);
+    returns the final pairs."""
     a, b = inside.copy(), outside.copy()
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * (a + b)
-        e = exists(mid)[:, None]
+        e = exists(mid, which)[:, None]
         a = np.where(e, mid, a)
         b = np.where(e, b, mid)
     return a, b
@@ -185,7 +312,7 @@ def _bisect(exists: _Existence, inside: np.ndarray, outside: np.ndarray) -> tupl
 _OFFSETS = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0])
 
 
-def _straddle(exists: _Existence, mids: np.ndarray, normals: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _straddle(exists: _Rules, which: np.ndarray, mids: np.ndarray, normals: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each midpoint, an inside and an outside point on its normal line, nearest the midpoint.
 
     The normal line is sampled at a few offsets so that a thin feature, which the line enters and
@@ -193,7 +320,7 @@ def _straddle(exists: _Existence, mids: np.ndarray, normals: np.ndarray, reach: 
     """
     n = len(mids)
     samples = mids[:, None, :] + (reach[:, None] * _OFFSETS[None, :])[:, :, None] * normals[:, None, :]
-    e = exists(samples.reshape(-1, 2)).reshape(n, len(_OFFSETS))
+    e = exists(samples.reshape(-1, 2), np.repeat(which, len(_OFFSETS))).reshape(n, len(_OFFSETS))
     change = e[:, :-1] != e[:, 1:]
     centre = np.abs(0.5 * (_OFFSETS[:-1] + _OFFSETS[1:]))
     score = np.where(change, centre[None, :], np.inf)
@@ -240,26 +367,29 @@ class _Grid:
         return vertical | horizontal, a, b
 
 
-def _refine_rings(rings: list[np.ndarray], grid: _Grid, exists: _Existence) -> list[np.ndarray]:
+def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exists: _Rules) -> list[np.ndarray]:
     """Move contour vertices onto the true boundary and refine chords; returns the closed rings.
 
-    Every ring is refined on its own terms (the same rounds, the same tests), but the existence
-    rule is evaluated for all rings at once in each step.
+    Ring ``r`` bounds the region of state ``owners[r]`` of ``exists``. Every ring is refined on its
+    own terms (the same rounds, the same tests), but the existence rules are evaluated for all
+    rings, of all states, at once in each step.
     """
     pts = [np.array(r[:-1], dtype=float) for r in rings]
+    tag = np.array(owners, dtype=int)
     # 1. vertices on grid edges: bisection between the edge's two nodes
     allp = np.concatenate(pts) if pts else np.empty((0, 2))
+    point_owner = np.repeat(tag, [len(p) for p in pts]) if pts else np.empty(0, dtype=int)
     on_edge, node_a, node_b = grid.cell_edges(allp)
     idx = np.flatnonzero(on_edge)
     if len(idx):
-        e = exists(np.concatenate([node_a[idx], node_b[idx]]))
+        e = exists(np.concatenate([node_a[idx], node_b[idx]]), np.concatenate([point_owner[idx], point_owner[idx]]))
         ea, eb = e[:len(idx)], e[len(idx):]
         move = ea != eb
         idx, ea = idx[move], ea[move]
         inside = np.where(ea[:, None], node_a[idx], node_b[idx])
         outside = np.where(ea[:, None], node_b[idx], node_a[idx])
         if len(idx):
-            a, b = _bisect(exists, inside, outside)
+            a, b = _bisect(exists, point_owner[idx], inside, outside)
             allp[idx] = 0.5 * (a + b)
     starts = np.cumsum([0] + [len(p) for p in pts])
     pts = [allp[starts[r]:starts[r + 1]].copy() for r in range(len(pts))]
@@ -272,6 +402,7 @@ def _refine_rings(rings: list[np.ndarray], grid: _Grid, exists: _Existence) -> l
             break
         p = np.concatenate([pts[r][c] for r, c in enumerate(chords)])
         q = np.concatenate([pts[r][(c + 1) % len(pts[r])] for r, c in enumerate(chords)])
+        chord_owner = np.repeat(tag, counts)
         d = q - p
         lengths = np.hypot(d[:, 0], d[:, 1])
         normals = np.stack([d[:, 1], -d[:, 0]], -1) / np.where(lengths > 0, lengths, 1.0)[:, None]
@@ -280,11 +411,11 @@ def _refine_rings(rings: list[np.ndarray], grid: _Grid, exists: _Existence) -> l
         found = np.full_like(mids, np.nan)
         rows = np.flatnonzero(usable)
         if len(rows):
-            ins, outs, ok = _straddle(exists, mids[rows], normals[rows], 2 * lengths[rows] + 4 * BOUNDARY_TOLERANCE_DEG)
+            ins, outs, ok = _straddle(exists, chord_owner[rows], mids[rows], normals[rows], 2 * lengths[rows] + 4 * BOUNDARY_TOLERANCE_DEG)
             usable[rows] = ok
             rows = rows[ok]
         if len(rows):
-            a_, b_ = _bisect(exists, ins[ok], outs[ok])
+            a_, b_ = _bisect(exists, chord_owner[rows], ins[ok], outs[ok])
             found[rows] = 0.5 * (a_ + b_)
         far = np.zeros(len(mids), dtype=bool)
         far[usable] = np.hypot(*(found[usable] - mids[usable]).T) > BOUNDARY_TOLERANCE_DEG
@@ -302,23 +433,37 @@ def _refine_rings(rings: list[np.ndarray], grid: _Grid, exists: _Existence) -> l
     return [np.vstack([p, p[:1]]) for p in pts]
 
 
-def _region_geometry(part: Part, device: Device, palm: Palm, edge: tuple[int, int], step: float) -> BaseGeometry:
+def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]], step: float,
+                       exists: _Rules) -> list[BaseGeometry]:
+    """The regions of several states (``exists`` holds their rules in the same order), computed
+    together: each as it would be on its own, with the existence rules evaluated in shared batches."""
     grid = _Grid(device, step)
-    exists = _Existence(part, device, palm, edge)
     gx, gy = np.meshgrid(grid.xs, grid.ys)  # z[iy, ix]
-    z = exists(np.stack([gx.ravel(), gy.ravel()], -1)).reshape(gx.shape)
-    if not z.any():
-        return Polygon()
-    gen = contour_generator(x=grid.xs, y=grid.ys, z=np.where(z, 1.0, -1.0), fill_type=FillType.OuterOffset)
-    points_list, offsets_list = gen.filled(0.0, 2.0)
-    rings = [[points[offsets[k]:offsets[k + 1]] for k in range(len(offsets) - 1)] for points, offsets in zip(points_list, offsets_list)]
-    refined = iter(_refine_rings([r for poly in rings for r in poly], grid, exists))
-    polygons = []
-    for poly_rings in rings:
-        mine = [next(refined) for _ in poly_rings]
-        poly = Polygon(mine[0], mine[1:])
-        polygons.append(poly if poly.is_valid else shapely.make_valid(poly))
-    return _polygonal(shapely.unary_union(polygons).intersection(domain(device)))
+    nodes = np.stack([gx.ravel(), gy.ravel()], -1)
+    z_all = exists(np.tile(nodes, (len(states), 1)), np.repeat(np.arange(len(states)), len(nodes))).reshape(len(states), *gx.shape)
+    rings_of: list[list[list[np.ndarray]]] = []
+    for z in z_all:
+        if not z.any():
+            rings_of.append([])
+            continue
+        gen = contour_generator(x=grid.xs, y=grid.ys, z=np.where(z, 1.0, -1.0), fill_type=FillType.OuterOffset)
+        points_list, offsets_list = gen.filled(0.0, 2.0)
+        rings_of.append([[points[offsets[k]:offsets[k + 1]] for k in range(len(offsets) - 1)]
+                         for points, offsets in zip(points_list, offsets_list)])
+    flat = [(m, r) for m, rings in enumerate(rings_of) for poly in rings for r in poly]
+    refined = iter(_refine_rings([r for _, r in flat], [m for m, _ in flat], grid, exists))
+    out: list[BaseGeometry] = []
+    for m, rings in enumerate(rings_of):
+        if not rings:
+            out.append(Polygon())
+            continue
+        polygons = []
+        for poly_rings in rings:
+            mine = [next(refined) for _ in poly_rings]
+            poly = Polygon(mine[0], mine[1:])
+            polygons.append(poly if poly.is_valid else shapely.make_valid(poly))
+        out.append(_polygonal(shapely.unary_union(polygons).intersection(domain(device))))
+    return out
 
 
 def _polygonal(geometry: BaseGeometry) -> BaseGeometry:
@@ -449,6 +594,11 @@ def _crossing_outcome(part: Part, device: Device, palm: Palm, edge: tuple[int, i
 DECISION_MARGIN = 1e-13
 #: Rows per batch of :class:`_Curves` (bounds the (rows, breakpoints, hull) arrays).
 _BATCH_ROWS = 256
+#: :class:`_Curves` finds the supports from the breakpoints' order for parts whose shortest hull
+#: edge is at least this fraction of the hull's radius, in rows whose pieces are all at least
+#: ``_SHORTEST_PIECE_RAD`` long (otherwise by the argmin, as PotentialCurve does).
+_SHORTEST_EDGE = 1e-3
+_SHORTEST_PIECE_RAD = 1e-9
 
 
 def _wrap(theta: np.ndarray) -> np.ndarray:
@@ -500,17 +650,29 @@ class _Curves:
         starts = self.theta
         lengths = (np.roll(starts, -1, axis=1) - starts) % TWO_PI
         mids = starts + 0.5 * lengths
-        cos_m, sin_m = np.cos(mids)[:, :, None], np.sin(mids)[:, :, None]
+        radius = float(np.hypot(self.hx, self.hy).max())
+        edge_lengths = np.hypot(np.roll(self.hx, -1) - self.hx, np.roll(self.hy, -1) - self.hy)
         support = []
-        for n0, n1 in ((self.nl0, self.nl1), (self.nr0, self.nr1)):
-            a = self.hx[None, :] * n0[:, None] + self.hy[None, :] * n1[:, None]      # pts . n
-            b = -self.hy[None, :] * n0[:, None] + self.hx[None, :] * n1[:, None]     # perp(pts) . n
-            heights = cos_m * a[:, None, :] + sin_m * b[:, None, :]
-            col = np.argmin(heights, axis=2)
-            if h > 1:
+        if float(edge_lengths.min()) >= _SHORTEST_EDGE * radius:
+            # On a piece the corner touching palm p is the first corner i of the edge (i, j) whose
+            # breakpoint on p came last (the flush edge's j touches before its breakpoint, i after).
+            # At a piece's middle every other corner lies higher by at least the shortest edge
+            # times sin(half the piece), so PotentialCurve's argmin there finds the same corner.
+            self.safe &= (gaps.min(axis=1) >= _SHORTEST_PIECE_RAD) & (wrap_gap >= _SHORTEST_PIECE_RAD)
+            position = np.arange(2 * h)[None, :]
+            for p in (0, 1):
+                latest = np.maximum.accumulate(np.where(self.palm_of == p, position, -1), axis=1)
+                latest = np.where(latest < 0, latest.max(axis=1, keepdims=True), latest)  # wraps
+                support.append(np.take_along_axis(self.edge_of, latest, axis=1))  # edge m starts at hull corner m
+        else:  # the support at each piece's middle, by PotentialCurve's argmin, with a margin
+            cos_m, sin_m = np.cos(mids)[:, :, None], np.sin(mids)[:, :, None]
+            for n0, n1 in ((self.nl0, self.nl1), (self.nr0, self.nr1)):
+                a = self.hx[None, :] * n0[:, None] + self.hy[None, :] * n1[:, None]      # pts . n
+                b = -self.hy[None, :] * n0[:, None] + self.hx[None, :] * n1[:, None]     # perp(pts) . n
+                heights = cos_m * a[:, None, :] + sin_m * b[:, None, :]
                 two = np.partition(heights, 1, axis=2)
                 self.safe &= ((two[:, :, 1] - two[:, :, 0]) > DECISION_MARGIN * self.d).all(axis=1)
-            support.append(col)
+                support.append(np.argmin(heights, axis=2))
         self.sup_l, self.sup_r = support   # hull columns, (n, B)
         det = sl * cr + cl * sr             # det of [n_L; n_R]: small where the palms are nearly parallel
         # solving with [n_L; n_R] loses up to 1/|det| of the precision (the scalar curve's inverse and
@@ -537,10 +699,10 @@ class _Curves:
         self.min_sure = ((np.abs(self.before - tol) > m) & (np.abs(self.before + tol) > m)
                          & (np.abs(self.after - tol) > m) & (np.abs(self.after + tol) > m))
 
-    def position(self, palm: Palm, edge: tuple[int, int]) -> np.ndarray:
-        """Per row, the sorted index of the breakpoint where ``edge`` is flush on ``palm``."""
-        entry = 2 * self.edges.index(edge) + PALMS.index(palm)
-        return np.argmax(self.order == entry, axis=1)
+    def position(self, entries: np.ndarray) -> np.ndarray:
+        """Per row, the sorted index of breakpoint entry ``entries[r]`` (``2 * edge + palm``, the
+        order of :func:`_edge_directions`)."""
+        return np.argmax(self.order == entries[:, None], axis=1)
 
     def label(self, row: int, k: int) -> str:
         """The state label of (single-flush) breakpoint ``k`` in ``row``."""
@@ -598,13 +760,22 @@ class _Curves:
                     palm_length: float) -> tuple[np.ndarray, np.ndarray]:
         """descend()'s check along the way down: per row the first palm (0 L, 1 R) whose contact
         passes its end, -1 for none, and whether that is clear of the threshold."""
+        result = np.full(len(rows), -1)
+        sure = np.ones(len(rows), dtype=bool)
+        # every corner of a wedged part lies within d / sin(opening) + d of the hinge (the corner
+        # on one palm is within d of the other palm's line): most rows cannot reach a palm's end
+        near = self.d * (1.0 + self.cond[rows]) < palm_length * (1.0 - 1e-9)
+        far = np.flatnonzero(~near)
+        if not len(far):
+            return result, sure
+        rows, start, direction, distance = rows[far], start[far], direction[far], distance[far]
         steps = np.linspace(0.0, 1.0, 65)
         theta = start[:, None] + direction[:, None] * (distance[:, None] * steps[None, :])
         rx, ry, tx, ty, size = self._pose(rows, theta)
         hx, hy = rx + tx[..., None], ry + ty[..., None]
         margin = (DECISION_MARGIN * size)[..., None]
-        result = np.full(len(rows), -1)
-        sure = np.ones(len(rows), dtype=bool)
+        far_result = np.full(len(rows), -1)
+        far_sure = np.ones(len(rows), dtype=bool)
         undecided = np.ones(len(rows), dtype=bool)
         for p, (n0, n1, u0, u1) in enumerate(((self.nl0, self.nl1, self.ul0, self.ul1), (self.nr0, self.nr1, self.ur0, self.ur1))):
             heights = hx * n0[rows, None, None] + hy * n1[rows, None, None]
@@ -615,16 +786,29 @@ class _Curves:
             m = margin[:, 0, 0]
             leaves = lo > palm_length + m
             stays = hi < palm_length - m
-            sure &= ~undecided | leaves | stays
-            result = np.where(undecided & leaves, p, result)
+            far_sure &= ~undecided | leaves | stays
+            far_result = np.where(undecided & leaves, p, far_result)
             undecided &= stays
+        result[far], sure[far] = far_result, far_sure
         return result, sure
 
 
-def _batched_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int], probes: np.ndarray,
+def _batched_outcomes(part: Part, device: Device, entries: np.ndarray, probes: np.ndarray,
                       normals: np.ndarray, directions: _Directions) -> list[tuple[PieceKind, str | None, str] | None]:
-    """:func:`_crossing_outcome` for many probes at once; None where the batch is not sure (the
-    caller asks the scalar rule there). Every answer given is the scalar rule's answer."""
+    """:func:`_crossing_outcome` for many probes at once, row r for the state whose flush edge is
+    breakpoint entry ``entries[r]`` (``2 * edge + palm``); None where the batch is not sure (the
+    caller asks the scalar rule there). Every answer given is the scalar rule's answer.
+
+    Stepping out of the joint limits, and a probe deep inside the region of L:1-2 (the state still
+    holds 0.01 degrees further out):
+
+    >>> from palmopt.parts import default_part
+    >>> part = default_part()
+    >>> entry = 2 * part.hull_edges().index((1, 2))   # L:1-2
+    >>> probes, normals = np.array([[30.0, 89.9999999], [39.0, 50.0]]), np.array([[0.0, 1.0], [1.0, 0.0]])
+    >>> [o[0] for o in _batched_outcomes(part, Device(), np.array([entry, entry]), probes, normals, _edge_directions(part))]
+    ['joint limit', 'uncertain']
+    """
     results: list[tuple[PieceKind, str | None, str] | None] = [None] * len(probes)
     area = _prepared_domain(device)
     active = np.arange(len(probes))
@@ -639,7 +823,7 @@ def _batched_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, i
         still = []
         for lo in range(0, len(active), _BATCH_ROWS):
             rows = active[lo:lo + _BATCH_ROWS]
-            held = _decide_batch(part, device, palm, edge, _Curves(part, directions, q[lo:lo + _BATCH_ROWS]), rows, results)
+            held = _decide_batch(device, entries[rows], _Curves(part, directions, q[lo:lo + _BATCH_ROWS]), rows, results)
             still.append(held)
         active = np.concatenate(still) if still else active
     for r in active:  # the state held at every step
@@ -647,12 +831,11 @@ def _batched_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, i
     return results
 
 
-def _decide_batch(part: Part, device: Device, palm: Palm, edge: tuple[int, int], curves: _Curves,
-                  rows: np.ndarray, results: list) -> np.ndarray:
+def _decide_batch(device: Device, entries: np.ndarray, curves: _Curves, rows: np.ndarray, results: list) -> np.ndarray:
     """Decide the crossings of one batch at one step; returns the rows where the state still holds."""
     n = len(rows)
     r = np.arange(n)
-    kf = curves.position(palm, edge)
+    kf = curves.position(entries)
     is_min, sure = curves.is_min[r, kf], curves.min_sure[r, kf] & curves.safe
     on, on_sure = curves.on_palms(r, kf, device.palm_length)
     sure &= ~is_min | on_sure
@@ -719,18 +902,19 @@ def _decide_batch(part: Part, device: Device, palm: Palm, edge: tuple[int, int],
 LABEL_SPACING_DEG = 2.0
 
 
-def _probes(exists: _Existence, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For chords p -> q: a point just outside the true boundary near each chord's midpoint, and
-    the chord's outward normal. Each chord's answer depends on that chord alone."""
+def _probes(exists: _Rules, which: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For chords p -> q of the regions of states ``which``: a point just outside the true boundary
+    near each chord's midpoint, and the chord's outward normal. Each chord's answer depends on that
+    chord alone."""
     d = q - p
     length = np.hypot(d[:, 0], d[:, 1])
     safe = np.where(length > 0, length, 1.0)
     out = np.stack([d[:, 1], -d[:, 0]], -1) / safe[:, None]
     m = 0.5 * (p + q)
-    inside, outside, good = _straddle(exists, m, out, np.maximum(length, 4 * BOUNDARY_TOLERANCE_DEG))
+    inside, outside, good = _straddle(exists, which, m, out, np.maximum(length, 4 * BOUNDARY_TOLERANCE_DEG))
     probe = m.copy()
     if good.any():
-        _, b = _bisect(exists, inside[good], outside[good])
+        _, b = _bisect(exists, which[good], inside[good], outside[good])
         probe[good] = b
     return probe + CROSSING_STEP_DEG * out, out
 
@@ -742,8 +926,8 @@ class _Ring:
     """One ring's labelling: its chords, which lie on a joint-limit border, the samples (at least
     every ``LABEL_SPACING_DEG`` and at every change of border) and the outcomes known so far."""
 
-    def __init__(self, coords: np.ndarray, grid: _Grid) -> None:
-        self.coords = coords
+    def __init__(self, coords: np.ndarray, grid: _Grid, owner: int) -> None:
+        self.coords, self.owner = coords, owner
         self.n = n = len(coords) - 1
         self.border = grid.chord_on_border(coords[:-1], coords[1:]).tolist()
         self.known: dict[int, Outcome] = {}
@@ -758,9 +942,9 @@ class _Ring:
         self.pending = list(zip(samples[:-1], samples[1:]))  # (i, j): j == n stands for chord 0
 
 
-def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int], rings: list[_Ring],
-                   exists: _Existence, directions: _Directions) -> list[list[Outcome]]:
-    """The outcome of crossing each chord of each ring, by sampling and binary search.
+def _ring_outcomes(part: Part, device: Device, rings: list[_Ring], exists: _Rules, directions: _Directions) -> list[list[Outcome]]:
+    """The outcome of crossing each chord of each ring (of the region of state ``exists.states[ring.owner]``),
+    by sampling and binary search.
 
     Between two samples with the same outcome every chord gets that outcome; where they differ the
     chord halfway between is computed, recursively. The search runs in rounds over every ring at
@@ -768,6 +952,8 @@ def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int]
     then :func:`_batched_outcomes`, then :func:`_crossing_outcome` for what the batch leaves
     open), so the chords computed, and their outcomes, are those of a chord-by-chord search.
     """
+    edges = part.hull_edges()
+    entries = np.array([2 * edges.index(edge) + PALMS.index(palm) for palm, edge in exists.states], dtype=int)
     while any(r.pending for r in rings):
         need = sorted({(m, k % r.n) for m, r in enumerate(rings) for i, j in r.pending for k in (i, j)} -
                       {(m, k) for m, r in enumerate(rings) for k in r.known})
@@ -780,11 +966,14 @@ def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int]
         if todo:
             p = np.array([rings[m].coords[k] for m, k in todo])
             q = np.array([rings[m].coords[k + 1] for m, k in todo])
-            probes, normals = _probes(exists, p, q)
-            found = _batched_outcomes(part, device, palm, edge, probes, normals, directions)
+            which = np.array([rings[m].owner for m, _ in todo], dtype=int)
+            probes, normals = _probes(exists, which, p, q)
+            found = _batched_outcomes(part, device, entries[which], probes, normals, directions)
             for (m, k), probe, normal, outcome in zip(todo, probes, normals, found):
-                rings[m].known[k] = outcome if outcome is not None else _crossing_outcome(
-                    part, device, palm, edge, probe, normal, directions)
+                if outcome is None:
+                    palm, edge = exists.states[rings[m].owner]
+                    outcome = _crossing_outcome(part, device, palm, edge, probe, normal, directions)
+                rings[m].known[k] = outcome
         for r in rings:
             pending, r.pending = r.pending, []
             for i, j in pending:
@@ -800,17 +989,19 @@ def _ring_outcomes(part: Part, device: Device, palm: Palm, edge: tuple[int, int]
     return [[r.known[k] for k in range(r.n)] for r in rings]
 
 
-def _label_boundary(part: Part, device: Device, palm: Palm, edge: tuple[int, int], geometry: BaseGeometry, grid: _Grid) -> list[BoundaryPiece]:
-    exists = _Existence(part, device, palm, edge)
+def _label_boundaries(part: Part, device: Device, geometries: list[BaseGeometry], grid: _Grid, exists: _Rules) -> list[list[BoundaryPiece]]:
+    """The labelled boundary pieces of the regions of the states of ``exists`` (one geometry each)."""
     directions = _edge_directions(part)
-    pieces: list[BoundaryPiece] = []
-    polys = [geometry] if isinstance(geometry, Polygon) else [g for g in getattr(geometry, "geoms", []) if isinstance(g, Polygon)]
-    rings = []
-    for poly in polys:
-        poly = orient(poly, sign=1.0)  # region on the left of every ring
-        rings += [np.asarray(ring.coords) for ring in [poly.exterior, *poly.interiors]]
-    labelled = [_Ring(coords, grid) for coords in rings]
-    for ring, segs in zip(labelled, _ring_outcomes(part, device, palm, edge, labelled, exists, directions)):
+    labelled = []
+    for m, geometry in enumerate(geometries):
+        polys = [geometry] if isinstance(geometry, Polygon) else [g for g in getattr(geometry, "geoms", []) if isinstance(g, Polygon)]
+        for poly in polys:
+            if poly.is_empty:
+                continue
+            poly = orient(poly, sign=1.0)  # region on the left of every ring
+            labelled += [_Ring(np.asarray(ring.coords), grid, m) for ring in [poly.exterior, *poly.interiors]]
+    pieces: list[list[BoundaryPiece]] = [[] for _ in geometries]
+    for ring, segs in zip(labelled, _ring_outcomes(part, device, labelled, exists, directions)):
         coords = ring.coords
         # group consecutive chords with the same outcome (the ring wraps around)
         n = len(segs)
@@ -826,28 +1017,44 @@ def _label_boundary(part: Part, device: Device, palm: Palm, edge: tuple[int, int
                 run.append((start + k) % n)
             line = LineString([coords[run[0]]] + [coords[r + 1] for r in run])
             kind, label, why = segs[first]
-            pieces.append(BoundaryPiece(line, kind, label, "" if label is not None else why))
+            pieces[ring.owner].append(BoundaryPiece(line, kind, label, "" if label is not None else why))
             k += 1
     return pieces
 
 
+#: States computed together (their existence rules and crossing outcomes evaluated in shared
+#: batches); each group is reported to ``regions``' progress hook as it is finished.
+STATES_PER_BATCH = 12
+
+
+def _compute(part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]], step_deg: float) -> list[Region]:
+    """The regions of several states, computed together (each exactly as on its own)."""
+    exists = _Rules(part, device, states)
+    geometries = _region_geometries(part, device, states, step_deg, exists)
+    nonempty = [m for m, g in enumerate(geometries) if not g.is_empty]
+    labelled = _label_boundaries(part, device, [geometries[m] for m in nonempty], _Grid(device, step_deg),
+                                 _Rules(part, device, [states[m] for m in nonempty])) if nonempty else []
+    pieces: dict[int, list[BoundaryPiece]] = dict(zip(nonempty, labelled))
+    return [Region(f"{palm}:{edge[0]}-{edge[1]}", palm, edge, geometries[m], pieces.get(m, []))
+            for m, (palm, edge) in enumerate(states)]
+
+
 def region(part: Part, device: Device, palm: Palm, edge: tuple[int, int], step_deg: float = GRID_STEP_DEG) -> Region:
     """The equivalence region of state ``palm:i-j`` with its labelled boundary pieces."""
-    geometry = _region_geometry(part, device, palm, edge, step_deg)
-    grid = _Grid(device, step_deg)
-    pieces = [] if geometry.is_empty else _label_boundary(part, device, palm, edge, geometry, grid)
-    return Region(f"{palm}:{edge[0]}-{edge[1]}", palm, edge, geometry, pieces)
+    return _compute(part, device, [(palm, edge)], step_deg)[0]
 
 
-def _region_task(args: tuple) -> Region:
-    return region(*args)
+def _group_task(args: tuple) -> list[Region]:
+    return _compute(*args)
 
 
 def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers: int = 1,
             progress: Callable[[Region], None] | None = None) -> dict[str, Region]:
     """Every non-empty equivalence region of the part, keyed by state label.
 
-    ``workers`` > 1 computes the regions in that many forked processes (each region is independent).
+    The states are computed in groups of up to ``STATES_PER_BATCH`` (their existence rules and
+    crossing outcomes evaluated in shared batches; each region is as it would be on its own).
+    ``workers`` > 1 computes the groups in that many forked processes.
     ``progress``, if given, is called in the calling process with each region as it is finished,
     empty ones included: ``2 * len(part.hull_edges())`` calls in all, one per palm and hull edge (a
     progress bar's ``callback`` fits; see :mod:`palmopt.progress`). It changes nothing in the result.
@@ -861,20 +1068,25 @@ def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers
         with progress(total=2 * len(part.hull_edges()), desc="regions", unit="state") as bar:
             region_map = regions(part, Device(), progress=bar.callback)
     """
-    tasks = [(part, device, palm, edge, step_deg) for palm in PALMS for edge in part.hull_edges()]
+    states = [(palm, edge) for palm in PALMS for edge in part.hull_edges()]
+    per_group = STATES_PER_BATCH if workers <= 1 else max(1, min(STATES_PER_BATCH, math.ceil(len(states) / (2 * workers))))
+    groups = [(part, device, states[k:k + per_group], step_deg) for k in range(0, len(states), per_group)]
     found: list[Region] = []
-    if workers > 1 and len(tasks) > 1:
+    if workers > 1 and len(groups) > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            for r in pool.map(_region_task, tasks):  # in task order, each as soon as it and those before are done
+            done = pool.map(_group_task, groups)  # in order, each group as soon as it and those before are done
+            for group in done:
+                for r in group:
+                    found.append(r)
+                    if progress is not None:
+                        progress(r)
+    else:
+        for g in groups:
+            for r in _compute(*g):
                 found.append(r)
                 if progress is not None:
                     progress(r)
-    else:
-        for t in tasks:
-            found.append(region(*t))
-            if progress is not None:
-                progress(found[-1])
     return {r.label: r for r in found if not r.is_empty}
