@@ -203,6 +203,7 @@ class _Search:
         self.waypoint_set: frozenset[tuple[float, float]] = frozenset()
         self.depths: dict[tuple[str, tuple[float, float]], float] = {}
         self.held_at_zero: dict[tuple[str, tuple[float, float]], bool] = {}
+        self.rows: dict[tuple[float, float], dict[frozenset[str], list]] = {}  # successors() per waypoint and belief
         self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
@@ -342,6 +343,23 @@ class _Search:
         self.uncertified[(label, a, b)] = reason
         self.cache.pop((label, a, b), None)
         self.moves.pop((a, b), None)  # every belief's move a -> b is evaluated again
+        self.rows.pop(a, None)
+
+    def successors(self, belief: frozenset[str], a: tuple[float, float], waypoints: list[tuple[float, float]]
+                   ) -> list[tuple[tuple[float, float], _Move, frozenset[str]]]:
+        """The robust moves of a belief from ``a`` to the other waypoints, in their order, with the
+        belief each leads to (cached until a move from ``a`` is blacklisted)."""
+        row = self.rows.setdefault(a, {})
+        got = row.get(belief)
+        if got is None:
+            got = []
+            for b in waypoints:
+                if b != a:
+                    mv = self.move(belief, a, b)
+                    if mv is not None:
+                        got.append((b, mv, frozenset(mv.final.values())))
+            row[belief] = got
+        return got
 
     def move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> _Move | None:
         """The move a -> b of a belief (None if some state's carry is not robust), cached per
@@ -726,14 +744,8 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     for depth in range(1, MAX_MOVES + 1):
         children = []
         for motion, q, belief, path, moves in level:
-            for q2 in waypoints:
-                if q2 == q:
-                    continue
+            for q2, mv, belief2 in search.successors(belief, q, waypoints):
                 known = seen.get(q2, ())
-                mv = search.move(belief, q, q2)
-                if mv is None:
-                    continue
-                belief2 = frozenset(mv.final.values())
                 if len(path) == 1 and held and held.get(q):  # the first move must release what friction holds
                     released = search.known_held_move(held[q], q, q2)
                     if released is None:
