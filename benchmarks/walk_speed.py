@@ -13,9 +13,8 @@
     motion plus its four shifted copies, walked one by one and with :func:`palmopt.walk.walks`),
     and a full ``palmopt.plan(part, mu_max=0.0)`` of the house and of the kite with each (the
     reference monkeypatched into palmopt.planner and palmopt.certify, in this same run, so that
-    the planner is the same), checking that the plans are the same. A third plan run serves the
-    planner's four shifted walks from one batched :func:`palmopt.walk.walks` call (a caching
-    stand-in for the planner change proposed in walk.py's report) to measure what that would save.
+    the planner is the same), checking that the plans are the same; the planner calls walks(), which
+    is served by the reference one motion at a time, by walk() one at a time, and by walks() itself.
 (c) Batches: the planner's calls ``walks(m, label, motions)`` from a grid waypoint a of
     ``candidate_waypoints(Device(), 1.0, 10.0)`` to every other b, each with its four (+-1, +-1)
     shifted copies (about 380 motions per call, for every state at a), on some waypoints per part:
@@ -211,48 +210,34 @@ def timed(fn: Callable[[], object]) -> tuple[float, float, object]:
     return time.process_time() - c0, time.perf_counter() - t0, result
 
 
-class _BatchedShifts:
-    """Stands in for ``palmopt.planner.walk``: a motion's walk also walks its four calibration-
-    shifted copies in one :func:`walks` call and keeps them for the planner's next four calls."""
-
-    def __init__(self, calibration: float) -> None:
-        self.d, self.kept = calibration, {}
-
-    def __call__(self, region_map: dict[str, Region], label: str, a: tuple[float, float], b: tuple[float, float]) -> Walk:
-        key = (label, a, b)
-        if key in self.kept:
-            return self.kept.pop(key)
-        d = self.d
-        shifted = [((a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for dl, dr in ((d, d), (d, -d), (-d, d), (-d, -d))]
-        found = walks(region_map, label, [(a, b)] + shifted)
-        for (s, e), w in zip(shifted, found[1:]):
-            self.kept[(label, s, e)] = w
-        return found[0]
-
-
 def plans(name: str) -> dict:
-    """A frictionless plan of one part with the new walk, the reference walk and batched shifts."""
+    """A frictionless plan of one part with the planner's walks() calls served by the reference walk
+    one motion at a time, by walk() one at a time, and by walks() itself (batched)."""
     part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
     region_map = regions(part, Device())
     row: dict = {"part": name}
-    originals = palmopt.planner.walk, palmopt.certify.walk
+    originals = palmopt.planner.walks, palmopt.certify.walk
     calls = [0]
 
-    def counting(fn: Callable) -> Callable:
-        def call(*args):  # type: ignore[no-untyped-def]
-            calls[0] += 1
-            return fn(*args)
+    def one_by_one(fn: Callable) -> Callable:
+        def call(region_map, label, motions):  # type: ignore[no-untyped-def]
+            calls[0] += len(motions)
+            return [fn(region_map, label, a, b) for a, b in motions]
         return call
 
+    def batched(region_map, label, motions):  # type: ignore[no-untyped-def]
+        calls[0] += len(motions)
+        return walks(region_map, label, motions)
+
     try:
-        for kind, fn, certify in (("new", walk, walk), ("reference", _walk_reference, _walk_reference),
-                                  ("batched", _BatchedShifts(palmopt.planner.DEFAULT_CALIBRATION_DEG), walk)):
+        for kind, fn, certify in (("reference", one_by_one(_walk_reference), _walk_reference), ("new", one_by_one(walk), walk),
+                                  ("batched", batched, walk)):
             calls[0] = 0
-            palmopt.planner.walk, palmopt.certify.walk = counting(fn), counting(certify)
+            palmopt.planner.walks, palmopt.certify.walk = fn, certify
             cpu, wall, p = timed(lambda: palmopt.plan(part, mu_max=0.0, region_map=region_map))
             row[kind] = (cpu, wall, calls[0], (p.start_deg, tuple(p.waypoints), p.goal))
     finally:
-        palmopt.planner.walk, palmopt.certify.walk = originals
+        palmopt.planner.walks, palmopt.certify.walk = originals
     return row
 
 
@@ -365,8 +350,8 @@ def render(rows, families, timing, total, batch_rows, plan_rows, problems, load_
     if plan_rows:
         lines += ["## Plans", "",
                   "`palmopt.plan(part, mu_max=0.0, region_map=...)` (the region map computed once, outside the timing), "
-                  "with the reference walk monkeypatched into palmopt.planner and palmopt.certify, with the new walk, and with "
-                  "the new walk serving the planner's four shifted walks from one `walks()` call:", "",
+                  "with the planner's `walks()` calls served by the reference walk one motion at a time (and the reference in palmopt.certify), "
+                  "by `walk()` one at a time, and by `walks()` itself (batched); walk calls counts the planner's motions:", "",
                   "| part | walk | CPU s | wall s | walk calls | start, waypoints, goal |", "| --- | --- | --- | --- | --- | --- |"]
         for r in plan_rows:
             for kind in ("reference", "new", "batched"):
