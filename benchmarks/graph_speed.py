@@ -13,7 +13,7 @@ with the release points' difference in degrees separately, since those come from
 Writes benchmarks/results/graph_speed.md (``--quick``: the house and the 30-gon only, printed, not
 written).
 
-    python benchmarks/graph_speed.py [--quick] [--reference /tmp/ref_graph] [--cache DIR]
+    python benchmarks/graph_speed.py [--quick] [--reference /tmp/ref_graph] [--cache DIR] [--isolate DIR]
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import json
 import math
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 import time
@@ -33,7 +34,11 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 REFERENCE_COMMIT = "52f19e4"
 MUS = (0.0, 0.3)
+OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/formation.py")  # the files the change is in
 CALIBRATION_DEG = 1.0
+#: Below this magnitude a certificate number is zero to rounding (e.g. a kinetic energy of 1e-33 J):
+#: relative differences are taken against it.
+ABSOLUTE_FLOOR = 1e-12
 
 
 def _part_specs() -> list[str]:
@@ -41,8 +46,45 @@ def _part_specs() -> list[str]:
             + ["polygon_30"])
 
 
-def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str) -> None:
-    """Run in a subprocess with ``root``'s palmopt: build the region map (mu None) or the graph."""
+def _memoized_modes(formations: list) -> tuple[float, float, bool]:
+    """CPU seconds of formulations.enumerate_modes on ``formations`` (mu in [0, mu]) as it is, and with
+    its two pure helpers memoized per formation (``kinematically_blocked`` per mode, ``_exact`` per
+    mode and mu: the recursion of ``_some`` solves each piece's ends again), monkeypatched here to
+    measure that proposed formulations change; and whether both give the same modes."""
+    import formulations as fm
+    import formulations.modes as fmm
+    t0 = time.process_time()
+    plain = [fm.enumerate_modes(f, mu=(0.0, float(f.mu[0]))) for f in formations]
+    t1 = time.process_time()
+    blocked, exact = fmm.kinematically_blocked, fmm._exact
+    cache: dict = {}
+
+    def kb(formation, mode, env=None):
+        key = ("kb", id(formation), tuple(mode), None if env is None else env.tobytes())
+        if key not in cache:
+            cache[key] = blocked(formation, mode, env)
+        return cache[key]
+
+    def ex(formation, mode, mu, env, backend, band):
+        key = ("ex", id(formation), tuple(mode), float(mu), env.tobytes(), backend, band)
+        if key not in cache:
+            cache[key] = exact(formation, mode, mu, env, backend, band)
+        return cache[key]
+
+    fmm.kinematically_blocked, fmm._exact = kb, ex
+    try:
+        t2 = time.process_time()
+        memo = [fm.enumerate_modes(f, mu=(0.0, float(f.mu[0]))) for f in formations]
+        t3 = time.process_time()
+    finally:
+        fmm.kinematically_blocked, fmm._exact = blocked, exact
+    same = all(a.possible == b.possible and a.doubtful == b.doubtful for a, b in zip(plain, memo))
+    return t1 - t0, t3 - t2, same
+
+
+def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, kind: str = "graph") -> None:
+    """Run in a subprocess with ``root``'s palmopt: build the region map (mu None) or the graph
+    (``kind`` "modes": time the graph's mode enumerations plain and memoized instead)."""
     sys.path.insert(0, root)
     import palmopt  # noqa: F401  (the root's package, before pipeline.py puts this tree first)
     from palmopt.device import Device
@@ -68,6 +110,35 @@ def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str) -
         return
     with open(regions_pkl, "rb") as f:
         region_map = pickle.load(f)
+    if kind.startswith("farkas:"):
+        import numpy as np
+        from palmopt.certify import formation_held
+        label, end = kind.split(":", 1)[1].split("@")
+        q = np.array([float(v) for v in end.split(",")])
+        wrench = formation_held(part, device, label, q, mu).certificate.wrench
+        Path(out).write_text(json.dumps({"wrench": [float(v) for v in wrench]}))
+        return
+    if kind == "modes":
+        import formulations as fm
+        import palmopt.certify as certify
+        seen: list = []
+        enumerate_modes = fm.enumerate_modes
+
+        def recording(formation, *a, **k):
+            seen.append(formation)
+            return enumerate_modes(formation, *a, **k)
+
+        certify.fm.enumerate_modes = recording
+        try:
+            t0 = time.process_time()
+            transition_graph(part, device, mu, region_map, calibration_deg=CALIBRATION_DEG)
+            graph_s = time.process_time() - t0
+        finally:
+            certify.fm.enumerate_modes = enumerate_modes
+        plain, memo, same = _memoized_modes(seen)
+        Path(out).write_text(json.dumps({"name": part.name, "graph_s": graph_s, "count": len(seen), "plain_s": plain,
+                                         "memo_s": memo, "same": same}))
+        return
     t0 = time.process_time()
     g = transition_graph(part, device, mu, region_map, calibration_deg=CALIBRATION_DEG)
     cpu = time.process_time() - t0
@@ -77,9 +148,9 @@ def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str) -
     Path(out).write_text(json.dumps({"cpu_s": cpu, "name": part.name, "edges": edges}))
 
 
-def _run_child(root: Path, spec: str, mu: float | None, regions_pkl: Path, out: Path) -> dict:
+def _run_child(root: Path, spec: str, mu: float | None, regions_pkl: Path, out: Path, kind: str = "graph") -> dict:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", str(root), spec,
-           "none" if mu is None else repr(mu), str(regions_pkl), str(out)]
+           "none" if mu is None else repr(mu), str(regions_pkl), str(out), kind]
     env = dict(os.environ, PYTHONPATH=str(root), OMP_NUM_THREADS="1")
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -115,7 +186,7 @@ def _shape(value):
 def compare(before: dict, after: dict) -> dict:
     """How two graph dumps differ: edge sets, flags, reasons, certificate numbers."""
     out = {"same_edges": set(before) == set(after), "flag_diffs": [], "reason_diffs": [], "shape_diffs": [],
-           "max_rel": 0.0, "max_rel_at": "", "max_release_deg": 0.0}
+           "max_rel": 0.0, "max_rel_at": "", "max_rel_edge": None, "max_rel_path": "", "max_release_deg": 0.0}
     for key in sorted(set(before) & set(after)):
         b, a = before[key], after[key]
         if b["usable"] != a["usable"]:
@@ -131,18 +202,19 @@ def compare(before: dict, after: dict) -> dict:
             if math.isinf(x) or math.isinf(y):
                 rel = 0.0 if x == y else math.inf
             else:
-                rel = abs(x - y) / max(abs(x), abs(y), 1e-300) if x != y else 0.0
+                rel = abs(x - y) / max(abs(x), abs(y), ABSOLUTE_FLOOR) if x != y else 0.0
             if path.startswith(".release_span_deg"):
                 out["max_release_deg"] = max(out["max_release_deg"], abs(x - y))
             elif rel > out["max_rel"]:
                 out["max_rel"], out["max_rel_at"] = rel, f"{key} {path}: {x!r} vs {y!r}"
+                out["max_rel_edge"], out["max_rel_path"] = key, path
     return out
 
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--child":
-        root, spec, mu, pkl, out = sys.argv[2:7]
-        _child(root, spec, None if mu == "none" else float(mu), pkl, out)
+        root, spec, mu, pkl, out, kind = sys.argv[2:8]
+        _child(root, spec, None if mu == "none" else float(mu), pkl, out, kind)
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the house and the 30-gon only; print, do not write")
@@ -151,9 +223,21 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/graph_speed_cache"),
                         help="where the region maps and the reference graphs are kept between runs")
     parser.add_argument("--fresh-reference", action="store_true", help="re-time the reference even if cached")
+    parser.add_argument("--isolate", type=Path, default=None, metavar="DIR",
+                        help=f"time 'after' in a worktree DIR of {REFERENCE_COMMIT} with this tree's {', '.join(OWN)} copied in "
+                             "(the change alone, without other uncommitted edits of this tree)")
     args = parser.parse_args()
-    if not (args.reference / "palmopt").is_dir():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", str(args.reference), REFERENCE_COMMIT, "--detach"], check=True)
+    for tree in (args.reference, args.isolate):
+        if tree is not None and not (tree / "palmopt").is_dir():
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", str(tree), REFERENCE_COMMIT, "--detach"], check=True)
+    after_root = ROOT
+    if args.isolate is not None:
+        for name in OWN:
+            target = args.isolate / name
+            if target.is_symlink():
+                target.unlink()
+            shutil.copyfile(ROOT / name, target)
+        after_root = args.isolate
     args.cache.mkdir(parents=True, exist_ok=True)
     specs = _part_specs()
     if args.quick:
@@ -171,7 +255,7 @@ def main() -> None:
                 before = _run_child(args.reference, spec, mu, pkl, ref_out)
             else:
                 before = json.loads(ref_out.read_text())
-            after = _run_child(ROOT, spec, mu, pkl, args.cache / f"{stem}.mu{mu:g}.after.json")
+            after = _run_child(after_root, spec, mu, pkl, args.cache / f"{stem}.mu{mu:g}.after.json")
             diff = compare(before["edges"], after["edges"])
             same = diff["same_edges"] and not diff["flag_diffs"] and not diff["reason_diffs"] and not diff["shape_diffs"]
             rows.append({"part": before["name"] + (" (built-in)" if spec == "default" else ""), "spec": spec, "mu": mu,
@@ -185,6 +269,13 @@ def main() -> None:
                 print("   differs:", key, flush=True)
             for key, rb, ra in diff["reason_diffs"]:
                 print(f"   reason differs: {key}\n     before: {rb}\n     after:  {ra}", flush=True)
+    modes = []
+    for spec in ("default", "polygon_30"):
+        stem = Path(spec).stem
+        info = _run_child(after_root, spec, 0.3, args.cache / f"{stem}.regions.pkl", args.cache / f"{stem}.modes.json", "modes")
+        modes.append(info)
+        print(f"{info['name']:>22} mu=0.3: graph {info['graph_s']:.2f} CPU s, of which {info['count']} mode enumerations "
+              f"{info['plain_s']:.2f} s; memoized {info['memo_s']:.2f} s (same modes: {info['same']})", flush=True)
     if args.quick:
         return
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -193,8 +284,12 @@ def main() -> None:
              "Generated by `python benchmarks/graph_speed.py`: `transition_graph(part, Device(), mu, region_map, "
              f"calibration_deg={CALIBRATION_DEG:g})`, CPU seconds (`time.process_time`) of one subprocess each, "
              f"before (commit {REFERENCE_COMMIT}, a git worktree) and after (this tree), on the same pickled region map "
-             "(computed by the reference code). *Identical* means the same edges, the same usable flags, the same reasons "
-             "and the same certificate fields; the certificate numbers' largest relative difference is given apart from the "
+             "(computed by the reference code). "
+             + (f"'After' is commit {REFERENCE_COMMIT} with this tree's {', '.join(f'`{n}`' for n in OWN)} copied in (`--isolate`), "
+                "so other uncommitted work in the tree does not enter the comparison. " if args.isolate is not None else "")
+             + "*Identical* means the same edges, the same usable flags, the same reasons "
+             "and the same certificate fields; the certificate numbers' largest relative difference (against at least "
+             f"{ABSOLUTE_FLOOR:g}, below which a number is zero to rounding) is given apart from the "
              "release points (release_span_deg, the end of a bisection), whose largest difference is in degrees.", "",
              "## Machine", ""]
     lines += [f"- {k}: {v}" for k, v in machine().items()]
@@ -209,6 +304,32 @@ def main() -> None:
     worst = max(rows, key=lambda r: r["max_rel"])
     lines += ["", f"Largest certificate difference: {worst['max_rel']:.2e} ({worst['part']}, mu {worst['mu']:g}: "
               f"{worst['max_rel_at'] or 'none'}).", ""]
+    if worst["max_rel_edge"] and "farkas_wrench" in worst["max_rel_path"]:
+        # the same must-move program at the same end point, solved by the reference code in a fresh process
+        stem = Path(worst["spec"]).stem
+        cert = json.loads((args.cache / f"{stem}.mu{worst['mu']:g}.before.json").read_text())["edges"][worst["max_rel_edge"]]["certificate"]
+        after_cert = json.loads((args.cache / f"{stem}.mu{worst['mu']:g}.after.json").read_text())["edges"][worst["max_rel_edge"]]["certificate"]
+        label = worst["max_rel_edge"].split(" -> ")[0]
+        end = ",".join(repr(v) for v in cert["end_deg"])
+        fresh = _run_child(args.reference, worst["spec"], worst["mu"], args.cache / f"{stem}.regions.pkl",
+                           args.cache / "farkas.json", f"farkas:{label}@{end}")["wrench"]
+        lines += [f"That is a Farkas wrench, the dual of an infeasible LP, which is not unique on a degenerate face: the "
+                  f"reference code itself, solving the same program at the same end point {tuple(cert['end_deg'])} (identical "
+                  f"on both sides: {cert['end_deg'] == after_cert['end_deg']}) in a fresh process, returns "
+                  f"{[round(v, 9) for v in fresh]}, against {[round(v, 9) for v in cert['must_move']['farkas_wrench']]} inside its "
+                  f"graph run and {[round(v, 9) for v in after_cert['must_move']['farkas_wrench']]} inside the new one: clarabel's "
+                  "answer depends on the solves before it (its cached solver is updated, not rebuilt).", ""]
+    lines += ["## What is left: the contact-mode enumeration", "",
+              "At mu_max 0.3 the graph's own time is now mostly `formulations.enumerate_modes` (four release points per "
+              "certified-so-far transition; outside the files of this change). Its helpers `kinematically_blocked` (per mode, "
+              "independent of mu) and `_exact` (per mode and mu; `_some`'s recursion solves every piece's ends again) are pure; "
+              "memoizing them per formation is a proposed formulations change, measured here by monkeypatching them in the "
+              "'after' code on the very formations the graph enumerates:", "",
+              "| part | mu_max | graph CPU s | mode enumerations | their CPU s | memoized CPU s | same modes |", "|---|---|---|---|---|---|---|"]
+    for m in modes:
+        lines.append(f"| {m['name']} | 0.3 | {m['graph_s']:.2f} | {m['count']} | {m['plain_s']:.2f} | {m['memo_s']:.2f} | "
+                     f"{'yes' if m['same'] else 'NO'} |")
+    lines.append("")
     diffs = [r for r in rows if not r["same"]]
     if diffs:
         lines += ["## Differences", ""]

@@ -9,8 +9,9 @@ when
    mu_max (clarabel, with a Farkas certificate checked by formulations). The *friction margin* is
    mu_min(b) - mu_max, with mu_min the exact least friction that could hold the formation there;
 2. **wherever it lets go, it lands in the same state**: the release point lies between ``X``
-   (mu = 0) and ``X_mu``, the first point where mu_max no longer holds it; at sampled release
-   points on that stretch the frictionless descent ends in the same state;
+   (mu = 0) and ``X_mu``, the first point where mu_max no longer holds it (a bisection screened by
+   the vectorised closed form, clarabel confirming its bracket: :func:`release_fraction`); at
+   sampled release points on that stretch the frictionless descent ends in the same state;
 3. **both palms are steeper than atan(mu_max)** (plus the calibration error) wherever the part may
    be released, so that it slides down into contact with both palms again (MECHANICS.md section 2);
 4. **the motion is the modelled one**: at those release points every contact mode consistent
@@ -80,7 +81,7 @@ BISECTION_STEPS = 30
 #: without clarabel: the two compute the same LP optimum, clarabel to about 1e-8.
 DECISIVE_MARGIN = 1e-4
 #: Bisection steps evaluated per vectorised closed-form batch (2**n - 1 points).
-BISECTION_ROUND = 6
+BISECTION_ROUND = 5
 
 
 @dataclass

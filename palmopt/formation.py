@@ -36,11 +36,12 @@ from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, PotentialCurve, wedge
 
 #: Breakpoints of the other palm this close (radians) to the flush edge's send the construction
 #: through the whole potential curve, which merges breakpoints closer than
-#: ``COINCIDENT_BREAKPOINTS_RAD`` (a margin of 100 for the rounding of the two computations).
-MERGE_GUARD_RAD = 100.0 * COINCIDENT_BREAKPOINTS_RAD
+#: ``COINCIDENT_BREAKPOINTS_RAD`` (twice that: the two computations differ by a few 1e-16 rad).
+MERGE_GUARD_RAD = 2.0 * COINCIDENT_BREAKPOINTS_RAD
 #: Two hull vertices whose heights above a palm differ by at most this fraction of the part's
-#: diameter tie for the contact in :func:`flush_formation_arrays`.
-TIE_FRACTION = 1e-9
+#: diameter tie for the contact in :func:`flush_formation_arrays` (rounding moves the heights by
+#: about 1e-16 of it: ten thousand times less).
+TIE_FRACTION = 1e-12
 
 
 @dataclass(frozen=True)

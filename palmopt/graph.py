@@ -50,32 +50,46 @@ def _probe(region: Region, piece, beyond: float) -> tuple[tuple[float, float], n
     return (float(m[0]), float(m[1])), normal
 
 
+def _release_points(part: Part, device: Device, mu: float, label: str,
+                    probes: list[tuple[tuple[float, float], np.ndarray]], step: float) -> list[tuple[float, float] | None]:
+    """For each probe (crossing point, outward unit normal) of state ``label``: the first point along
+    the normal, in steps of ``step`` degrees, where mu cannot hold the old formation (clarabel says
+    'infeasible'; one more step beyond it), or None if the device ends first.
+
+    The steps of all probes are screened in one vectorised closed-form batch: a step whose
+    closed-form margin lies more than DECISIVE_MARGIN above the decision band is held, so clarabel
+    cannot call it infeasible, and is passed over; clarabel decides every other step, in order.
+    """
+    scans: list[list[np.ndarray]] = []
+    for at, normal in probes:
+        steps = []
+        for k in range(1, int(60 / step) + 1):
+            q = np.asarray(at) + k * step * normal
+            if not device.contains(float(q[0]), float(q[1])):
+                break
+            steps.append(q)
+        scans.append(steps)
+    flat = [q for steps in scans for q in steps]
+    margins = iter(held_margins(part, label, np.array(flat), mu)[1] if flat else [])
+    ends: list[tuple[float, float] | None] = []
+    for (_, normal), steps in zip(probes, scans):
+        end = None
+        screened = [next(margins) for _ in steps]
+        for q, margin in zip(steps, screened):
+            if margin > DEFAULT_BAND + DECISIVE_MARGIN:
+                continue
+            if formation_held(part, device, label, q, mu).status == "infeasible":
+                q = q + step * normal
+                end = (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
+                break
+        ends.append(end)
+    return ends
+
+
 def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[float, float], normal: np.ndarray,
                    step: float) -> tuple[float, float] | None:
-    """The first point along the outward normal, in steps of ``step`` degrees, where mu cannot
-    hold the old formation (clarabel says 'infeasible'; one more step beyond it), or None if the
-    device ends first.
-
-    The steps are screened in one vectorised closed-form batch: a step whose closed-form margin
-    lies more than DECISIVE_MARGIN above the decision band is held, so clarabel cannot call it
-    infeasible, and is passed over; clarabel decides every other step, in order.
-    """
-    steps = []
-    for k in range(1, int(60 / step) + 1):
-        q = np.asarray(at) + k * step * normal
-        if not device.contains(float(q[0]), float(q[1])):
-            break
-        steps.append(q)
-    if not steps:
-        return None
-    _, margins = held_margins(part, label, np.array(steps), mu)
-    for q, margin in zip(steps, margins):
-        if margin > DEFAULT_BAND + DECISIVE_MARGIN:
-            continue
-        if formation_held(part, device, label, q, mu).status == "infeasible":
-            q = q + step * normal
-            return (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
-    return None
+    """:func:`_release_points` for one probe."""
+    return _release_points(part, device, mu, label, [(at, normal)], step)[0]
 
 
 def transition_graph(part: Part, device: Device | None = None, mu_max: float | None = None,
@@ -95,6 +109,8 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
         for piece in region.pieces:
             target = piece.next_label if piece.next_label is not None else piece.kind
             by_target.setdefault(target, []).append(piece)
+        edges: list[tuple[str, dict]] = []
+        probes: dict[str, tuple[tuple[float, float], np.ndarray]] = {}  # per transition target
         for target, pieces in by_target.items():
             kinds = {p.kind for p in pieces}
             attrs = {"pieces": pieces, "length_deg": float(sum(p.line.length for p in pieces)), "kinds": sorted(kinds)}
@@ -105,13 +121,15 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
             else:
                 longest = max((p for p in pieces if p.kind == "transition"), key=lambda p: p.line.length)
                 probe = _probe(region, longest, probe_deg)
-                cert = None
                 if probe is not None:
-                    end = _release_point(part, device, mu, label, probe[0], probe[1], probe_deg)
-                    if end is not None:
-                        cert = certify_transition(part, device, mu, label, target, probe[0], end, calibration_deg, region_map)
-                attrs.update(usable=bool(cert and cert.certified),
-                             reason=(cert.reason if cert else "the probe beyond the piece leaves the device"),
-                             certificate=cert.to_dict() if cert else None)
+                    probes[target] = probe
+                attrs.update(usable=False, reason="the probe beyond the piece leaves the device", certificate=None)
+            edges.append((target, attrs))
+        ends = dict(zip(probes, _release_points(part, device, mu, label, list(probes.values()), probe_deg)))
+        for target, attrs in edges:
+            if ends.get(target) is not None:
+                cert = certify_transition(part, device, mu, label, target, probes[target][0], ends[target],
+                                          calibration_deg, region_map)
+                attrs.update(usable=bool(cert.certified), reason=cert.reason, certificate=cert.to_dict())
             g.add_edge(label, target, **attrs)
     return g
