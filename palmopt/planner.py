@@ -174,11 +174,29 @@ class Plan:
         return plan_from_dict(json.loads(text))
 
 
-@dataclass(frozen=True)
 class _Move:
-    final: dict[str, str]               # state at the start of the move -> state at its end
-    records: tuple[TransitionRecord, ...]
-    margin: float
+    """One move of a belief: ``final`` maps each state at its start to the state at its end,
+    ``margin`` is the least calibration margin; ``records`` (one per crossing, then any
+    ``extra``) are built from the carries only when asked for (the search makes far more moves
+    than it ever reports)."""
+
+    __slots__ = ("final", "margin", "_carried", "_extra", "_records")
+
+    def __init__(self, final: dict[str, str], margin: float, carried: tuple[tuple[str, tuple, float], ...] = (),
+                 extra: tuple[TransitionRecord, ...] = (), records: tuple[TransitionRecord, ...] | None = None) -> None:
+        self.final, self.margin = final, margin
+        self._carried, self._extra, self._records = carried, extra, records
+
+    @property
+    def records(self) -> tuple[TransitionRecord, ...]:
+        if self._records is None:
+            self._records = tuple(TransitionRecord(label, label, c.from_label, c.to_label or "", c.piece.kind, c.at, m)
+                                  for label, crossings, m in self._carried for c in crossings) + self._extra
+        return self._records
+
+    def with_extra(self, extra: tuple[TransitionRecord, ...]) -> "_Move":
+        """The same move with more records after the crossings' (the first move's releases)."""
+        return _Move(self.final, self.margin, self._carried, self._extra + extra)
 
 
 _UNCHECKED = object()  # a first move whose friction-held start configurations are not analysed yet
@@ -376,7 +394,7 @@ class _Search:
 
     def _move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> tuple[_Move | None, str]:
         finals: dict[str, str] = {}
-        records: list[TransitionRecord] = []
+        carried = []
         margin = math.inf
         for label in sorted(belief):
             final, crossings, m, why = self.carry(label, a, b)
@@ -386,9 +404,8 @@ class _Search:
                 return None, cause
             finals[label] = final
             margin = min(margin, m)
-            for c in crossings:
-                records.append(TransitionRecord(label, label, c.from_label, c.to_label or "", c.piece.kind, c.at, m))
-        return _Move(finals, tuple(records), margin), ""
+            carried.append((label, crossings, m))
+        return _Move(finals, margin, tuple(carried)), ""
 
 
 def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> float:
@@ -731,52 +748,57 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     first depth that has any the least palm motion wins.
     """
     counter = itertools.count()
+    # a node: (palm motion so far, waypoint, belief, parent node or None at a start, move from the parent, start)
     level = []
     seen: dict[tuple[float, float], list[frozenset[str]]] = {}
     for q0, belief0 in starts:
         known = seen.setdefault(q0, [])
         if not any(map(belief0.issuperset, known)):
             known[:] = [b for b in known if not belief0 <= b] + [belief0]
-            level.append((0.0, q0, belief0, [q0], []))
+            level.append((0.0, q0, belief0, None, None, q0))
     search.smallest = min(((b, [q]) for q, b in starts), key=lambda e: len(e[0]))
     search.exhaustive = True
     search.depth_reached = 0
+    home_of: dict[tuple[float, float], float] = {q0: abs(q0[0] - 45.0) + abs(q0[1] - 45.0) for q0, _ in starts}
     for depth in range(1, MAX_MOVES + 1):
         children = []
-        for motion, q, belief, path, moves in level:
+        for node in level:
+            motion, q, belief, parent, _, q0 = node
+            home = home_of[q0]
+            first = parent is None and held and held.get(q)
             for q2, mv, belief2 in search.successors(belief, q, waypoints):
                 known = seen.get(q2, ())
-                if len(path) == 1 and held and held.get(q):  # the first move must release what friction holds
-                    released = search.known_held_move(held[q], q, q2)
+                if first:  # the first move must release what friction holds
+                    released = search.known_held_move(held[q], q, q2)  # type: ignore[index]
                     if released is None:
                         continue
                     if released is not _UNCHECKED:  # else optimistic: checked when a plan uses it (see _solve)
                         belief2 |= released[0]
-                        mv = _Move(mv.final, mv.records + released[1], mv.margin)
+                        mv = mv.with_extra(released[1])
                 if any(map(belief2.issuperset, known)):
                     continue
                 cost = motion + max(abs(q2[0] - q[0]), abs(q2[1] - q[1]))
-                home = abs(path[0][0] - 45.0) + abs(path[0][1] - 45.0)
-                children.append((cost, home, next(counter), (cost, q2, belief2, path + [q2], moves + [mv])))
+                children.append((cost, home, next(counter), (cost, q2, belief2, node, mv, q0)))
         # the cheapest path to each (waypoint, belief) of this depth claims it
         children.sort()
         candidates = []
         goals = []
         for _, _, order, entry in children:
-            _, q2, belief2, path, _ = entry
+            q2, belief2 = entry[1], entry[2]
             known = seen.setdefault(q2, [])
             if any(map(belief2.issuperset, known)):
                 continue
             known[:] = [b for b in known if not belief2 <= b] + [belief2]
             if len(belief2) < len(search.smallest[0]):
-                search.smallest = (belief2, path)
+                q0, path, _ = _unwind(entry)
+                search.smallest = (belief2, [q0] + path)
             if len(belief2) == 1 and (goal is None or goal in belief2):
                 goals.append(entry)
             candidates.append((len(belief2), entry[0], order, entry))
         search.depth_reached = depth
         if goals:
             search.exhaustive = False  # stopped at the first goal: says nothing about other paths
-            return [(path[0], path[1:], moves) for _, _, _, path, moves in goals]  # cheapest first: children are sorted by cost
+            return [_unwind(entry) for entry in goals]  # cheapest first: children are sorted by cost
         if not candidates:
             return []
         candidates.sort()
@@ -786,6 +808,16 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
         level = [c[3] for c in candidates]
     search.exhaustive = False
     return []
+
+
+def _unwind(node) -> tuple[tuple[float, float], list[tuple[float, float]], list[_Move]]:
+    """(start configuration, waypoints, moves) of a search node, from its chain of parents."""
+    path, moves = [], []
+    while node[3] is not None:
+        path.append(node[1])
+        moves.append(node[4])
+        node = node[3]
+    return node[1], path[::-1], moves[::-1]
 
 
 def _still_open(search: _Search, ctx: "_Context", q0: tuple[float, float], path: list[tuple[float, float]],
@@ -921,7 +953,7 @@ def _with_certificates(search: _Search, mv: _Move, a, b) -> _Move:
         TransitionRecord(r.start_label, r.move_label, r.from_label, r.to_label, r.kind, r.at_deg, r.calibration_margin_deg,
                          search.certificates[(r.from_label, r.at_deg, until)].to_dict() if r.kind == "transition" else {})
         for r, until in _until(mv.records, b))
-    return _Move(mv.final, records, mv.margin)
+    return _Move(mv.final, mv.margin, records=records)
 
 
 def _why_not(search: _Search, starts: list[tuple[tuple[float, float], frozenset[str]]], goal: str | None) -> str:
