@@ -233,9 +233,10 @@ class _Rules:
         rows = np.arange(len(pts))
         full = np.ones(len(pts), dtype=bool)
         if self.few:
-            # the corner lowest on the other palm: the normal cone holding -R(-theta) n_Q
-            dx, dy = c * no0 + s * no1, -s * no0 + c * no1
-            rel = np.mod(np.arctan2(-dy, -dx) - self.outward_first, TWO_PI)
+            # the corner lowest on the other palm: the normal cone holding -R(-theta) n_Q, whose
+            # angle is phi_L + phi_R + outward (P = L) or outward - phi_L - phi_R (P = R)
+            opening_turn = phi_l + phi_r
+            rel = np.mod(np.where(left, opening_turn, -opening_turn) + (self.outward[which] - self.outward_first), TWO_PI)
             k = np.searchsorted(self.cone, rel, side="right")
             lo = self.cone[k - 1]
             hi = np.where(k < len(self.cone), self.cone[np.minimum(k, len(self.cone) - 1)], TWO_PI)

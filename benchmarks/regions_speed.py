@@ -1,0 +1,207 @@
+"""CPU time of palmopt.regions.regions() per example part and the 30-gon, before and after, and
+whether the region maps are the same.
+
+"Before" is the code at ``--baseline`` (default 52f19e4): a git worktree of that revision is made
+(or reused) under the system's temporary directory and each part's map is computed there in a
+subprocess (``PYTHONPATH`` pointing at it), which writes the map and its CPU seconds to a pickle.
+"After" is this tree, in this process. The maps are compared state by state: the same states, the
+same boundary pieces in the same order with the same kind, next state and reason; the geometry
+(region polygons and piece lines) bit for bit as WKB, and the largest Hausdorff distance between
+old and new (degrees).
+
+Dense check: the labelling computes the outcome of crossing a region's boundary at least every
+``LABEL_SPACING_DEG`` of boundary and at every change between two samples (binary search), and gives
+the chords between two equal samples their outcome. A piece lying wholly between two equal samples
+would be missed. The script also labels every chord of every ring (each chord's own crossing
+outcome, "dense") and compares the pieces with regions()'s, so a piece the sampling misses shows.
+
+Writes benchmarks/results/regions_speed.md (``--quick``: the small parts only, printed).
+Times are CPU seconds (``time.process_time``) on a shared 2-core machine.
+
+    python benchmarks/regions_speed.py [--quick] [--baseline REV] [--no-dense]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import importlib
+import json
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from palmopt import Device, Part, load_part  # noqa: E402
+from palmopt.part_io import save_part  # noqa: E402
+from palmopt.parts import default_part  # noqa: E402
+from palmopt.regions import regions  # noqa: E402
+
+regions_module = importlib.import_module("palmopt.regions")  # the module (palmopt.regions is also the function)
+from pipeline import machine, polygon_30  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+
+#: Run in the baseline tree: compute one part's map, pickle it with its CPU time.
+_DUMP = r"""
+import pickle, sys, time
+import shapely
+from palmopt import Device, load_part
+from palmopt.regions import regions
+part = load_part(sys.argv[1])
+t = time.process_time()
+region_map = regions(part, Device())
+cpu = time.process_time() - t
+data = {label: (shapely.to_wkb(r.geometry), [(shapely.to_wkb(p.line), p.kind, p.next_label, p.reason) for p in r.pieces])
+        for label, r in region_map.items()}
+pickle.dump({"cpu": cpu, "map": data}, open(sys.argv[2], "wb"))
+"""
+
+
+def _parts(quick: bool) -> list[Part]:
+    parts = [default_part()]
+    for path in sorted(glob.glob(str(ROOT / "examples" / "parts" / "*.json"))):
+        part = load_part(path)
+        if quick and len(part.hull) > 8:
+            continue
+        parts.append(part)
+    if not quick:
+        parts.append(polygon_30())
+    return parts
+
+
+def _baseline_tree(rev: str) -> Path:
+    tree = Path(tempfile.gettempdir()) / f"palmopt_regions_baseline_{rev}"
+    if not (tree / "palmopt" / "regions.py").exists():
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev], check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return tree
+
+
+def _before(part: Part, tree: Path, work: Path, key: str) -> dict:
+    part_file, out = work / f"{key}.json", work / f"{key}.pkl"
+    save_part(part, part_file)
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    subprocess.run([sys.executable, "-c", _DUMP, str(part_file), str(out)], check=True, env=env, cwd=str(tree))
+    with open(out, "rb") as f:
+        return pickle.load(f)
+
+
+def _compare(old: dict, new: dict) -> dict:
+    """Differences between two maps (old: the pickled form, new: Region objects)."""
+    same_states = list(old) == list(new)
+    pieces_same, reasons_same, bitwise = True, True, True
+    hausdorff = 0.0
+    for label, (geometry_wkb, old_pieces) in old.items():
+        region = new.get(label)
+        if region is None:
+            same_states = False
+            continue
+        bitwise &= shapely.to_wkb(region.geometry) == geometry_wkb
+        hausdorff = max(hausdorff, shapely.from_wkb(geometry_wkb).hausdorff_distance(region.geometry))
+        if len(old_pieces) != len(region.pieces):
+            pieces_same = False
+            continue
+        for (line_wkb, kind, next_label, reason), piece in zip(old_pieces, region.pieces):
+            pieces_same &= (kind, next_label) == (piece.kind, piece.next_label)
+            reasons_same &= reason == piece.reason
+            bitwise &= shapely.to_wkb(piece.line) == line_wkb
+            hausdorff = max(hausdorff, shapely.from_wkb(line_wkb).hausdorff_distance(piece.line))
+    return {"states": same_states, "pieces": pieces_same, "reasons": reasons_same, "bitwise": bitwise, "hausdorff": hausdorff}
+
+
+def dense_map(part: Part, device: Device) -> tuple[dict, float]:
+    """regions() with every chord of every ring a sample (``LABEL_SPACING_DEG = 0``: each chord's
+    own crossing outcome, nothing filled in between), and its CPU seconds."""
+    spacing = regions_module.LABEL_SPACING_DEG
+    regions_module.LABEL_SPACING_DEG = 0.0
+    try:
+        t = time.process_time()
+        result = regions(part, device)
+        return result, time.process_time() - t
+    finally:
+        regions_module.LABEL_SPACING_DEG = spacing
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="small parts only; print, do not write the report")
+    ap.add_argument("--baseline", default="52f19e4", help="git revision of 'before' (default 52f19e4)")
+    ap.add_argument("--no-dense", action="store_true", help="skip the chord-by-chord labelling check")
+    args = ap.parse_args()
+    device = Device()
+    tree = _baseline_tree(args.baseline)
+    rows = []
+    with tempfile.TemporaryDirectory() as work:
+        for k, part in enumerate(_parts(args.quick)):
+            before = _before(part, tree, Path(work), f"part{k}")
+            t = time.process_time()
+            region_map = regions(part, device)
+            after = time.process_time() - t
+            cmp = _compare(before["map"], region_map)
+            row = {"part": part.name + (" (default part)" if k == 0 else ""), "hull": len(part.hull), "n_states": len(region_map),
+                   "n_pieces": sum(len(r.pieces) for r in region_map.values()),
+                   "shortest": min((p.line.length for r in region_map.values() for p in r.pieces), default=float("nan")),
+                   "before": before["cpu"], "after": after, **cmp}
+            if not args.no_dense:
+                dense, row["dense_cpu"] = dense_map(part, device)
+                missed, differing = 0, 0
+                for label, r in region_map.items():
+                    sampled = [(p.kind, p.next_label) for p in r.pieces]
+                    chordwise = [(p.kind, p.next_label) for p in dense[label].pieces]
+                    if sampled != chordwise:
+                        differing += 1
+                        missed += max(0, len(chordwise) - len(sampled))
+                row["dense_regions_differing"], row["dense_pieces_missed"] = differing, missed
+                row["dense_pieces"] = sum(len(r.pieces) for r in dense.values())
+                row["dense_shortest"] = min((p.line.length for r in dense.values() for p in r.pieces), default=float("nan"))
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    report = _report(rows, args, machine())
+    print(report)
+    if not args.quick:
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        (RESULTS / "regions_speed.md").write_text(report)
+    same = all(r["states"] and r["pieces"] and r["reasons"] for r in rows)
+    return 0 if same else 1
+
+
+def _report(rows: list[dict], args: argparse.Namespace, info: dict[str, str]) -> str:
+    lines = ["# regions() speed: before and after, and the same maps", "",
+             f"Produced by `benchmarks/regions_speed.py`; before = the code at {args.baseline} (a worktree, "
+             "in a subprocess), after = this tree. CPU seconds of one `regions(part, Device())` call "
+             "(`time.process_time`, one process, workers=1).", "",
+             "| part | hull corners | states | pieces | before CPU s | after CPU s | speed-up | same states, pieces, kinds, next states, reasons | geometry bit for bit | max Hausdorff (deg) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | ---: |"]
+    for r in rows:
+        same = "yes" if (r["states"] and r["pieces"] and r["reasons"]) else "NO"
+        lines.append(f"| {r['part']} | {r['hull']} | {r['n_states']} | {r['n_pieces']} | {r['before']:.2f} | {r['after']:.2f} | "
+                     f"{r['before'] / r['after']:.1f}x | {same} | {'yes' if r['bitwise'] else 'no'} | {r['hausdorff']:.3g} |")
+    if rows and "dense_regions_differing" in rows[0]:
+        lines += ["", "Dense check: regions() with `LABEL_SPACING_DEG = 0` (every chord of every boundary ring "
+                  "labelled with its own crossing outcome) against the default sampled labelling (outcomes at "
+                  f"least every {regions_module.LABEL_SPACING_DEG:g} deg of boundary, bisection between samples "
+                  "that differ, the chords between equal samples given their outcome; the scheme of "
+                  f"{args.baseline}, unchanged). Same geometry; the pieces differ where a stretch lies wholly "
+                  "between two equal samples.", "",
+                  "| part | pieces sampled | pieces dense | regions whose pieces differ | pieces the sampling misses (at least) | shortest dense piece (deg) | dense CPU s |",
+                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        for r in rows:
+            lines.append(f"| {r['part']} | {r['n_pieces']} | {r['dense_pieces']} | {r['dense_regions_differing']} | "
+                         f"{r['dense_pieces_missed']} | {r['dense_shortest']:.3g} | {r['dense_cpu']:.2f} |")
+    lines += ["", "Machine:", ""] + [f"- {k}: {v}" for k, v in info.items()] + [""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
