@@ -13,6 +13,16 @@ within ``BOUNDARY_TOLERANCE_DEG`` of the true boundary everywhere it was checked
 than a grid cell that touch no grid node (a region thinner than 1 degree everywhere) can be
 missed; that is the stated resolution.
 
+Boundary pieces: the outcome of crossing the boundary is computed at least every
+``LABEL_SPACING_DEG`` of boundary and, by bisection over the chords, wherever two such samples
+differ; the chords between two equal samples get their outcome, so a stretch lying wholly between
+two equal samples is not resolved (``LABEL_SPACING_DEG = 0`` labels every chord by its own
+outcome; benchmarks/results/regions_speed.md counts what that adds per part). The states of a part
+are computed in groups (:data:`STATES_PER_BATCH`): their existence rules in shared numpy batches
+(:class:`_Rules`), their crossing outcomes in numpy batches (:class:`_Curves`) that give the
+scalar rule's answer, leaving to it (:func:`_crossing_outcome`) only what lies within rounding
+margins of its thresholds. The maps are bit for bit those of the one-state, one-chord code.
+
 >>> from palmopt.parts import default_part
 >>> from palmopt.device import Device
 >>> r = region(default_part(), Device(), "L", (1, 2))
