@@ -67,6 +67,7 @@ from .walk import walk
 
 RELEASE_SAMPLES = 4
 QUICK_SPAN_SAMPLES = 24
+QUICK_SPAN_BATCH = 8  # span samples judged per vectorised closed-form call
 # Measured in simulation (benchmarks/mech_vs_sim.py, benchmarks/results/mech_vs_sim.md): at mu = 0,
 # crossings whose energy margin was below 0.1 m g d (d the part's diameter) overshot in 129 of 340
 # cases, those at or above it in 0 of 47. The fallback rule when there is no impact margin.
@@ -226,11 +227,25 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
 def _held_closed_form(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> str:
     """The closed form's status ('feasible', 'infeasible' or 'uncertain') of holding ``label``'s
     formation at configuration ``q`` (degrees) with friction ``mu``."""
+    return held_closed_form(part, device, label, [q], mu)[0]
+
+
+def held_closed_form(part: Part, device: Device, label: str, qs, mu: float) -> list[str]:
+    """:func:`_held_closed_form` at each configuration of ``qs`` (degrees), in one vectorised
+    call of formulations' closed form (each status is the one a call of its own gives).
+
+    >>> from palmopt.parts import default_part
+    >>> held_closed_form(default_part(), Device(), "L:1-2", [(30.0, 50.0), (60.0, 60.0)], 0.0)  # a state there; not
+    ['feasible', 'infeasible']
+    """
     palm, edge = _palm_edge(label)
-    f = flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge)
-    status, _ = fm.equilibrium_batch(f.points[None], f.normals[None], np.array([mu]), f.com[None], part.mass,
+    fs = [flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge) for q in qs]
+    if not fs:
+        return []
+    status, _ = fm.equilibrium_batch(np.stack([f.points for f in fs]), np.stack([f.normals for f in fs]),
+                                     np.full(len(fs), mu), np.stack([f.com for f in fs]), part.mass,
                                      length_scale=part.diameter)
-    return str(status[0])
+    return [str(v) for v in status]
 
 
 def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing_deg: tuple[float, float],
@@ -252,11 +267,15 @@ def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing
         return f"friction up to mu_max = {mu_max:g} may hold {label} at {tuple(round(v, 3) for v in until_deg)}"
     x, u = np.asarray(crossing_deg, dtype=float), np.asarray(until_deg, dtype=float)
     held_until = x
-    for t in np.linspace(0.0, 1.0, QUICK_SPAN_SAMPLES + 1)[1:]:
-        q = x + t * (u - x)
-        if _held_closed_form(part, device, label, q, mu_max) != "feasible":
+    samples = [x + t * (u - x) for t in np.linspace(0.0, 1.0, QUICK_SPAN_SAMPLES + 1)[1:]]
+    for start in range(0, len(samples), QUICK_SPAN_BATCH):  # in batches, up to the first sample not held
+        chunk = samples[start:start + QUICK_SPAN_BATCH]
+        statuses = held_closed_form(part, device, label, chunk, mu_max)
+        held = next((k for k, v in enumerate(statuses) if v != "feasible"), len(chunk))
+        if held:
+            held_until = chunk[held - 1]
+        if held < len(chunk):
             break
-        held_until = q
     if min(held_until) < steep:
         return (f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {label} may be released "
                 f"(before {tuple(held_until.round(3))})")

@@ -16,7 +16,8 @@ waypoint; each state of the belief is carried along it through the region map
 * every transition is certified by :mod:`palmopt.certify` for every mu in [0, mu_max]: the part
   must move, wherever friction lets it go it lands in the same state, and no pivot or lift-off is
   consistent. Certification is lazy: a candidate plan's transitions are certified after the
-  search finds it; a move with an uncertified transition is excluded and the search repeated.
+  search finds it (every candidate of that depth, cheapest first); a move with an uncertified
+  transition is excluded and the search repeated until its cheapest candidate passes.
 
 Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
 the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
@@ -36,7 +37,7 @@ import numpy as np
 
 import formulations as fm
 
-from .certify import TransitionCertificate, _held_closed_form, certify_transition, quick_reject
+from .certify import TransitionCertificate, _held_closed_form, certify_transition, held_closed_form, quick_reject
 from .continuation import follow
 from .friction_held import HeldConfiguration, friction_held, held_beside
 from .held_start import held_outcomes, release_modes_modelled
@@ -258,6 +259,8 @@ class _Search:
         first, then, for those that pass every other test, the motions shifted by the corners of
         the calibration box, each batch in one :func:`palmopt.walk.walks` call."""
         nominal = walks(self.region_map, label, [(a, b) for b in targets])
+        if self.mu_max <= 0:
+            self._judge_held_without_friction(nominal, targets)
         results = [self._nominal_verdict(label, a, b, w) for b, w in zip(targets, nominal)]
         d = self.calibration
         corners = ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ()
@@ -309,6 +312,20 @@ class _Search:
                 if why:
                     return None, (), margin, f"{label}: {why}"
         return w.final_label, tuple(w.crossings), margin, ""
+
+    def _judge_held_without_friction(self, nominal: list[Walk], targets: list[tuple[float, float]]) -> None:
+        """:meth:`held_without_friction` for every transition of these walks not judged yet, one
+        vectorised closed-form call per state."""
+        need: dict[str, dict[tuple[float, float], None]] = {}
+        for b, w in zip(targets, nominal):
+            if w.outcome == "resting":
+                for c, until in _until(w.crossings, b):
+                    if c.piece.kind == "transition" and (c.from_label, until) not in self.held_at_zero:
+                        need.setdefault(c.from_label, {})[until] = None
+        for label, points in need.items():
+            qs = list(points)
+            for q, status in zip(qs, held_closed_form(self.part, self.device, label, qs, 0.0)):
+                self.held_at_zero[(label, q)] = status != "infeasible"
 
     def held_without_friction(self, label: str, q: tuple[float, float]) -> bool:
         """Whether the closed form does not rule out that the formation of ``label`` is a
@@ -381,7 +398,7 @@ class _Search:
 
     def move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> _Move | None:
         """The move a -> b of a belief (None if some state's carry is not robust), cached per
-        (a, b) across searches: the lazy certification rounds re-run the search many times."""
+        (a, b) across searches: the lazy certification rounds re-run the search."""
         known = self.moves.setdefault((a, b), {})
         if belief in known:
             result, cause = known[belief]
