@@ -249,8 +249,8 @@ def kinematically_blocked(formation: ContactFormation, mode, env: np.ndarray | N
     return False
 
 
-def _exact(formation, mode, mu, env, backend, band):
-    if kinematically_blocked(formation, mode, env):
+def _exact(formation, mode, mu, env, backend, band, blocked=None):
+    if kinematically_blocked(formation, mode, env) if blocked is None else blocked:
         return "infeasible", -np.inf, None
     lp, columns = _mode_lp(formation, mode, mu, mu, env)
     raw, x = solve_dense_lp(lp, backend, "mode")
@@ -267,8 +267,8 @@ def _exact(formation, mode, mu, env, backend, band):
     return "uncertain", eps, None
 
 
-def _relaxed_possible(formation, mode, lo, hi, env, backend, band):
-    if kinematically_blocked(formation, mode, env):
+def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked=None):
+    if kinematically_blocked(formation, mode, env) if blocked is None else blocked:
         return False, []
     lp, columns = _mode_lp(formation, mode, lo, hi, env)
     raw, x = solve_dense_lp(lp, backend, "mode-relaxed")
@@ -284,18 +284,27 @@ def _relaxed_possible(formation, mode, lo, hi, env, backend, band):
     return True, implied
 
 
-def _some(formation, mode, lo, hi, env, backend, band, depth=0):
-    possible, implied = _relaxed_possible(formation, mode, lo, hi, env, backend, band)
+def _some(formation, mode, lo, hi, env, backend, band, depth=0, memo=None):
+    """Consistent for some mu in [lo, hi]: the relaxation, exact witnesses at the ends, the middle
+    and the relaxation's implied mu, then the halves. ``memo`` keeps, within one call tree, whether
+    the mode is kinematically blocked and each exact answer per mu (the halves share their ends)."""
+    memo = {} if memo is None else memo
+    if "blocked" not in memo:
+        memo["blocked"] = kinematically_blocked(formation, mode, env)
+    possible, implied = _relaxed_possible(formation, mode, lo, hi, env, backend, band, memo["blocked"])
     if not possible:
         return "infeasible", None, None
     for mu in [lo, hi, 0.5 * (lo + hi)] + implied:
-        status, eps, certificate = _exact(formation, mode, float(mu), env, backend, band)
+        key = float(mu)
+        if key not in memo:
+            memo[key] = _exact(formation, mode, key, env, backend, band, memo["blocked"])
+        status, eps, certificate = memo[key]
         if status == "feasible":
             return status, eps, certificate
     if depth >= SUBDIVISION_DEPTH or hi - lo <= 1e-9:
         return "uncertain", None, None
     mid = 0.5 * (lo + hi)
-    halves = [_some(formation, mode, a, b, env, backend, band, depth + 1) for a, b in ((lo, mid), (mid, hi))]
+    halves = [_some(formation, mode, a, b, env, backend, band, depth + 1, memo) for a, b in ((lo, mid), (mid, hi))]
     for half in halves:
         if half[0] == "feasible":
             return half
