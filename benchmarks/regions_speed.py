@@ -9,11 +9,12 @@ same boundary pieces in the same order with the same kind, next state and reason
 (region polygons and piece lines) bit for bit as WKB, and the largest Hausdorff distance between
 old and new (degrees).
 
-Dense check: the labelling computes the outcome of crossing a region's boundary at least every
-``LABEL_SPACING_DEG`` of boundary and at every change between two samples (binary search), and gives
-the chords between two equal samples their outcome. A piece lying wholly between two equal samples
-would be missed. The script also labels every chord of every ring (each chord's own crossing
-outcome, "dense") and compares the pieces with regions()'s, so a piece the sampling misses shows.
+Sampling check: up to 3c99239 the labelling computed the outcome of crossing a region's boundary at
+least every 2 degrees of boundary and at every change between two samples (binary search), and gave
+the chords between two equal samples their outcome, so a piece lying wholly between two equal
+samples was missed. Now every chord is labelled by its own crossing outcome (``LABEL_SPACING_DEG =
+0``, "dense"); the script also runs the sampled scheme (``SAMPLED_SPACING_DEG``) and compares the
+pieces, so what the sampling misses shows (and why the maps differ from 52f19e4's).
 
 Writes benchmarks/results/regions_speed.md (``--quick``: the small parts only, printed).
 Times are CPU seconds (``time.process_time``) on a shared 2-core machine.
@@ -120,11 +121,14 @@ def _compare(old: dict, new: dict) -> dict:
     return {"states": same_states, "pieces": pieces_same, "reasons": reasons_same, "bitwise": bitwise, "hausdorff": hausdorff}
 
 
-def dense_map(part: Part, device: Device) -> tuple[dict, float]:
-    """regions() with every chord of every ring a sample (``LABEL_SPACING_DEG = 0``: each chord's
-    own crossing outcome, nothing filled in between), and its CPU seconds."""
+SAMPLED_SPACING_DEG = 2.0  # the labelling's sample spacing up to 3c99239
+
+
+def sampled_map(part: Part, device: Device) -> tuple[dict, float]:
+    """regions() labelled by samples every SAMPLED_SPACING_DEG of boundary (bisection between
+    differing samples, the chords between equal samples filled in), and its CPU seconds."""
     spacing = regions_module.LABEL_SPACING_DEG
-    regions_module.LABEL_SPACING_DEG = 0.0
+    regions_module.LABEL_SPACING_DEG = SAMPLED_SPACING_DEG
     try:
         t = time.process_time()
         result = regions(part, device)
@@ -137,7 +141,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small parts only; print, do not write the report")
     ap.add_argument("--baseline", default="52f19e4", help="git revision of 'before' (default 52f19e4)")
-    ap.add_argument("--no-dense", action="store_true", help="skip the chord-by-chord labelling check")
+    ap.add_argument("--no-dense", action="store_true", help="skip the check against the sampled labelling")
     args = ap.parse_args()
     device = Device()
     tree = _baseline_tree(args.baseline)
@@ -154,16 +158,18 @@ def main() -> int:
                    "shortest": min((p.line.length for r in region_map.values() for p in r.pieces), default=float("nan")),
                    "before": before["cpu"], "after": after, **cmp}
             if not args.no_dense:
-                dense, row["dense_cpu"] = dense_map(part, device)
+                sampled_regions, row["dense_cpu"] = sampled_map(part, device)
+                dense = region_map
                 missed, differing = 0, 0
                 for label, r in region_map.items():
-                    sampled = [(p.kind, p.next_label) for p in r.pieces]
+                    sampled = [(p.kind, p.next_label) for p in sampled_regions[label].pieces]
                     chordwise = [(p.kind, p.next_label) for p in dense[label].pieces]
                     if sampled != chordwise:
                         differing += 1
                         missed += max(0, len(chordwise) - len(sampled))
                 row["dense_regions_differing"], row["dense_pieces_missed"] = differing, missed
                 row["dense_pieces"] = sum(len(r.pieces) for r in dense.values())
+                row["sampled_pieces"] = sum(len(r.pieces) for r in sampled_regions.values())
                 row["dense_shortest"] = min((p.line.length for r in dense.values() for p in r.pieces), default=float("nan"))
             rows.append(row)
             print(json.dumps(row), flush=True)
@@ -172,8 +178,7 @@ def main() -> int:
     if not args.quick:
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "regions_speed.md").write_text(report)
-    same = all(r["states"] and r["pieces"] and r["reasons"] for r in rows)
-    return 0 if same else 1
+    return 0
 
 
 def _report(rows: list[dict], args: argparse.Namespace, info: dict[str, str]) -> str:
@@ -188,16 +193,16 @@ def _report(rows: list[dict], args: argparse.Namespace, info: dict[str, str]) ->
         lines.append(f"| {r['part']} | {r['hull']} | {r['n_states']} | {r['n_pieces']} | {r['before']:.2f} | {r['after']:.2f} | "
                      f"{r['before'] / r['after']:.1f}x | {same} | {'yes' if r['bitwise'] else 'no'} | {r['hausdorff']:.3g} |")
     if rows and "dense_regions_differing" in rows[0]:
-        lines += ["", "Dense check: regions() with `LABEL_SPACING_DEG = 0` (every chord of every boundary ring "
-                  "labelled with its own crossing outcome) against the default sampled labelling (outcomes at "
-                  f"least every {regions_module.LABEL_SPACING_DEG:g} deg of boundary, bisection between samples "
-                  "that differ, the chords between equal samples given their outcome; the scheme of "
-                  f"{args.baseline}, unchanged). Same geometry; the pieces differ where a stretch lies wholly "
-                  "between two equal samples.", "",
-                  "| part | pieces sampled | pieces dense | regions whose pieces differ | pieces the sampling misses (at least) | shortest dense piece (deg) | dense CPU s |",
+        lines += ["", "Sampling check: regions() as it labels now (`LABEL_SPACING_DEG = 0`: every chord of every "
+                  "boundary ring labelled with its own crossing outcome, 'dense') against the sampled labelling of "
+                  f"{args.baseline} up to 3c99239 (outcomes at least every {SAMPLED_SPACING_DEG:g} deg of boundary, "
+                  "bisection between samples that differ, the chords between equal samples given their outcome). "
+                  "Same geometry; the pieces differ where a stretch lies wholly between two equal samples, which is "
+                  "why the maps above differ from the baseline's.", "",
+                  "| part | pieces sampled | pieces dense | regions whose pieces differ | pieces the sampling misses (at least) | shortest dense piece (deg) | sampled CPU s |",
                   "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
         for r in rows:
-            lines.append(f"| {r['part']} | {r['n_pieces']} | {r['dense_pieces']} | {r['dense_regions_differing']} | "
+            lines.append(f"| {r['part']} | {r['sampled_pieces']} | {r['dense_pieces']} | {r['dense_regions_differing']} | "
                          f"{r['dense_pieces_missed']} | {r['dense_shortest']:.3g} | {r['dense_cpu']:.2f} |")
     lines += ["", "Machine:", ""] + [f"- {k}: {v}" for k, v in info.items()] + [""]
     return "\n".join(lines)

@@ -13,11 +13,10 @@ within ``BOUNDARY_TOLERANCE_DEG`` of the true boundary everywhere it was checked
 than a grid cell that touch no grid node (a region thinner than 1 degree everywhere) can be
 missed; that is the stated resolution.
 
-Boundary pieces: the outcome of crossing the boundary is computed at least every
-``LABEL_SPACING_DEG`` of boundary and, by bisection over the chords, wherever two such samples
-differ; the chords between two equal samples get their outcome, so a stretch lying wholly between
-two equal samples is not resolved (``LABEL_SPACING_DEG = 0`` labels every chord by its own
-outcome; benchmarks/results/regions_speed.md counts what that adds per part). The states of a part
+Boundary pieces: the outcome of crossing the boundary is computed for every chord of the
+boundary (``LABEL_SPACING_DEG = 0``; a positive spacing samples the boundary that often and
+bisects between differing samples, which misses a stretch lying wholly between two equal samples:
+benchmarks/results/regions_speed.md counts what it missed per part). The states of a part
 are computed in groups (:data:`STATES_PER_BATCH`): their existence rules in shared numpy batches
 (:class:`_Rules`), their crossing outcomes in numpy batches (:class:`_Curves`) that give the
 scalar rule's answer, leaving to it (:func:`_crossing_outcome`) only what lies within rounding
@@ -909,8 +908,11 @@ def _decide_batch(device: Device, entries: np.ndarray, curves: _Curves, rows: np
 
 
 #: Boundary outcomes are computed at least every this many degrees of boundary, and exactly at
-#: every change between two such samples (binary search over the chords in between).
-LABEL_SPACING_DEG = 2.0
+#: every change between two such samples (binary search over the chords in between). 0: every
+#: chord's own outcome. Sampling every 2 degrees missed short pieces on 7 of 9 example parts (the
+#: house's R:4-0 lost a joint-limit and an L:2-3 stretch near (90, 0): regions_speed.md counts
+#: them), at about the same cost as labelling every chord.
+LABEL_SPACING_DEG = 0.0
 
 
 def _probes(exists: _Rules, which: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

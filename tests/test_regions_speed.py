@@ -6,7 +6,8 @@
   ``_crossing_outcome``'s answer wherever it gives one, and leaves few to it;
 - the region maps made with them have the same pieces as maps whose every outcome comes from the
   scalar rule, including a boundary piece 2e-4 degrees long on the house;
-- on the kite the sampled labelling finds every piece that labelling each chord finds.
+- on the kite the sampled labelling (every 2 degrees, the old default) finds every piece that labelling each
+  chord (the default) finds.
 """
 
 from __future__ import annotations
@@ -100,9 +101,10 @@ def test_house_map_is_the_map_of_the_scalar_crossing_rule(monkeypatch):
 
 def test_kite_sampled_labelling_finds_every_piece_of_the_chordwise_labelling(monkeypatch):
     part = load_part("examples/parts/kite.json")
-    sampled = R.regions(part, DEVICE)
-    monkeypatch.setattr(R, "LABEL_SPACING_DEG", 0.0)  # every chord its own sample
+    assert R.LABEL_SPACING_DEG == 0.0  # the default: every chord its own sample
     chordwise = R.regions(part, DEVICE)
+    monkeypatch.setattr(R, "LABEL_SPACING_DEG", 2.0)  # the sampled scheme of 52f19e4 (misses pieces on most parts)
+    sampled = R.regions(part, DEVICE)
     assert _pieces(sampled) == _pieces(chordwise)
     assert sum(len(r.pieces) for r in sampled.values()) == 64
     kinds = {p.kind for r in sampled.values() for p in r.pieces}
