@@ -99,17 +99,8 @@ class FlushRule:
         pwx, pwy = tx + rx[rows, w_col], ty + ry[rows, w_col]
         comx = tx + (c[:, 0] * self.cx - s[:, 0] * self.cy)
 
-        def centre_x(pax: FloatArray, pay: FloatArray) -> FloatArray:
-            """x of the meeting point of P's normal line through p_a and Q's normal line through p_w."""
-            s_a = ((pwx - pax) * no1 - (pwy - pay) * no0) / cross_palms
-            return pax + s_a * n0
-
-        before = comx - centre_x(pjx, pjy)
-        after = comx - centre_x(pix, piy)
-        dist_i = pix * u0 + piy * u1
-        dist_j = pjx * u0 + pjy * u1
-        dist_w = pwx * uo0 + pwy * uo1
-        near, far = np.minimum(dist_i, dist_j), np.maximum(dist_i, dist_j)
+        before, after, near, far, dist_w = kink_terms(pix, piy, pjx, pjy, pwx, pwy, comx, (n0, no0, no1), cross_palms,
+                                                      (u0, u1, uo0, uo1))
         opening = math.pi - phi_l - phi_r
         valid &= (opening > 0) & (opening < math.pi)
         r = lambda a: a.reshape(shape)  # noqa: E731
@@ -132,3 +123,36 @@ def flush_state_exists(part: Part, device: Device, palm: Palm, edge: tuple[int, 
                        phi_left_deg: FloatArray, phi_right_deg: FloatArray) -> np.ndarray:
     """Boolean array: does frictionless state ``palm:i-j`` exist (on the palms) at each configuration?"""
     return FlushRule(part, palm, edge).exists(device, phi_left_deg, phi_right_deg)
+
+
+def kink_terms(pix: FloatArray, piy: FloatArray, pjx: FloatArray, pjy: FloatArray, pwx: FloatArray, pwy: FloatArray,
+               comx: FloatArray, normals: tuple, cross_palms: FloatArray, directions: tuple
+               ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The terms of a flush formation's existence rule, from its wedged pose (world points of the
+    flush edge's ends p_i, p_j and the support vertex p_w, the centre of mass's x): the centre of
+    mass's x relative to the meeting point of the normal lines at p_j and at p_i (``before``,
+    ``after``: a kink minimum needs them on either side), and the contacts' distances along their
+    palms (``near``, ``far`` of the edge's ends, ``dist_w`` of the support vertex).
+
+    ``normals`` is (n0, no0, no1): the x of the own palm's normal, the other palm's normal;
+    ``directions`` (u0, u1, uo0, uo1): the own and the other palm's directions. Elementwise on arrays.
+
+    >>> b, a, near, far, w = kink_terms(*[np.array([v]) for v in (-1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.2)],
+    ...                                 (0.0, 0.0, 1.0), np.array([-1.0]), (1.0, 0.0, 0.0, 1.0))
+    >>> float(b[0]), float(a[0]), float(near[0]), float(far[0]), float(w[0])
+    (-0.8, 1.2, -1.0, 1.0, 1.0)
+    """
+    n0, no0, no1 = normals
+    u0, u1, uo0, uo1 = directions
+
+    def centre_x(pax: FloatArray, pay: FloatArray) -> FloatArray:
+        """x of the meeting point of P's normal line through p_a and Q's normal line through p_w."""
+        s_a = ((pwx - pax) * no1 - (pwy - pay) * no0) / cross_palms
+        return pax + s_a * n0
+
+    before = comx - centre_x(pjx, pjy)
+    after = comx - centre_x(pix, piy)
+    dist_i = pix * u0 + piy * u1
+    dist_j = pjx * u0 + pjy * u1
+    dist_w = pwx * uo0 + pwy * uo1
+    return before, after, np.minimum(dist_i, dist_j), np.maximum(dist_i, dist_j), dist_w

@@ -124,7 +124,12 @@ def flush_formation(part: Part, config: Configuration, palm: Palm, edge: tuple[i
     """
     theta = flush_theta(part, config, palm, edge)
     other: Palm = "R" if palm == "L" else "L"
-    w = support_vertex(part, config, other, theta)
+    return _posed(part, config, palm, edge, theta, support_vertex(part, config, other, theta))
+
+
+def _posed(part: Part, config: Configuration, palm: Palm, edge: tuple[int, int], theta: float, w: int) -> FlushFormation:
+    """The formation of ``edge`` flush on ``palm`` at orientation ``theta``, vertex ``w`` on the other palm."""
+    other: Palm = "R" if palm == "L" else "L"
     t = wedged_position(part, config, theta)
     rot = rotation(theta)
     vertices = [(palm, edge[0]), (palm, edge[1]), (other, w)]
@@ -141,15 +146,7 @@ def curve_flush_formation(part: Part, config: Configuration, palm: Palm, edge: t
     curve = PotentialCurve(part, config)
     theta = next(b.theta for b in curve.breakpoints if b.edge_on(palm) == tuple(edge))
     other: Palm = "R" if palm == "L" else "L"
-    w = curve.support_vertex(other, theta)
-    t = wedged_position(part, config, theta)
-    rot = rotation(theta)
-    vertices = [(palm, edge[0]), (palm, edge[1]), (other, w)]
-    vertices.sort(key=lambda pv: (pv[0], pv[1]))
-    points = np.array([t + rot @ part.vertices[k] for _, k in vertices])
-    normals = np.array([config.palm_normal(p) for p, _ in vertices])
-    labels = tuple(f"{p}:{k}" for p, k in vertices)
-    return FlushFormation(points, normals, labels, theta, t + rot @ part.center_of_mass)
+    return _posed(part, config, palm, edge, theta, curve.support_vertex(other, theta))
 
 
 def flush_formation_arrays(part: Part, phis_deg: FloatArray, palm: Palm, edge: tuple[int, int]

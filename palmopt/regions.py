@@ -45,7 +45,7 @@ from shapely.geometry.polygon import orient
 
 from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device, Palm
-from .flush import FlushRule
+from .flush import FlushRule, kink_terms
 from .part import Part
 from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, Breakpoint, PotentialCurve, wrap
 from .states import SLOPE_TOLERANCE, State, is_kink_minimum, kink_state
@@ -289,16 +289,8 @@ class _Rules:
         pwx, pwy = tx + pw_x, ty + pw_y
         comx = tx + (c * self.cx - s * self.cy)
 
-        def centre_x(pax: np.ndarray, pay: np.ndarray) -> np.ndarray:
-            s_a = ((pwx - pax) * no1 - (pwy - pay) * no0) / cross_palms
-            return pax + s_a * n0
-
-        before = comx - centre_x(pjx, pjy)
-        after = comx - centre_x(pix, piy)
-        dist_i = pix * u0 + piy * u1
-        dist_j = pjx * u0 + pjy * u1
-        dist_w = pwx * uo0 + pwy * uo1
-        near, far = np.minimum(dist_i, dist_j), np.maximum(dist_i, dist_j)
+        before, after, near, far, dist_w = kink_terms(pix, piy, pjx, pjy, pwx, pwy, comx, (n0, no0, no1), cross_palms,
+                                                      (u0, u1, uo0, uo1))
         opening = math.pi - phi_l - phi_r
         valid &= (opening > 0) & (opening < math.pi)
         slack, length = self.slack, self.device.palm_length
