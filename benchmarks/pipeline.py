@@ -144,13 +144,14 @@ def main() -> None:
         worst = max(r["total_s"] for r in thirty)
         lines.append(f"- 30-vertex part <= 10 s: {'met' if worst <= 10 else 'NOT met'} (worst {worst:.1f} s)")
     lines += ["", "## Known limitations", "",
-              "- Regions are computed two states at a time (2 processes); within a state every ring's",
-              "  bisections and refinement rounds share one vectorised evaluation of the existence rule. The",
-              "  boundary labelling runs one exact descent of U per sampled chord (tens of thousands for the",
-              "  30-gon) and is now most of the region time.",
-              "- The plan search walks every state of every belief along every candidate move and four",
-              "  calibration-shifted copies of it (walk() through an STR tree of each region's chords); each",
-              "  candidate plan is then certified through clarabel and re-run with the quasistatic model.",
+              "- Regions: the states are computed in groups (2 processes); every chord of every boundary ring is",
+              "  labelled by its own crossing outcome, in numpy batches with the scalar rule near its thresholds",
+              "  (benchmarks/results/regions_speed.md); shapely's validity repair and unions are most of the rest.",
+              "- The plan search carries every state of every belief from each candidate waypoint to every other",
+              "  (and four calibration-shifted copies of each motion) in batches of walks(): ~37,000 carries for",
+              "  the house, most of its plan time; the candidate plans are then certified through clarabel and",
+              "  re-run with the quasistatic model. With friction the closed-form checks of each transition",
+              "  (quick_reject) and the held start configurations add the rest.",
               "- Timings move with the load of the shared 2-core machine."]
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
