@@ -67,7 +67,7 @@ from .walk import walk
 
 RELEASE_SAMPLES = 4
 QUICK_SPAN_SAMPLES = 24
-QUICK_SPAN_BATCH = 8  # span samples judged per vectorised closed-form call
+QUICK_SPAN_BATCH = 24  # span samples judged per vectorised closed-form call (its cost is mostly per call)
 # Measured in simulation (benchmarks/mech_vs_sim.py, benchmarks/results/mech_vs_sim.md): at mu = 0,
 # crossings whose energy margin was below 0.1 m g d (d the part's diameter) overshot in 129 of 340
 # cases, those at or above it in 0 of 47. The fallback rule when there is no impact margin.
@@ -250,20 +250,24 @@ def held_closed_form(part: Part, device: Device, label: str, qs, mu: float) -> l
 
 def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing_deg: tuple[float, float],
                  until_deg: tuple[float, float], calibration_deg: float = 0.0, expected: str | None = None,
-                 region_map: dict | None = None) -> str:
+                 region_map: dict | None = None, held_at_until: str | None = None) -> str:
     """Necessary conditions of :func:`certify_transition`, cheap enough for the search (closed form
     only, no solver): the closed form says mu_max cannot hold the old formation at ``until_deg``;
     both palms are steep enough on the part of the release stretch where the closed form still
     holds the formation (sampled, so the stretch checked lies inside the true one); and, when
     ``expected`` and ``region_map`` are given, the descent from sampled release points on that
     stretch lands in ``expected``. Returns why the transition cannot be certified ("" if it may be).
+    ``held_at_until`` is the closed form's status at ``until_deg`` if the caller has it
+    (:func:`held_closed_form` at mu_max, computed for many transitions at once).
     """
     if mu_max <= 0:
         return ""
     steep = math.degrees(math.atan(mu_max)) + calibration_deg
     if min(crossing_deg) < steep:
         return f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {label} moves"
-    if _held_closed_form(part, device, label, np.asarray(until_deg, dtype=float), mu_max) != "infeasible":
+    if held_at_until is None:
+        held_at_until = _held_closed_form(part, device, label, np.asarray(until_deg, dtype=float), mu_max)
+    if held_at_until != "infeasible":
         return f"friction up to mu_max = {mu_max:g} may hold {label} at {tuple(round(v, 3) for v in until_deg)}"
     x, u = np.asarray(crossing_deg, dtype=float), np.asarray(until_deg, dtype=float)
     held_until = x

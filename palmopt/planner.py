@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 import formulations as fm
 
@@ -221,7 +222,7 @@ class _Search:
         self.waypoints: list[tuple[float, float]] = []  # the candidate waypoints (set by _setup)
         self.waypoint_set: frozenset[tuple[float, float]] = frozenset()
         self.depths: dict[tuple[str, tuple[float, float]], float] = {}
-        self.held_at_zero: dict[tuple[str, tuple[float, float]], bool] = {}
+        self.held_statuses: dict[tuple[str, tuple[float, float]], str] = {}  # at mu_max, see held_status
         self.rows: dict[tuple[float, float], dict[frozenset[str], list]] = {}  # successors() per waypoint and belief
         self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
@@ -259,13 +260,15 @@ class _Search:
         first, then, for those that pass every other test, the motions shifted by the corners of
         the calibration box, each batch in one :func:`palmopt.walk.walks` call."""
         nominal = walks(self.region_map, label, [(a, b) for b in targets])
-        if self.mu_max <= 0:
-            self._judge_held_without_friction(nominal, targets)
+        self._judge_held(nominal, targets)
         results = [self._nominal_verdict(label, a, b, w) for b, w in zip(targets, nominal)]
         d = self.calibration
         corners = ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ()
         pending = [k for k, r in enumerate(results) if r[0] is not None]
         if not corners or not pending:
+            return results
+        pending = self._not_clear(label, a, targets, nominal, pending, d * math.sqrt(2.0))
+        if not pending:
             return results
         motions = [((a[0] + dl, a[1] + dr), (targets[k][0] + dl, targets[k][1] + dr)) for k in pending for dl, dr in corners]
         shifted = walks(self.region_map, label, motions)
@@ -278,6 +281,23 @@ class _Search:
                                                            f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
                     break
         return results
+
+    def _not_clear(self, label: str, a: tuple[float, float], targets: list[tuple[float, float]], nominal: list[Walk],
+                   pending: list[int], reach: float) -> list[int]:
+        """Those of ``pending`` (indices of ``targets``) whose shifted motions must be walked: all
+        but the motions that cross nothing and pass farther than ``reach`` (the corner shifts'
+        length) from every boundary chord of the region, whose shifted copies cannot meet the
+        boundary either and so stay in the state, as the nominal motion does."""
+        quiet = [k for k in pending if not nominal[k].crossings]
+        if not quiet:
+            return pending
+        lines, tree = self.region_map[label].segments
+        if not len(lines):
+            return pending
+        motions = shapely.linestrings([[a, targets[k]] for k in quiet])
+        near = tree.query(motions, predicate="dwithin", distance=reach * (1.0 + 1e-9) + 1e-9)
+        touched = {quiet[i] for i in near[0].tolist()}
+        return [k for k in pending if nominal[k].crossings or k in touched]
 
     def _nominal_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk
                          ) -> tuple[str | None, tuple, float, str]:
@@ -303,9 +323,10 @@ class _Search:
             return None, (), margin, f"{label}: calibration margin below {self.calibration:g} deg ({margin:.3g} deg)"
         for c, until in _until(w.crossings, b):
             if c.piece.kind == "transition":
+                held = self.held_status(c.from_label, until)
                 why = quick_reject(self.part, self.device, self.mu_max, c.from_label, c.at, until, self.calibration,
-                                   c.to_label, self.region_map)
-                if not why and self.mu_max <= 0 and self.held_without_friction(c.from_label, until):
+                                   c.to_label, self.region_map, held_at_until=held)
+                if not why and self.mu_max <= 0 and held != "infeasible":
                     # certification's first test, in closed form: the part must move by the end (else it is
                     # refused there, after a search that relied on it)
                     why = f"friction up to mu_max = 0 may hold {c.from_label} at {tuple(round(v, 3) for v in until)}"
@@ -313,27 +334,28 @@ class _Search:
                     return None, (), margin, f"{label}: {why}"
         return w.final_label, tuple(w.crossings), margin, ""
 
-    def _judge_held_without_friction(self, nominal: list[Walk], targets: list[tuple[float, float]]) -> None:
-        """:meth:`held_without_friction` for every transition of these walks not judged yet, one
-        vectorised closed-form call per state."""
+    def _judge_held(self, nominal: list[Walk], targets: list[tuple[float, float]]) -> None:
+        """The closed form's status of holding the old formation with mu_max where each transition
+        of these walks is relied on until (:meth:`held_status`), for those not judged yet: one
+        vectorised call per state."""
         need: dict[str, dict[tuple[float, float], None]] = {}
         for b, w in zip(targets, nominal):
             if w.outcome == "resting":
                 for c, until in _until(w.crossings, b):
-                    if c.piece.kind == "transition" and (c.from_label, until) not in self.held_at_zero:
+                    if c.piece.kind == "transition" and (c.from_label, until) not in self.held_statuses:
                         need.setdefault(c.from_label, {})[until] = None
         for label, points in need.items():
             qs = list(points)
-            for q, status in zip(qs, held_closed_form(self.part, self.device, label, qs, 0.0)):
-                self.held_at_zero[(label, q)] = status != "infeasible"
+            for q, status in zip(qs, held_closed_form(self.part, self.device, label, qs, self.mu_max)):
+                self.held_statuses[(label, q)] = status
 
-    def held_without_friction(self, label: str, q: tuple[float, float]) -> bool:
-        """Whether the closed form does not rule out that the formation of ``label`` is a
-        frictionless equilibrium at ``q`` (memoised: ``q`` is mostly a grid waypoint)."""
+    def held_status(self, label: str, q: tuple[float, float]) -> str:
+        """The closed form's status ('feasible', 'infeasible', 'uncertain') of friction mu_max
+        holding the formation of ``label`` at ``q`` (memoised: ``q`` is mostly a grid waypoint)."""
         key = (label, q)
-        if key not in self.held_at_zero:
-            self.held_at_zero[key] = _held_closed_form(self.part, self.device, label, np.asarray(q, dtype=float), 0.0) != "infeasible"
-        return self.held_at_zero[key]
+        if key not in self.held_statuses:
+            self.held_statuses[key] = _held_closed_form(self.part, self.device, label, np.asarray(q, dtype=float), self.mu_max)
+        return self.held_statuses[key]
 
     def known_held_move(self, held: tuple[HeldConfiguration, ...], a: tuple[float, float], b: tuple[float, float]):
         """:meth:`held_move` if it has been computed for this first move, else ``_UNCHECKED``."""
