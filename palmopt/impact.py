@@ -49,10 +49,12 @@ import formulations as fm
 from .continuation import descend
 from .device import PALMS, Configuration, Device
 from .errors import MechanicsError
+from .flush import FlushRule
+from .friction_held import _midpoint_tree
 from .geometry import perp, rotation
 from .part import Part
-from .potential import GRAVITY, Piece, PotentialCurve, wrap
-from .states import find_state, maxima
+from .potential import GRAVITY, Piece, PotentialCurve, wrap, wrap_signed
+from .states import SLOPE_TOLERANCE, find_state, is_kink_minimum, maxima
 
 ImpactKind = Literal["switch", "landing", "climb"]
 #: A post-impact velocity farther than this (relative, M-norm) from the next piece's tangent lifts a
@@ -241,6 +243,121 @@ def _descent(part: Part, device: Device, config: Configuration, label: str) -> I
                          float(kinetic), float(need), past.label if past is not None else None, tuple(events))
 
 
+#: Bisection levels of :func:`release_point` judged by one vectorised existence call
+#: (2**RELEASE_LEVELS_PER_CALL - 1 midpoints).
+RELEASE_LEVELS_PER_CALL = 6
+#: The vectorised rule leaves a point to find_state where a term of the rule is within this
+#: fraction of (part diameter + palm length) / sin(opening) of its threshold: on thousands of
+#: points along the example parts' crossings the two computations differ by at most ~2e-15 of it.
+_CLOSE_CALL = 1e-12
+#: ... or where another flush breakpoint lies within this (radians) of the state's: the curve may
+#: merge them into a double flush or take the support on the other palm from either side.
+_NEAR_BREAKPOINT_RAD = 1e-7
+
+
+class _ExistenceJudge:
+    """find_state's answer (``state is not None and state.on_palms``) for flush state ``label`` at
+    points ``x + s (b - x)`` of a straight palm motion, judged for many ``s`` at once.
+
+    The vectorised rule (:class:`palmopt.flush.FlushRule`'s terms against find_state's thresholds:
+    :func:`palmopt.states.is_kink_minimum` and the contacts within ``[-slack, palm length +
+    slack]``) decides every point whose terms are clear of the thresholds (``_CLOSE_CALL``);
+    close calls, points near another flush breakpoint and points the device would refuse are
+    judged by find_state itself, one at a time and only when the bisection visits them. So the
+    answers are find_state's, bit for bit.
+
+    A label that names no hull edge flush on a palm is left to find_state everywhere (it finds
+    no state), as are the points of a part with hull edges within ``_NEAR_BREAKPOINT_RAD`` of
+    parallel.
+
+    >>> from palmopt.parts import default_part
+    >>> judge = _ExistenceJudge(default_part(), Device(), "L:2-3", np.array([17.297, 24.69]),
+    ...                         np.array([14.591, 17.16]))
+    >>> verdict = judge.batch([0.0, 0.25, 0.5, 1.0])
+    >>> [verdict(n) for n in range(4)], [verdict(n) for n in range(4)] == [judge.holds(s) for s in (0.0, 0.25, 0.5, 1.0)]
+    ([True, True, False, False], True)
+    """
+
+    def __init__(self, part: Part, device: Device, label: str, x: np.ndarray, b: np.ndarray) -> None:
+        self.part, self.device, self.label, self.x, self.b = part, device, label, x, b
+        self.identities = frozenset({label})
+        self.tol = SLOPE_TOLERANCE * part.diameter
+        self.slack = 1e-9 * part.diameter
+        self.scale = _CLOSE_CALL * (part.diameter + device.palm_length)
+        flush = _flush_label(label, part)
+        self.rule: FlushRule | None = None
+        if flush is None:
+            return
+        palm, edge = flush
+        self.sign = -1.0 if palm == "L" else 1.0
+        outward = {e: math.atan2(-(part.vertices[e[1]] - part.vertices[e[0]])[0], (part.vertices[e[1]] - part.vertices[e[0]])[1])
+                   for e in part.hull_edges()}
+        #: the other palm's breakpoint of hull edge e meets the state's where sign (phi_L + phi_R) = offset_e (mod 2 pi)
+        self.offsets = np.array([outward[edge] - o for o in outward.values()])
+        if not any(0.0 < abs(wrap_signed(o)) < _NEAR_BREAKPOINT_RAD for o in self.offsets):
+            self.rule = FlushRule(part, palm, edge)  # type: ignore[arg-type]
+
+    def holds(self, s: float) -> bool:
+        """find_state's answer at ``s`` (the scalar reference)."""
+        q = self.x + s * (self.b - self.x)
+        curve = PotentialCurve(self.part, self.device.configuration(float(q[0]), float(q[1])))
+        state = find_state(curve, self.device, self.identities)
+        return state is not None and state.on_palms
+
+    def batch(self, s: list[float]):
+        """A function ``verdict(n)``: find_state's answer at ``s[n]``, from one vectorised call
+        (find_state is called for a close call when its verdict is asked for)."""
+        values = np.asarray(s, dtype=float)
+        answers: dict[int, bool] = {}
+        if self.rule is None:
+            def scalar(n: int) -> bool:
+                if n not in answers:
+                    answers[n] = self.holds(float(values[n]))
+                return answers[n]
+            return scalar
+        q = self.x[None, :] + values[:, None] * (self.b - self.x)[None, :]
+        left, right = q[:, 0], q[:, 1]
+        m = self.rule(left, right)
+        length, tol, slack = self.device.palm_length, self.tol, self.slack
+        exists = (is_kink_minimum(m.slope_before, m.slope_after, self.part.diameter) & (m.flush_near >= -slack)
+                  & (m.flush_far <= length + slack) & (m.other >= -slack) & (m.other <= length + slack))
+        opening = 180.0 - left - right
+        rad = np.radians(left) + np.radians(right)
+        margin = self.scale / np.maximum(np.abs(np.sin(rad)), 1e-300)
+        near_threshold = np.minimum.reduce([
+            np.abs(np.abs(m.slope_before) - tol), np.abs(np.abs(m.slope_after) - tol), np.abs(m.flush_near + slack),
+            np.abs(m.flush_far - length - slack), np.abs(m.other + slack), np.abs(m.other - length - slack)])
+        gap = np.abs(np.remainder(self.sign * rad[:, None] - self.offsets[None, :] + math.pi, 2 * math.pi) - math.pi)
+        clear = (m.valid & (near_threshold >= margin) & (gap.min(axis=1) >= _NEAR_BREAKPOINT_RAD)
+                 & (opening > 1e-6) & (opening < 180.0 - 1e-6) & self._in_limits(left, right))
+
+        def verdict(n: int) -> bool:
+            if clear[n]:
+                return bool(exists[n])
+            if n not in answers:
+                answers[n] = self.holds(float(values[n]))
+            return answers[n]
+
+        return verdict
+
+    def _in_limits(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        ok = np.isfinite(left) & np.isfinite(right)
+        for value, palm in ((left, "L"), (right, "R")):
+            lo, hi = self.device.limits_deg(palm)  # type: ignore[arg-type]
+            ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
+        return ok
+
+
+def _flush_label(label: str, part: Part) -> tuple[str, tuple[int, int]] | None:
+    """``"L:2-3"`` -> ``("L", (2, 3))`` if it names a hull edge of ``part`` on a palm, else None."""
+    palm, _, rest = label.partition(":")
+    ends = rest.split("-")
+    if palm not in PALMS or len(ends) != 2 or not all(e.isdigit() for e in ends):
+        return None
+    edge = (int(ends[0]), int(ends[1]))
+    return (palm, edge) if edge in part.hull_edges() else None
+
+
 def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[float, float],
                   end_deg: tuple[float, float]) -> tuple[float, float] | None:
     """Where flush state ``label`` is released on the straight motion from its (region-map)
@@ -248,6 +365,12 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     minimum of U vanishes (the region map locates crossings to about 0.01 deg, so the state may
     still exist just past ``crossing_deg``; then the vanishing point is bisected). None if the
     state persists to ``end_deg``.
+
+    The bisection halves ``[lo, hi]`` until it is 1e-3 of a millionth of a degree wide, judging
+    each midpoint by :func:`palmopt.states.find_state`; every midpoint the next
+    ``RELEASE_LEVELS_PER_CALL`` halvings may visit is judged by one vectorised call of the same
+    rule (:class:`_ExistenceJudge`, find_state itself for the close calls), so it visits the same
+    points and returns the same release point as one find_state per midpoint.
 
     >>> from palmopt.parts import default_part
     >>> from palmopt.device import Device
@@ -260,22 +383,30 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     if length <= 0.0:
         return None
     step = 1e-6 / length
-
-    def holds(s: float) -> bool:
-        q = x + s * (b - x)
-        curve = PotentialCurve(part, device.configuration(float(q[0]), float(q[1])))
-        state = find_state(curve, device, frozenset({label}))
-        return state is not None and state.on_palms
-
-    if not holds(min(step, 1.0)):
-        q = x + min(step, 1.0) * (b - x)
-        return float(q[0]), float(q[1])
-    if holds(1.0):
-        return None
+    judge = _ExistenceJudge(part, device, label, x, b)
+    first = min(step, 1.0)
     lo, hi = step, 1.0
+    tree = _midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
+    verdict = judge.batch([first, 1.0] + tree)
+    if not verdict(0):
+        q = x + first * (b - x)
+        return float(q[0]), float(q[1])
+    if verdict(1):
+        return None
+    offset = 2  # where the tree starts in the batch
     while hi - lo > 1e-3 * step:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+        node = 0  # the tree in heap order: node n has children 2n + 1 (towards lo) and 2n + 2 (towards hi)
+        for _ in range(RELEASE_LEVELS_PER_CALL):
+            if not hi - lo > 1e-3 * step:
+                break
+            mid = tree[node]  # = 0.5 * (lo + hi), computed in that bracket
+            if verdict(offset + node):
+                lo, node = mid, 2 * node + 2
+            else:
+                hi, node = mid, 2 * node + 1
+        if hi - lo > 1e-3 * step:
+            tree = _midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
+            verdict, offset = judge.batch(tree), 0
     q = x + min(hi + step, 1.0) * (b - x)
     return float(q[0]), float(q[1])
 
