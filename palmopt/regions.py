@@ -315,25 +315,28 @@ _OFFSETS = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0])
 
 
 def _straddle(exists: _Rules, which: np.ndarray, mids: np.ndarray, normals: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For each midpoint, an inside and an outside point on its normal line, nearest the midpoint.
+    """For each midpoint, an inside and an outside point on its normal line, nearest the midpoint,
+    with the inside point behind the outside one along the (outward) normal.
 
     The normal line is sampled at a few offsets so that a thin feature, which the line enters and
-    leaves again, still yields a sign change. Returns (inside, outside, found).
+    leaves again, still yields a sign change. Only a change from inside to outside along the
+    normal counts: a change the other way is the far side of a thin wedge, strip or notch, and a
+    ring vertex put there folds the ring over the region (make_valid then splits the fold into
+    zero-width holes and slivers whose pieces face the wrong way: on the house the holes near
+    (90, 0), on the 30-gon thousands of parts; tests/test_regions_slivers.py). A chord whose line
+    has no such change is left as it is. Returns (inside, outside, found).
     """
     n = len(mids)
     samples = mids[:, None, :] + (reach[:, None] * _OFFSETS[None, :])[:, :, None] * normals[:, None, :]
     e = exists(samples.reshape(-1, 2), np.repeat(which, len(_OFFSETS))).reshape(n, len(_OFFSETS))
-    change = e[:, :-1] != e[:, 1:]
+    change = e[:, :-1] & ~e[:, 1:]
     centre = np.abs(0.5 * (_OFFSETS[:-1] + _OFFSETS[1:]))
     score = np.where(change, centre[None, :], np.inf)
     best = np.argmin(score, axis=1)
     found = np.isfinite(score[np.arange(n), best])
     a = samples[np.arange(n), best]
     b = samples[np.arange(n), best + 1]
-    ea = e[np.arange(n), best]
-    inside = np.where(ea[:, None], a, b)
-    outside = np.where(ea[:, None], b, a)
-    return inside, outside, found
+    return a, b, found
 
 
 class _Grid:

@@ -57,15 +57,15 @@ def test_house_table_has_no_zero_length_piece_and_the_lengths_add_up(house_map, 
                 assert a != b, row.group(0)  # ends that read the same are printed as a loop instead
         total = sum(float(row["length"]) for row in printed)
         assert total == pytest.approx(region.geometry.boundary.length, abs=0.01), label
-    # every ring that is one piece is a loop (the house has none: each of its sliver holes near (90, 0) is
-    # half transition, half uncertain); the house's L:1-2 has two parts and four holes
+    # every ring that is one piece is a loop (the house has none); the house's L:1-2 has two parts and no
+    # holes (its wedge at (90, 0) used to fold into four sliver holes: tests/test_regions_slivers.py)
     loops = sum(p.line.is_ring for r in house_map.values() for p in r.pieces)
     assert out.count("loop around") == loops
     l12 = out.split("L:1-2: ", 1)[1].split("\nL:2-3: ", 1)[0]
-    assert l12.startswith("area 5840.2 deg^2, 2 parts, 24 boundary piece(s)")
-    assert "  part 1: area 4865.9 deg^2, 4 hole(s)\n    outer boundary\n" in l12
-    assert [f"hole {k}" in l12 for k in range(1, 5)] == [True] * 4 and "  part 2: area 974.3 deg^2" in l12
-    assert "0.0026 deg  from (89.9973, 0.0015) to (89.9951, 0.0028)" in l12  # a short piece, readable
+    assert l12.startswith("area 5840.2 deg^2, 2 parts, 12 boundary piece(s)")
+    assert "  part 1: area 4865.9 deg^2\n    outer boundary\n" in l12
+    assert "hole" not in l12 and "  part 2: area 974.3 deg^2" in l12
+    assert "0.00037 deg  from (89.00000, 1.73337) to (88.99974, 1.73311)" in l12  # a short piece, readable
 
 
 def test_pieces_shorter_than_1e_6_deg_are_counted_not_printed():
