@@ -85,7 +85,8 @@ def _pieces(region_map):
 
 def test_house_map_is_the_map_of_the_scalar_crossing_rule(monkeypatch):
     """Every outcome from _crossing_outcome (the batch answering nothing) gives the same map, bit
-    for bit, as the batched path; the L:1-2 boundary's 2e-4-degree stretch into R:2-3 is in both."""
+    for bit, as the batched path, short pieces included (L:1-2's 4e-4-degree uncertain stretch
+    near (89, 1.7), where its wedge towards (90, 0) is thinner than the probe)."""
     part = default_part()
     fast = R.regions(part, DEVICE)
     monkeypatch.setattr(R, "_batched_outcomes", lambda part, device, entries, probes, normals, directions: [None] * len(probes))
@@ -93,10 +94,10 @@ def test_house_map_is_the_map_of_the_scalar_crossing_rule(monkeypatch):
     assert _pieces(fast) == _pieces(scalar)
     assert all(fast[k].geometry.equals_exact(scalar[k].geometry, 0.0) for k in fast)
     short = [p for p in fast["L:1-2"].pieces if p.line.length < 1e-3]
-    assert [(p.kind, p.next_label) for p in short] == [("transition", "R:2-3"), ("transition", "R:3-4")]
-    assert short[0].line.length == pytest.approx(2.1e-4, rel=0.05)
+    assert [(p.kind, p.next_label) for p in short] == [("uncertain", None)]
+    assert short[0].line.length == pytest.approx(3.7e-4, rel=0.05)
     x, y = short[0].line.coords[0]
-    assert x > 89.99 and y < 0.01  # at the corner phi_L = 90, phi_R = 0
+    assert x == pytest.approx(89.0, abs=0.01) and y == pytest.approx(1.733, abs=0.01)
 
 
 def test_kite_sampled_labelling_finds_every_piece_of_the_chordwise_labelling(monkeypatch):
