@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Literal
+from typing import Callable, Literal
 
 import numpy as np
 
@@ -290,8 +290,10 @@ class _ExistenceJudge:
             return
         palm, edge = flush
         self.sign = -1.0 if palm == "L" else 1.0
-        outward = {e: math.atan2(-(part.vertices[e[1]] - part.vertices[e[0]])[0], (part.vertices[e[1]] - part.vertices[e[0]])[1])
-                   for e in part.hull_edges()}
+        outward = {}  # each hull edge's outward normal angle, as PotentialCurve computes it
+        for i, j in part.hull_edges():
+            d = part.vertices[j] - part.vertices[i]
+            outward[(i, j)] = math.atan2(-d[0], d[1])
         #: the other palm's breakpoint of hull edge e meets the state's where sign (phi_L + phi_R) = offset_e (mod 2 pi)
         self.offsets = np.array([outward[edge] - o for o in outward.values()])
         if not any(0.0 < abs(wrap_signed(o)) < _NEAR_BREAKPOINT_RAD for o in self.offsets):
@@ -304,7 +306,7 @@ class _ExistenceJudge:
         state = find_state(curve, self.device, self.identities)
         return state is not None and state.on_palms
 
-    def batch(self, s: list[float]):
+    def batch(self, s: list[float]) -> Callable[[int], bool]:
         """A function ``verdict(n)``: find_state's answer at ``s[n]``, from one vectorised call
         (find_state is called for a close call when its verdict is asked for)."""
         values = np.asarray(s, dtype=float)
