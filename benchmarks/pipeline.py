@@ -45,6 +45,33 @@ def polygon_30() -> Part:
     return Part.from_vertices(pts, center_of_mass=[0.002, -0.001], name="30-gon")
 
 
+def revision() -> str:
+    """The commit of the palmopt this run imported (a worktree's when PYTHONPATH points at one), with
+    '+changes' when its palmopt/ or formulations/ differ from that commit."""
+    import subprocess
+
+    import palmopt
+
+    where = Path(palmopt.__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(where), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--", "palmopt", "formulations"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        return head + ("+changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def append_section(path: Path, heading: str, lines: list[str]) -> None:
+    """Append one run's section to a results file that collects runs, writing ``heading`` (the
+    file's title and what it holds) first when the file is new."""
+    head = "" if path.exists() else heading
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(head + "\n".join(lines) + "\n\n")
+
+
 def machine() -> dict[str, str]:
     model = "unknown"
     try:

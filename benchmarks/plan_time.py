@@ -13,7 +13,6 @@ import argparse
 import hashlib
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,20 +22,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import palmopt  # noqa: E402
+from pipeline import append_section, revision  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "plan_time.md"
-
-
-def revision() -> str:
-    """The commit this run used, with '+changes' when the working tree differs from it."""
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "palmopt", "formulations"],
-                               capture_output=True, text=True, check=True).stdout.strip()
-        return head + ("+changes" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -62,10 +50,8 @@ def main(argv: Sequence[str] | None = None) -> None:
              f"(load average at the end {load}), Python {platform.python_version()}.", "",
              "| part | CPU s | wall s | outcome | plan sha256 |", "|---|---|---|---|---|"]
     lines += [f"| {n} | {c:.1f} | {w:.1f} | {o} | {s} |" for n, c, w, o, s in rows]
-    head = "" if RESULTS.exists() else ("# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
-                                        "(CPU time is this process's; the machine is shared).\n\n")
-    with open(RESULTS, "a", encoding="utf-8") as f:
-        f.write(head + "\n".join(lines) + "\n\n")
+    append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
+                            "(CPU time is this process's; the machine is shared).\n\n", lines)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -29,23 +28,10 @@ import palmopt  # noqa: E402
 from palmopt import Device, load_part  # noqa: E402
 from palmopt.flush import FlushRule  # noqa: E402
 from palmopt.regions import regions  # noqa: E402
-from pipeline import machine, polygon_30  # noqa: E402
+from pipeline import append_section, machine, polygon_30, revision  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "regions_quality.md"
 PARTS = ["house", "kite", "l-bracket", "pseudotriangle", "hexagon", "long-rectangle", "20-gon", "30-gon"]
-
-
-def revision() -> str:
-    """The git revision of the palmopt imported (a worktree's when PYTHONPATH points at one)."""
-    where = Path(palmopt.__file__).resolve().parents[1]
-    try:
-        rev = subprocess.run(["git", "-C", str(where), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--", "palmopt"], capture_output=True,
-                               text=True).stdout.strip()
-        return rev + ("+changes" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def quality(part, device: Device, samples: int, seed: int = 1) -> dict:
@@ -99,10 +85,8 @@ def main(argv: list[str] | None = None) -> None:
     for r in rows:
         lines.append(f"| {r['part']} | {r['cpu']:.1f} | {r['parts']} | {r['holes']} | {r['pieces']} | {r['uncertain']} | "
                      f"{100 * r['uncertain_length'] / max(r['length'], 1e-300):.3f} % | {r['samples']} | {r['wrong']} |")
-    head = "" if RESULTS.exists() else ("# Region map quality per part\n\nAppended by `benchmarks/regions_quality.py`, one "
-                                        "table per run (module docstring: what is counted).\n\n")
-    with open(RESULTS, "a", encoding="utf-8") as f:
-        f.write(head + "\n".join(lines) + "\n\n")
+    append_section(RESULTS, "# Region map quality per part\n\nAppended by `benchmarks/regions_quality.py`, one table per "
+                            "run (module docstring: what is counted).\n\n", lines)
 
 
 if __name__ == "__main__":

@@ -86,12 +86,7 @@ class FlushRule:
         heights_r = rx * nr0[:, None] + ry * nr1[:, None]
         b_l, b_r = -heights_l.min(axis=1), -heights_r.min(axis=1)
         # t solves [n_L; n_R] t = [b_L, b_R]
-        det = nl0 * nr1 - nl1 * nr0
-        valid = np.abs(det) > 1e-12
-        det = np.where(valid, det, 1.0)
-        cross_palms = np.where(valid, n0 * no1 - n1 * no0, 1.0)
-        tx = (b_l * nr1 - b_r * nl1) / det
-        ty = (nl0 * b_r - nr0 * b_l) / det
+        tx, ty, valid, cross_palms = wedged_translation((nl0, nl1, nr0, nr1), (n0, n1, no0, no1), b_l, b_r)
         rows = np.arange(len(tx))
         w_col = np.argmin(heights_r if self.palm == "L" else heights_l, axis=1)
         pix, piy = tx + rx[:, self.col_i], ty + ry[:, self.col_i]
@@ -156,3 +151,30 @@ def kink_terms(pix: FloatArray, piy: FloatArray, pjx: FloatArray, pjy: FloatArra
     dist_j = pjx * u0 + pjy * u1
     dist_w = pwx * uo0 + pwy * uo1
     return before, after, np.minimum(dist_i, dist_j), np.maximum(dist_i, dist_j), dist_w
+
+
+def wedged_translation(palms: tuple, own_other: tuple, b_l: FloatArray, b_r: FloatArray
+                       ) -> tuple[FloatArray, FloatArray, np.ndarray, FloatArray]:
+    """The wedged part's translation t solving [n_L; n_R] t = [b_L, b_R] (Cramer's rule), elementwise:
+    (t_x, t_y, valid, cross_palms) with ``valid`` false where the palms are parallel (their
+    determinant within 1e-12; there t is computed with a unit determinant and must not be used) and
+    ``cross_palms`` the cross product of the own palm's normal with the other's (1 where not valid).
+
+    ``palms`` is (nl0, nl1, nr0, nr1), the two inward normals; ``own_other`` (n0, n1, no0, no1) the
+    flush palm's normal and the other palm's.
+
+    >>> one = lambda v: np.array([v])
+    >>> normals = (one(0.0), one(1.0), one(-1.0), one(0.0))
+    >>> tx, ty, ok, cross = wedged_translation(normals, normals, one(2.0), one(3.0))
+    >>> float(tx[0]), float(ty[0]), bool(ok[0]), float(cross[0])
+    (-3.0, 2.0, True, 1.0)
+    """
+    nl0, nl1, nr0, nr1 = palms
+    n0, n1, no0, no1 = own_other
+    det = nl0 * nr1 - nl1 * nr0
+    valid = np.abs(det) > 1e-12
+    det = np.where(valid, det, 1.0)
+    cross_palms = np.where(valid, n0 * no1 - n1 * no0, 1.0)
+    tx = (b_l * nr1 - b_r * nl1) / det
+    ty = (nl0 * b_r - nr0 * b_l) / det
+    return tx, ty, valid, cross_palms

@@ -45,7 +45,7 @@ from shapely.geometry.polygon import orient
 
 from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device, Palm
-from .flush import FlushRule, kink_terms
+from .flush import FlushRule, kink_terms, wedged_translation
 from .part import Part
 from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, Breakpoint, PotentialCurve, wrap
 from .states import SLOPE_TOLERANCE, State, is_kink_minimum, kink_state
@@ -278,12 +278,7 @@ class _Rules:
                 pi_x, pi_y = rx_all[rows, col_i], ry_all[rows, col_i]
                 pj_x, pj_y = rx_all[rows, col_j], ry_all[rows, col_j]
                 pw_x, pw_y = rx_all[rows, w_full], ry_all[rows, w_full]
-        det = nl0 * nr1 - nl1 * nr0
-        valid = np.abs(det) > 1e-12
-        det = np.where(valid, det, 1.0)
-        cross_palms = np.where(valid, n0 * no1 - n1 * no0, 1.0)
-        tx = (b_l * nr1 - b_r * nl1) / det
-        ty = (nl0 * b_r - nr0 * b_l) / det
+        tx, ty, valid, cross_palms = wedged_translation((nl0, nl1, nr0, nr1), (n0, n1, no0, no1), b_l, b_r)
         pix, piy = tx + pi_x, ty + pi_y
         pjx, pjy = tx + pj_x, ty + pj_y
         pwx, pwy = tx + pw_x, ty + pw_y
