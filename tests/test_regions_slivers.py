@@ -94,3 +94,13 @@ def test_house_notch_tip_of_r01_is_outside_the_region(house):
     # known limit: between phi_R 53.9 and 55 the notch is narrower than the grid, and one chord crosses
     # it unrefined (its normal line meets no boundary from inside to outside): about 0.2 deg^2 of it
     # is inside the map
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: R:0-1's notch between phi_R 53.9 and 55 is narrower than the "
+                                       "1-degree grid and one chord crosses it unrefined (since 7940053)")
+def test_house_notch_of_r01_narrower_than_the_grid_is_outside_the_region(house):
+    region = R.region(house, Device(), "R", (0, 1))
+    rule = FlushRule(house, "R", (0, 1))
+    for phi in ((81.0, 54.5), (80.5, 55.0)):
+        assert not bool(rule.exists(Device(), *phi)), phi  # the physics: no state R:0-1 there
+        assert not region.contains(*phi), phi  # the map: it says there is
