@@ -240,15 +240,11 @@ def _regions_table(region_map: "dict[str, Region]") -> str:
 
 
 def _cmd_regions(args: argparse.Namespace) -> int:
-    from .progress import progress
-    from .regions import regions
+    from .progress import regions_with_bar
 
     part = _part(args.part)
     device = _device(args)
-    # one region per palm and hull edge; the bar is drawn on a terminal only (palmopt.progress)
-    with progress(total=2 * len(part.hull_edges()), desc="regions", unit="state") as bar:
-        region_map = regions(part, device, progress=lambda r: (bar.note(r.label), bar.update()))
-    print(_regions_table(region_map))
+    print(_regions_table(regions_with_bar(part, device)))  # the bar is drawn on a terminal only (palmopt.progress)
     return 0
 
 

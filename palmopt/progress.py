@@ -202,3 +202,19 @@ def progress(iterable: Iterable[T] | None = None, *, total: int | None = None, d
     ([0, 1, 2], 3, True, True)
     """
     return Progress(iterable, total=total, desc=desc, unit=unit, enabled=enabled, stream=stream)
+
+
+def regions_with_bar(part: Any, device: Any) -> dict:
+    """:func:`palmopt.regions.regions` with a bar counting its states (one per palm and hull edge),
+    drawn on a terminal only; the commands that compute a region map (``palmopt regions``,
+    ``palmopt show``) use it.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> sorted(regions_with_bar(default_part(), Device()))[:2]
+    ['L:0-1', 'L:1-2']
+    """
+    from .regions import regions
+
+    with progress(total=2 * len(part.hull_edges()), desc="regions", unit="state") as bar:
+        return regions(part, device, progress=lambda r: (bar.note(r.label), bar.update()))

@@ -387,7 +387,7 @@ def test_show_draws_a_plan_at_its_start_configuration_and_a_part_file_s_regions(
     part_file = tmp_path / "house.json"
     part_file.write_text(json.dumps(part_to_dict(house)))
     assert isinstance(load_source(part_file), Part)
-    monkeypatch.setattr(sys.modules["palmopt.regions"], "regions", lambda part, device: region_map)  # once per module
+    monkeypatch.setattr(sys.modules["palmopt.regions"], "regions", lambda part, device, **kw: region_map)  # once per module
     assert _run([str(part_file), "--out", str(tmp_path / "r.png"), "--states", "L:0-1", "--phi-left", "20", "--dpi", "40"]) == 0
     assert _png_size(tmp_path / "r.png") == (256, 256)
     with pytest.raises(PlanningError, match=r"no region for state\(s\) 'L:9-9'"):

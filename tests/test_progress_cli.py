@@ -125,6 +125,18 @@ def test_regions_bar_is_silent_in_tests_and_drawn_when_forced(tri_map, tmp_path,
     assert "regions: 100%" in forced.stderr and "6/6" in forced.stderr and "state/s" in forced.stderr
 
 
+def test_show_draws_the_regions_bar_when_forced(tmp_path):
+    part = tmp_path / "tri.json"
+    part.write_text(json.dumps(TRI_FILE))
+    out = tmp_path / "tri.png"
+    quiet = _palmopt(tmp_path, "show", str(part), "--out", str(out), "--dpi", "30", env=_env())
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr  # piped: no bar
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    forced = _palmopt(tmp_path, "show", str(part), "--out", str(out), "--dpi", "30", env=_env(PALMOPT_PROGRESS="1"))
+    assert forced.returncode == 0, forced.stderr
+    assert "regions: 100%" in forced.stderr and "6/6" in forced.stderr
+
+
 def test_verify_bar_counts_pool_trials_when_forced(tmp_path, capsys):
     path = write_plan(tmp_path, TIP_DEG + 8.0)
     assert main(["verify", str(path), "--trials", "4", "--no-drops", "--seed", "3"]) == 0

@@ -148,9 +148,9 @@ def show(source: Part | Plan, out: str | os.PathLike[str], what: str = "regions"
     if what == "regions" and phi_deg is not None:
         mark = _configuration(phi_deg, plan)
         device.configuration(*mark)  # checked like every configuration, before the region map is computed
-    from ..regions import regions
+    from ..progress import regions_with_bar
 
-    region_map = regions(part, device)
+    region_map = regions_with_bar(part, device)  # a bar on a terminal: a many-sided part takes seconds
     if what == "graph":
         from .graph import draw_graph
 
