@@ -25,6 +25,7 @@ import numpy as np
 
 import formulations as fm
 
+from .bisection import midpoint_tree
 from .device import Configuration, Device
 from .geometry import FloatArray
 from .part import Part
@@ -156,7 +157,7 @@ def _edge(part, config, supports, mu, inside: float, outside: float) -> float:
     steps = 0
     while steps < BISECTION_STEPS:
         levels = min(BISECTION_LEVELS_PER_CALL, BISECTION_STEPS - steps)
-        tree = _midpoint_tree(a, b, levels)
+        tree = midpoint_tree(a, b, levels)
         held = _held(part, config, np.array(tree), supports, mu)
         node = 0  # the tree in heap order: node n has children 2n + 1 (towards a) and 2n + 2 (towards b)
         for _ in range(levels):
@@ -168,25 +169,6 @@ def _edge(part, config, supports, mu, inside: float, outside: float) -> float:
                 node = 2 * node + 1
         steps += levels
     return a
-
-
-def _midpoint_tree(a: float, b: float, levels: int) -> list[float]:
-    """The midpoints bisection of [a, b] may visit in ``levels`` halvings, in heap order, each
-    computed as bisection computes it (0.5 * (lo + hi) of its own bracket).
-
-    >>> _midpoint_tree(0.0, 1.0, 2)
-    [0.5, 0.25, 0.75]
-    """
-    brackets = [(a, b)]
-    tree: list[float] = []
-    for _ in range(levels):
-        nxt = []
-        for lo, hi in brackets:
-            m = 0.5 * (lo + hi)
-            tree.append(m)
-            nxt += [(lo, m), (m, hi)]  # held at m: the bracket moves to [m, hi]; else to [lo, m]
-        brackets = nxt
-    return tree
 
 
 def _record(part, config, curve, label, kind, lo, hi, device) -> HeldConfiguration | None:

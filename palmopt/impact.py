@@ -50,7 +50,7 @@ from .continuation import descend
 from .device import PALMS, Configuration, Device
 from .errors import MechanicsError
 from .flush import FlushRule
-from .friction_held import _midpoint_tree
+from .bisection import midpoint_tree
 from .geometry import perp, rotation
 from .part import Part
 from .potential import GRAVITY, Piece, PotentialCurve, wrap, wrap_signed
@@ -388,7 +388,7 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     judge = _ExistenceJudge(part, device, label, x, b)
     first = min(step, 1.0)
     lo, hi = step, 1.0
-    tree = _midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
+    tree = midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
     verdict = judge.batch([first, 1.0] + tree)
     if not verdict(0):
         q = x + first * (b - x)
@@ -407,7 +407,7 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
             else:
                 hi, node = mid, 2 * node + 1
         if hi - lo > 1e-3 * step:
-            tree = _midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
+            tree = midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
             verdict, offset = judge.batch(tree), 0
     q = x + min(hi + step, 1.0) * (b - x)
     return float(q[0]), float(q[1])

@@ -38,7 +38,7 @@ import shapely
 
 import formulations as fm
 
-from .certify import TransitionCertificate, _held_closed_form, certify_transition, held_closed_form, quick_reject
+from .certify import TransitionCertificate, certify_transition, held_closed_form, quick_reject
 from .continuation import follow
 from .friction_held import HeldConfiguration, friction_held, held_beside
 from .held_start import held_outcomes, release_modes_modelled
@@ -354,7 +354,7 @@ class _Search:
         holding the formation of ``label`` at ``q`` (memoised: ``q`` is mostly a grid waypoint)."""
         key = (label, q)
         if key not in self.held_statuses:
-            self.held_statuses[key] = _held_closed_form(self.part, self.device, label, np.asarray(q, dtype=float), self.mu_max)
+            self.held_statuses[key] = held_closed_form(self.part, self.device, label, [q], self.mu_max)[0]
         return self.held_statuses[key]
 
     def known_held_move(self, held: tuple[HeldConfiguration, ...], a: tuple[float, float], b: tuple[float, float]):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from palmopt.certify import _held_closed_form
+from palmopt.certify import _held_closed_form  # one configuration per call: the reference
 from palmopt.device import Device
 from palmopt.parts import default_part
 from palmopt.planner import _Search, candidate_waypoints
