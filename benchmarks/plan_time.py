@@ -35,6 +35,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows = []
     for name in args.parts:
         part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
+        searches = _count_searches()
         cpu, wall = time.process_time(), time.perf_counter()
         try:
             p = palmopt.plan(part, mu_max=args.mu)
@@ -42,16 +43,33 @@ def main(argv: Sequence[str] | None = None) -> None:
             sha = hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
         except palmopt.NoPlanError as exc:
             outcome, sha = "no plan: " + str(exc).split(":")[0], "-"
-        rows.append((name, time.process_time() - cpu, time.perf_counter() - wall, outcome, sha))
+        rows.append((name, time.process_time() - cpu, time.perf_counter() - wall, searches(), outcome, sha))
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}", "",
              f"`python benchmarks/plan_time.py {' '.join(sys.argv[1:])}` on {platform.machine()}, {os.cpu_count()} cores "
              f"(load average at the end {load}), Python {platform.python_version()}.", "",
-             "| part | CPU s | wall s | outcome | plan sha256 |", "|---|---|---|---|---|"]
-    lines += [f"| {n} | {c:.1f} | {w:.1f} | {o} | {s} |" for n, c, w, o, s in rows]
+             "| part | CPU s | wall s | searches | outcome | plan sha256 |", "|---|---|---|---|---|---|"]
+    lines += [f"| {n} | {c:.1f} | {w:.1f} | {k} | {o} | {s} |" for n, c, w, k, o, s in rows]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
+
+
+def _count_searches():
+    """Count the planner's breadth-first searches from now on (one per lazy-certification round);
+    returns a function giving the count so far."""
+    from palmopt import planner
+
+    count = [0]
+    search = getattr(planner, "_plain_breadth_first", planner._breadth_first)
+    planner._plain_breadth_first = search
+
+    def counted(*args, **kwargs):
+        count[0] += 1
+        return search(*args, **kwargs)
+
+    planner._breadth_first = counted
+    return lambda: count[0]
 
 
 if __name__ == "__main__":
