@@ -4,14 +4,24 @@ The CSC pattern of A (and the empty upper-triangular P) is built once per ``Cone
 together with the permutation from the program's fixed COO entry order to CSC data order; later
 solves only refill ``A.data``. With ``reuse=True`` (the default) one ``DefaultSolver`` per key is
 kept and refilled through ``solver.update(A=..., b=...)`` (presolve off, so the pattern is fixed),
-which saves the ~45 us constructor; Clarabel's own ``solve_time`` is then not meaningful (it keeps
+which saves the ~50 us constructor; Clarabel's own ``solve_time`` is then not meaningful (it keeps
 reporting the first setup), so ``solver_time`` is None. ``reuse=False`` builds a new solver per
 solve and reports Clarabel's time. :func:`template` and :func:`solve_values` are the hot path for
 programs rebuilt on every call (the margin LP/SOCP): only the data-dependent entries of A are
 passed, as a partial ``update(A=(slots, values))``, and only the head of h changes. The caches are
-per process and not thread-safe. Only ``Solved`` is an answer; ``PrimalInfeasible`` and
-``DualInfeasible`` are clean infeasibility reports; every other status (Almost*, MaxIterations,
-MaxTime, NumericalError, InsufficientProgress, ...) is ``unclear`` and becomes ``uncertain``.
+per process and not thread-safe.
+
+Every answer depends on the program alone, not on what the process solved before: Clarabel's
+``update`` rescales new data with the Ruiz equilibration it computed for the *first* data a solver
+was built with, so a reused equilibrated solver answers each instance according to history. The
+first try is therefore unequilibrated (``settings()``), which a refilled solver answers bit for bit
+like a new one; only when that try is not a clean answer does a new solver with Clarabel's own
+equilibration (``settings(equilibrate=True)``) solve the same data, and its answer is the result
+(benchmarks/clarabel_reuse.py: the two agree on real instances, and the unequilibrated margins are
+the closer to a tight-tolerance solve). ``reuse=True`` and ``reuse=False`` give the same answers.
+Only ``Solved`` is an answer; ``PrimalInfeasible`` and ``DualInfeasible`` are clean infeasibility
+reports; every other status (Almost*, MaxIterations, MaxTime, NumericalError,
+InsufficientProgress, ...) is ``unclear`` and becomes ``uncertain``.
 
 >>> import numpy as np
 >>> from formulations.cone_program import ConeProgram
@@ -53,15 +63,23 @@ class _Pattern:
 _PATTERNS: dict[Hashable, _Pattern] = {}
 
 
-def settings() -> clarabel.DefaultSettings:
-    """Clarabel settings used by formulations: quiet, default tolerances (1e-8)."""
+def settings(equilibrate: bool = False) -> clarabel.DefaultSettings:
+    """Clarabel settings used by formulations: quiet, default tolerances (1e-8), presolve off.
+
+    Parameters
+    ----------
+    equilibrate : bool
+        Clarabel's Ruiz equilibration; off for the first try, whose solvers are reused (see module).
+    """
     s = clarabel.DefaultSettings()
     s.verbose = False
     s.presolve_enable = False        # keeps the pattern fixed, so data updates are allowed
+    s.equilibrate_enable = equilibrate
     return s
 
 
 _SETTINGS = settings()
+_EQUILIBRATED = settings(equilibrate=True)
 
 
 def _cone_objects(cones: tuple[tuple[str, int], ...]) -> list:
@@ -108,10 +126,25 @@ def template(program: ConeProgram, variable: int) -> _Pattern:
     return pattern
 
 
+def clear() -> None:
+    """Forget every cached pattern and solver: the next solve of each structure builds a new one."""
+    _PATTERNS.clear()
+
+
 def cached(key: Hashable) -> _Pattern | None:
     """The pattern cached under ``key`` if :func:`template` set it up, else None."""
     pattern = _PATTERNS.get(key)
     return pattern if pattern is not None and pattern.slots is not None else None
+
+
+def _second_try(solution, pattern: _Pattern, q: np.ndarray, h: np.ndarray):
+    """``solution`` if it is clean, else a new equilibrated solver's answer on the filled pattern
+    (with the iterations and time of both tries)."""
+    if str(solution.status) in _CLEAN:
+        return solution, int(solution.iterations), float(solution.solve_time)
+    second = clarabel.DefaultSolver(pattern.P, q, pattern.A, h, pattern.cones, _EQUILIBRATED).solve()
+    return (second, int(solution.iterations) + int(second.iterations),
+            float(solution.solve_time) + float(second.solve_time))
 
 
 def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
@@ -128,18 +161,18 @@ def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
         solver = clarabel.DefaultSolver(pattern.P, q, pattern.A, h, pattern.cones, _SETTINGS)
         if reuse:
             pattern.solver, pattern.q = solver, q if q is pattern.template_q else q.copy()
-    return solver.solve()
+    return _second_try(solver.solve(), pattern, q, h)
 
 
 def _as_is(values: list) -> list:
     return values
 
 
-def _raw(solution, reuse: bool, convert=np.asarray) -> RawSolution:
+def _raw(answer: tuple, reuse: bool, convert=np.asarray) -> RawSolution:
+    solution, iterations, seconds = answer
     raw = str(solution.status)
     return RawSolution(_CLEAN.get(raw, "unclear"), raw, convert(solution.x), convert(solution.z),
-                       float(solution.obj_val), None if reuse else float(solution.solve_time),
-                       int(solution.iterations))
+                       float(solution.obj_val), None if reuse else seconds, iterations)
 
 
 def solve_filled(program: ConeProgram, pattern: _Pattern, reuse: bool = True) -> RawSolution:
@@ -158,7 +191,10 @@ def solve_values(pattern: _Pattern, values: list[float], h_head: tuple[float, ..
     if reuse and pattern.solver is not None and pattern.q is pattern.template_q:
         # the solver holds this structure's constants: update only the data-dependent entries
         pattern.solver.update(A=(pattern.slots, values), b=h)
-        return _raw(pattern.solver.solve(), reuse, _as_is)
+        solution = pattern.solver.solve()
+        if str(solution.status) not in _CLEAN:          # the second try needs the whole of A
+            pattern.A.data[pattern.slots] = values
+        return _raw(_second_try(solution, pattern, pattern.template_q, h), reuse, _as_is)
     pattern.A.data[pattern.slots] = values
     return _raw(_run(pattern, pattern.template_q, h, reuse), reuse, _as_is)
 

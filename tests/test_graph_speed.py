@@ -176,9 +176,7 @@ def test_the_release_fraction_is_the_clarabel_bisections(part, label, x, b, mu):
     results = [fm.min_friction(flush_formation(part, DEVICE.configuration(*(x + t * (b - x))), palm, edge)
                                .contact_formation(part, mu)) for t in (h, h - 2.0 ** -certify.BISECTION_STEPS)]
     least = [r.value for r in results]
-    # at h min_friction may answer "uncertain" (nan: a margin solve of its root search failed; seen only after
-    # other tests ran in this process, a solver-state dependence noted for later): doubt, never a contradiction
-    assert least[0] >= mu - 1e-5 or (math.isnan(least[0]) and results[0].status == "uncertain"), (results[0].status, least[0])
+    assert least[0] >= mu - 1e-5, (results[0].status, least[0])
     assert least[1] <= mu + 1e-5, (results[1].status, least[1])  # the decision band: 1e-6 weights
 
 
