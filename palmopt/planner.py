@@ -17,7 +17,10 @@ waypoint; each state of the belief is carried along it through the region map
   must move, wherever friction lets it go it lands in the same state, and no pivot or lift-off is
   consistent. Certification is lazy: a candidate plan's transitions are certified after the
   search finds it (every candidate of that depth, cheapest first); a move with an uncertified
-  transition is excluded and the search repeated until its cheapest candidate passes.
+  transition is excluded and the search repeated until its cheapest candidate passes. The
+  calibration-shifted motions are walked lazily the same way (for a candidate's moves, and, when
+  a search finds no plan, for every move its nodes were reached by, so that a "no plan" rests on
+  checked moves only).
 
 Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
 the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
@@ -223,7 +226,18 @@ class _Search:
         self.waypoint_set: frozenset[tuple[float, float]] = frozenset()
         self.depths: dict[tuple[str, tuple[float, float]], float] = {}
         self.held_statuses: dict[tuple[str, tuple[float, float]], str] = {}  # at mu_max, see held_status
-        self.rows: dict[tuple[float, float], dict[frozenset[str], list]] = {}  # successors() per waypoint and belief
+        # successor_arrays() per waypoint and belief, and the rows of carries they are made of
+        self.rows: dict[tuple[float, float], dict[frozenset[str], tuple[np.ndarray, np.ndarray]]] = {}
+        self.row_arrays: dict[tuple[str, tuple[float, float]], tuple[np.ndarray, np.ndarray]] = {}
+        self.bits: dict[str, int] = {}  # state label -> its bit in the beliefs' masks (see successor_arrays)
+        self.names: list[str] = []  # the labels in bit order
+        self.words = 1  # uint64 words per mask
+        self.waypoint_index: dict[tuple[float, float], int] = {}
+        self.causes: dict[str, int] = {"": 0}  # rejection cause -> id in the rows
+        # per (waypoint, belief): the targets whose refused move is counted in ``rejections`` (each once)
+        self.counted: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
+        self.claimed: list[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = []  # moves of the last search's nodes
+        self.unshifted: set[tuple[str, tuple[float, float], tuple[float, float]]] = set()  # shifted copies not walked yet
         self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
@@ -256,31 +270,45 @@ class _Search:
         return self.cache[key]
 
     def _carries(self, label: str, a: tuple[float, float], targets: list[tuple[float, float]]) -> list[tuple[str | None, tuple, float, str]]:
-        """The carries of state ``label`` from ``a`` to each of ``targets``: the nominal motions
-        first, then, for those that pass every other test, the motions shifted by the corners of
-        the calibration box, each batch in one :func:`palmopt.walk.walks` call."""
+        """The carries of state ``label`` from ``a`` to each of ``targets`` on their nominal
+        motions, in one :func:`palmopt.walk.walks` call. The motions shifted by the corners of the
+        calibration box are walked later, only for carries a candidate plan uses
+        (:meth:`check_shifts`): nearly all carries pass that test, and the search asks for far more
+        of them than any plan uses. The keys still to be checked are kept in ``unshifted``."""
         nominal = walks(self.region_map, label, [(a, b) for b in targets])
         self._judge_held(nominal, targets)
-        results = [self._nominal_verdict(label, a, b, w) for b, w in zip(targets, nominal)]
+        sines = _crossing_sines(a, targets, nominal)
+        results = [self._nominal_verdict(label, a, b, w, s) for b, w, s in zip(targets, nominal, sines)]
         d = self.calibration
-        corners = ((d, d), (d, -d), (-d, d), (-d, -d)) if d > 0 else ()
         pending = [k for k, r in enumerate(results) if r[0] is not None]
-        if not corners or not pending:
-            return results
-        pending = self._not_clear(label, a, targets, nominal, pending, d * math.sqrt(2.0))
-        if not pending:
-            return results
-        motions = [((a[0] + dl, a[1] + dr), (targets[k][0] + dl, targets[k][1] + dr)) for k in pending for dl, dr in corners]
-        shifted = walks(self.region_map, label, motions)
-        for n, k in enumerate(pending):
-            w = nominal[k]
-            chain = [(c.from_label, c.to_label) for c in w.crossings]
-            for (dl, dr), moved in zip(corners, shifted[n * len(corners):(n + 1) * len(corners)]):
-                if moved.final_label != w.final_label or [(c.from_label, c.to_label) for c in moved.crossings] != chain:
-                    results[k] = (None, (), results[k][2], f"{label}: a calibration-shifted motion ends elsewhere "
-                                                           f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
-                    break
+        if d > 0 and pending:
+            for k in self._not_clear(label, a, targets, nominal, pending, d * math.sqrt(2.0)):
+                self.unshifted.add((label, a, targets[k]))
         return results
+
+    def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
+        """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
+        checked yet; a copy that ends elsewhere or crosses other transitions blacklists its carry.
+        Returns the keys that failed (now or before)."""
+        d = self.calibration
+        corners = ((d, d), (d, -d), (-d, d), (-d, -d))
+        todo: dict[str, list] = {}
+        for key in dict.fromkeys(keys):
+            if key in self.unshifted:
+                todo.setdefault(key[0], []).append(key)
+        for label, batch in todo.items():
+            motions = [((a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for _, a, b in batch for dl, dr in corners]
+            shifted = walks(self.region_map, label, motions)
+            for n, key in enumerate(batch):
+                self.unshifted.discard(key)
+                final, crossings = self.cache[key][0], self.cache[key][1]
+                chain = [(c.from_label, c.to_label) for c in crossings]
+                for (dl, dr), moved in zip(corners, shifted[n * len(corners):(n + 1) * len(corners)]):
+                    if moved.final_label != final or [(c.from_label, c.to_label) for c in moved.crossings] != chain:
+                        self.blacklist(*key, f"a calibration-shifted motion ends elsewhere "
+                                             f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
+                        break
+        return [key for key in keys if key in self.uncertified]
 
     def _not_clear(self, label: str, a: tuple[float, float], targets: list[tuple[float, float]], nominal: list[Walk],
                    pending: list[int], reach: float) -> list[int]:
@@ -299,9 +327,10 @@ class _Search:
         touched = {quiet[i] for i in near[0].tolist()}
         return [k for k in pending if nominal[k].crossings or k in touched]
 
-    def _nominal_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk
+    def _nominal_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk, sines: list[float]
                          ) -> tuple[str | None, tuple, float, str]:
-        """Every test of one carry but the shifted motions', on its nominal walk ``w``."""
+        """Every test of one carry but the shifted motions', on its nominal walk ``w`` (``sines``:
+        of the angle between the motion and the boundary at each crossing, :func:`_crossing_sines`)."""
         if w.outcome != "resting" or w.final_label is None:
             return None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"
         steep = math.degrees(math.atan(self.mu_max)) + self.calibration
@@ -314,10 +343,7 @@ class _Search:
                 return None, (), 0.0, f"{label}: a formation change where a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg"
         # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
         margin = self.depth(w.final_label, b) / math.sqrt(2.0)
-        direction = np.subtract(b, a, dtype=float)
-        direction /= max(float(np.hypot(*direction)), 1e-12)
-        for c in w.crossings:
-            sine = _crossing_sine(c.piece.line, c.at, direction)
+        for c, sine in zip(w.crossings, sines):
             margin = min(margin, c.piece_clearance_deg * sine / math.sqrt(2.0))
         if margin < self.calibration:
             return None, (), margin, f"{label}: calibration margin below {self.calibration:g} deg ({margin:.3g} deg)"
@@ -381,7 +407,8 @@ class _Search:
 
                 def carry(label: str, c: tuple[float, float], e: tuple[float, float]) -> str | None:
                     used.append((label, c, e))
-                    return self.carry(label, c, e)[0]
+                    final = self.carry(label, c, e)[0]
+                    return None if final is None or self.check_shifts([(label, c, e)]) else final
 
                 self.held_cache[key] = held_outcomes(self.part, self.device, self.mu_max, h, a, b, self.calibration, carry)
                 self.held_carries[key] = used
@@ -399,37 +426,115 @@ class _Search:
         """Refuse the move a -> b for state ``label`` from now on (a failed certification)."""
         self.uncertified[(label, a, b)] = reason
         self.cache.pop((label, a, b), None)
+        self.unshifted.discard((label, a, b))
         self.moves.pop((a, b), None)  # every belief's move a -> b is evaluated again
         self.rows.pop(a, None)
+        self.row_arrays.pop((label, a), None)
 
-    def successors(self, belief: frozenset[str], a: tuple[float, float], waypoints: list[tuple[float, float]]
-                   ) -> list[tuple[tuple[float, float], _Move, frozenset[str]]]:
-        """The robust moves of a belief from ``a`` to the other waypoints, in their order, with the
-        belief each leads to (cached until a move from ``a`` is blacklisted)."""
+    def successor_arrays(self, belief: frozenset[str], a: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The robust moves of a belief from ``a``: the indices (into ``waypoints``, in order) of
+        the waypoints they lead to and the beliefs they lead to as bit masks (:meth:`mask_of`), an
+        array of shape (moves, words) (cached until a move from ``a`` is blacklisted). Each move
+        refused counts its cause: that of the first state, in label order, whose carry fails."""
         row = self.rows.setdefault(a, {})
         got = row.get(belief)
         if got is None:
-            got = []
-            for b in waypoints:
-                if b != a:
-                    mv = self.move(belief, a, b)
-                    if mv is not None:
-                        got.append((b, mv, frozenset(mv.final.values())))
-            row[belief] = got
+            fins, causes = zip(*(self._row(label, a) for label in sorted(belief)))
+            finals = np.stack(fins)
+            refused = finals < 0
+            ok = ~refused.any(axis=0)
+            k = self.waypoint_index.get(a)
+            if k is not None:
+                ok[k] = False
+            failing = ~ok
+            if k is not None:
+                failing[k] = False
+            counted = self.counted.get((a, belief))
+            if counted is not None:
+                failing &= ~counted
+            if failing.any():
+                first = refused.argmax(axis=0)
+                ids, counts = np.unique(np.stack(causes)[first, np.arange(len(ok))][failing], return_counts=True)
+                names = list(self.causes)
+                for cid, n in zip(ids.tolist(), counts.tolist()):
+                    self.rejections[names[cid]] = self.rejections.get(names[cid], 0) + n
+                self.counted[(a, belief)] = failing if counted is None else counted | failing
+            js = np.flatnonzero(ok)
+            got = row[belief] = (js, _bit_words(finals[:, js], self.words))
         return got
+
+    def _row(self, label: str, a: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The carries of ``label`` from ``a`` to every waypoint as arrays: the bit of the final
+        state (-1 where the carry is refused, or at ``a``) and the id of the refusal's cause."""
+        key = (label, a)
+        got = self.row_arrays.get(key)
+        if got is None:
+            todo = [q for q in self.waypoints if q != a and (label, a, q) not in self.cache and (label, a, q) not in self.uncertified]
+            if todo:
+                for q, result in zip(todo, self._carries(label, a, todo)):
+                    self.cache[(label, a, q)] = result
+            finals = np.full(len(self.waypoints), -1, dtype=np.int64)
+            causes = np.zeros(len(self.waypoints), dtype=np.int64)
+            for j, q in enumerate(self.waypoints):
+                if q == a:
+                    continue
+                refused = self.uncertified.get((label, a, q))
+                if refused is not None:
+                    causes[j] = self._cause(refused.split(" (")[0])
+                    continue
+                final, _, _, why = self.cache[(label, a, q)]
+                if final is None:
+                    causes[j] = self._cause(why.split(": ", 1)[-1].split(" (")[0])
+                else:
+                    finals[j] = self.bits[final]
+            got = self.row_arrays[key] = (finals, causes)
+        return got
+
+    def _cause(self, text: str) -> int:
+        return self.causes.setdefault(text, len(self.causes))
+
+    def use_labels(self, labels) -> None:
+        """Give every state label a bit for the beliefs' masks (the region map's and ``labels``)."""
+        known = set(self.bits)
+        new = sorted((set(self.region_map) | set(labels)) - known)
+        for label in new:
+            self.bits[label] = len(self.bits)
+        self.words = max(1, -(-len(self.bits) // 64))
+        self.names = sorted(self.bits, key=self.bits.get)
+        if new and known:
+            self.rows.clear()  # the masks have more words now
+        self.waypoint_index = {q: j for j, q in enumerate(self.waypoints)}
+
+    def mask_of(self, belief) -> int:
+        """A belief (labels) as a bit mask (a Python int)."""
+        return sum(1 << self.bits[label] for label in belief)
+
+    def belief_of(self, mask: int) -> frozenset[str]:
+        return frozenset(self.names[k] for k in range(mask.bit_length()) if mask >> k & 1)
+
+    def claimed_carries(self) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
+        """The carries of the moves that made the last search's nodes."""
+        return [(label, a, b) for belief, a, b in self.claimed for label in sorted(belief)]
 
     def move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> _Move | None:
         """The move a -> b of a belief (None if some state's carry is not robust), cached per
         (a, b) across searches: the lazy certification rounds re-run the search."""
         known = self.moves.setdefault((a, b), {})
-        if belief in known:
-            result, cause = known[belief]
-            if cause:
-                self.rejections[cause] = self.rejections.get(cause, 0) + 1
-            return result
-        result, cause = self._move(belief, a, b)
-        known[belief] = (result, cause)
+        if belief not in known:
+            known[belief] = self._move(belief, a, b)
+        result, cause = known[belief]
+        if cause:
+            self._count(a, belief, b, cause)
         return result
+
+    def _count(self, a: tuple[float, float], belief: frozenset[str], b: tuple[float, float], cause: str) -> None:
+        """Count a refused move of a belief in ``rejections``, once per (belief, move)."""
+        j = self.waypoint_index.get(b)
+        counted = self.counted.setdefault((a, belief), np.zeros(len(self.waypoints), dtype=bool))
+        if j is None or not counted[j]:
+            self.rejections[cause] = self.rejections.get(cause, 0) + 1
+            if j is not None:
+                counted[j] = True
 
     def _move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> tuple[_Move | None, str]:
         finals: dict[str, str] = {}
@@ -438,28 +543,38 @@ class _Search:
         for label in sorted(belief):
             final, crossings, m, why = self.carry(label, a, b)
             if final is None:
-                cause = why.split(": ", 1)[-1].split(" (")[0]
-                self.rejections[cause] = self.rejections.get(cause, 0) + 1
-                return None, cause
+                return None, why.split(": ", 1)[-1].split(" (")[0]
             finals[label] = final
             margin = min(margin, m)
             carried.append((label, crossings, m))
         return _Move(finals, margin, tuple(carried)), ""
 
 
-def _crossing_sine(line, at: tuple[float, float], direction: np.ndarray) -> float:
-    """|sin| of the angle between the motion and the boundary at the crossing."""
-    from shapely.geometry import Point
-
-    s = line.project(Point(*at))
-    p = np.asarray(line.interpolate(max(0.0, s - 1e-3)).coords[0])
-    q = np.asarray(line.interpolate(min(line.length, s + 1e-3)).coords[0])
+def _crossing_sines(a: tuple[float, float], targets: list[tuple[float, float]], nominal: list[Walk]) -> list[list[float]]:
+    """Per walk (the motion from ``a`` to each of ``targets``), |sin| of the angle between the
+    motion and the boundary at each of its crossings: the boundary's direction is the chord from
+    1e-3 before to 1e-3 after the crossing along its piece (for resting walks; [] for others).
+    Computed for all crossings at once with shapely's vectorised functions."""
+    out: list[list[float]] = [[] for _ in nominal]
+    owners = [k for k, w in enumerate(nominal) if w.outcome == "resting" and w.final_label is not None for _ in w.crossings]
+    if not owners:
+        return out
+    crossings = [c for k, w in enumerate(nominal) if w.outcome == "resting" and w.final_label is not None for c in w.crossings]
+    lines = np.array([c.piece.line for c in crossings], dtype=object)
+    s = shapely.line_locate_point(lines, shapely.points(np.array([c.at for c in crossings], dtype=float)))
+    p = shapely.get_coordinates(shapely.line_interpolate_point(lines, np.maximum(0.0, s - 1e-3)))
+    q = shapely.get_coordinates(shapely.line_interpolate_point(lines, np.minimum(shapely.length(lines), s + 1e-3)))
     tangent = q - p
-    norm = float(np.hypot(*tangent))
-    if norm == 0.0:
-        return 1.0
-    tangent /= norm
-    return abs(float(tangent[0] * direction[1] - tangent[1] * direction[0]))
+    norm = np.hypot(tangent[:, 0], tangent[:, 1])
+    own = np.array(owners)
+    direction = np.array([targets[k] for k in owners], dtype=float) - np.array(a, dtype=float)
+    direction /= np.maximum(np.hypot(direction[:, 0], direction[:, 1]), 1e-12)[:, None]
+    safe = np.where(norm == 0.0, 1.0, norm)[:, None]
+    tangent = tangent / safe
+    sine = np.where(norm == 0.0, 1.0, np.abs(tangent[:, 0] * direction[:, 1] - tangent[:, 1] * direction[:, 0]))
+    for k, value in zip(own.tolist(), sine.tolist()):
+        out[k].append(value)
+    return out
 
 
 def palms_settle(q: tuple[float, float], min_palm_deg: float | None = None, min_steeper_deg: float | None = None) -> bool:
@@ -717,11 +832,13 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
             return Plan(part, device, ctx.mu, ctx.calibration, ctx.speed, q0, states, [], only, _final_state(part, device, q0, only),
                         known_start=ctx.known_start)
     beliefs = [(q0, frozenset(s.label for s in states)) for q0, states in ctx.starts]
-    search.rejections = {}  # the reasons given are this request's (analyze shares one search across goals)
+    search.rejections, search.counted = {}, {}  # the reasons given are this request's (analyze shares one search across goals)
     accepted = None
     for _round in range(MAX_CERTIFICATION_ROUNDS):
         found = _breadth_first(search, beliefs, ctx.waypoints, goal, ctx.held)
         if not found:
+            if search.check_shifts(search.claimed_carries()):
+                continue  # the search relied on carries whose calibration-shifted motions fail: search without them
             raise NoPlanError(_why_not(search, beliefs, goal))
         # Check the cheapest candidates in order: the first that passes is the plan if it is the
         # search's cheapest; otherwise the failures found on the way (blacklisted) make the next
@@ -735,7 +852,7 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
                 search.held_move(held, q0, path[0])  # now known: the next search uses what it found
                 continue
             start_states = next(states for q, states in ctx.starts if q == q0)
-            if (_certify_moves(search, q0, path, moves, held) and _no_wedge_beside(search, q0, path, moves)
+            if (_shifts_hold(search, q0, path, moves) and _certify_moves(search, q0, path, moves, held) and _no_wedge_beside(search, q0, path, moves)
                     and _quasistatic_agrees(search, start_states, q0, path)):
                 accepted = k, q0, path, moves, start_states
                 break
@@ -784,63 +901,89 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     works for B works for B'), so the search is exhaustive over the waypoint set within MAX_MOVES
     unless a level exceeds MAX_LEVEL_NODES (then the smallest beliefs are kept and the search is
     marked not exhaustive). Parents are expanded cheapest first, and among the goal nodes of the
-    first depth that has any the least palm motion wins.
+    first depth that has any the least palm motion wins. The moves of every node are kept in
+    ``search.claimed``. A level's children are made as arrays (:meth:`_Search.successor_arrays`);
+    only the first child of each (waypoint, belief) is looked at one by one.
     """
-    counter = itertools.count()
-    # a node: (palm motion so far, waypoint, belief, parent node or None at a start, move from the parent, start)
+    search.use_labels(label for _, belief in starts for label in belief)
+    wx = np.array([q[0] for q in waypoints], dtype=float)
+    wy = np.array([q[1] for q in waypoints], dtype=float)
+    # a node: (palm motion so far, waypoint, belief, parent node or None at a start, records the first move
+    # adds for what friction holds at the start (or None), start)
     level = []
-    seen: dict[tuple[float, float], list[frozenset[str]]] = {}
+    seen: dict[tuple[float, float], list[int]] = {}  # masks of the beliefs reached at each waypoint (minimal ones)
     for q0, belief0 in starts:
         known = seen.setdefault(q0, [])
-        if not any(map(belief0.issuperset, known)):
-            known[:] = [b for b in known if not belief0 <= b] + [belief0]
+        m = search.mask_of(belief0)
+        if not any((m & k) == k for k in known):
+            known[:] = [k for k in known if (m & k) != m] + [m]
             level.append((0.0, q0, belief0, None, None, q0))
     search.smallest = min(((b, [q]) for q, b in starts), key=lambda e: len(e[0]))
     search.exhaustive = True
     search.depth_reached = 0
+    search.claimed = []
     home_of: dict[tuple[float, float], float] = {q0: abs(q0[0] - 45.0) + abs(q0[1] - 45.0) for q0, _ in starts}
+    goal_bit = search.bits.get(goal) if goal is not None else None
     for depth in range(1, MAX_MOVES + 1):
-        children = []
-        for node in level:
+        parents, targets, masks, extras = [], [], [], {}
+        for n, node in enumerate(level):
             motion, q, belief, parent, _, q0 = node
-            home = home_of[q0]
-            first = parent is None and held and held.get(q)
-            for q2, mv, belief2 in search.successors(belief, q, waypoints):
-                known = seen.get(q2, ())
-                if first:  # the first move must release what friction holds
-                    released = search.known_held_move(held[q], q, q2)  # type: ignore[index]
+            js, words = search.successor_arrays(belief, q)
+            if parent is None and held and held.get(q):  # the first move must release what friction holds
+                keep, words = [], words.copy()
+                for t, j in enumerate(js.tolist()):
+                    released = search.known_held_move(held[q], q, waypoints[j])  # type: ignore[index]
                     if released is None:
                         continue
                     if released is not _UNCHECKED:  # else optimistic: checked when a plan uses it (see _solve)
-                        belief2 |= released[0]
-                        mv = mv.with_extra(released[1])
-                if any(map(belief2.issuperset, known)):
-                    continue
-                cost = motion + max(abs(q2[0] - q[0]), abs(q2[1] - q[1]))
-                children.append((cost, home, next(counter), (cost, q2, belief2, node, mv, q0)))
-        # the cheapest path to each (waypoint, belief) of this depth claims it
-        children.sort()
+                        words[t] |= _bit_words(np.array([[search.bits[x] for x in released[0]]]).T, search.words)[0]
+                        extras[(n, j)] = released[1]
+                    keep.append(t)
+                js, words = js[keep], words[keep]
+            parents.append(np.full(len(js), n))
+            targets.append(js)
+            masks.append(words)
+        if not level or not sum(len(t) for t in targets):
+            search.depth_reached = depth
+            return []
+        parent_of = np.concatenate(parents)
+        target = np.concatenate(targets)
+        mask = np.concatenate(masks)
+        at = np.array([node[1] for node in level], dtype=float)
+        cost = (np.array([node[0] for node in level])[parent_of]
+                + np.maximum(np.abs(wx[target] - at[parent_of, 0]), np.abs(wy[target] - at[parent_of, 1])))
+        home = np.array([home_of[node[5]] for node in level])[parent_of]
+        order = np.lexsort((np.arange(len(cost)), home, cost))  # the cheapest path to each (waypoint, belief) claims it
+        # only the first child of each (waypoint, belief) in that order can claim it
+        first = _first_of_each(target[order], mask[order], len(waypoints))
         candidates = []
         goals = []
-        for _, _, order, entry in children:
-            q2, belief2 = entry[1], entry[2]
+        for t in np.sort(first).tolist():
+            c = int(order[t])
+            q2 = waypoints[int(target[c])]
+            m = int.from_bytes(mask[c].astype("<u8").tobytes(), "little")
             known = seen.setdefault(q2, [])
-            if any(map(belief2.issuperset, known)):
+            if any((m & k) == k for k in known):
                 continue
-            known[:] = [b for b in known if not belief2 <= b] + [belief2]
+            known[:] = [k for k in known if (m & k) != m] + [m]
+            n = int(parent_of[c])
+            node = level[n]
+            belief2 = search.belief_of(m)
+            entry = (float(cost[c]), q2, belief2, node, extras.get((n, int(target[c]))), node[5])
+            search.claimed.append((node[2], node[1], q2))
             if len(belief2) < len(search.smallest[0]):
-                q0, path, _ = _unwind(entry)
+                q0, path, _ = _unwind(search, entry)
                 search.smallest = (belief2, [q0] + path)
-            if len(belief2) == 1 and (goal is None or goal in belief2):
+            if len(belief2) == 1 and (goal is None or (goal_bit is not None and m == 1 << goal_bit)):
                 goals.append(entry)
-            candidates.append((len(belief2), entry[0], order, entry))
+            candidates.append((len(belief2), entry[0], c, entry))  # c: the order the children were made in
         search.depth_reached = depth
         if goals:
             search.exhaustive = False  # stopped at the first goal: says nothing about other paths
-            return [_unwind(entry) for entry in goals]  # cheapest first: children are sorted by cost
+            return [_unwind(search, entry) for entry in goals]  # cheapest first: children are claimed in cost order
         if not candidates:
             return []
-        candidates.sort()
+        candidates.sort(key=lambda e: e[:3])
         if len(candidates) > MAX_LEVEL_NODES:
             search.exhaustive = False
             candidates = candidates[:MAX_LEVEL_NODES]
@@ -849,13 +992,34 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     return []
 
 
-def _unwind(node) -> tuple[tuple[float, float], list[tuple[float, float]], list[_Move]]:
+def _first_of_each(target: np.ndarray, mask: np.ndarray, count: int) -> np.ndarray:
+    """Indices of the first row of each distinct (target, mask) pair (``mask``: uint64 words)."""
+    if mask.shape[1] == 1 and count < 256 and not (mask[:, 0] >> np.uint64(55)).any():
+        keys = (mask[:, 0] << np.uint64(8)) | target.astype(np.uint64)  # one integer per pair
+        return np.unique(keys, return_index=True)[1]
+    return np.unique(np.column_stack([target.astype(np.uint64), mask]), axis=0, return_index=True)[1]
+
+
+def _bit_words(bits: np.ndarray, words: int) -> np.ndarray:
+    """Bit masks (shape (columns, words), uint64) with, per column of ``bits`` (labels' bit
+    indices, one row per label), those bits set."""
+    out = np.zeros((bits.shape[1], words), dtype=np.uint64)
+    for w in range(words):
+        inside = (bits >> 6) == w
+        values = np.where(inside, np.left_shift(np.uint64(1), (bits & 63).astype(np.uint64)), np.uint64(0))
+        out[:, w] = np.bitwise_or.reduce(values, axis=0) if len(bits) else 0
+    return out
+
+
+def _unwind(search: _Search, node) -> tuple[tuple[float, float], list[tuple[float, float]], list[_Move]]:
     """(start configuration, waypoints, moves) of a search node, from its chain of parents."""
     path, moves = [], []
     while node[3] is not None:
+        parent = node[3]
+        mv = search.move(parent[2], parent[1], node[1])
         path.append(node[1])
-        moves.append(node[4])
-        node = node[3]
+        moves.append(mv.with_extra(node[4]) if node[4] else mv)
+        node = parent
     return node[1], path[::-1], moves[::-1]
 
 
@@ -872,6 +1036,13 @@ def _still_open(search: _Search, ctx: "_Context", q0: tuple[float, float], path:
         if now is None or now.final != mv.final:
             return False
     return True
+
+
+def _shifts_hold(search: _Search, q0: tuple[float, float], path: list[tuple[float, float]], moves: list[_Move]) -> bool:
+    """Whether every carry of a candidate plan also holds for its calibration-shifted motions
+    (:meth:`_Search.check_shifts`, which blacklists those that do not)."""
+    keys = [(label, a, b) for a, b, mv in zip([q0] + path[:-1], path, moves) for label in mv.final]
+    return not search.check_shifts(keys)
 
 
 def _certify_moves(search: _Search, q0, path, moves, held: tuple[HeldConfiguration, ...] = ()) -> bool:

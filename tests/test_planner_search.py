@@ -3,10 +3,15 @@
 - a motion that crosses nothing and passes farther than the calibration shifts reach from every boundary
   chord skips its four shifted walks (``_Search._not_clear``): the carries are exactly those computed with
   every shifted walk, and the shortcut is taken for many of them;
+- the shifted walks made only for the carries a plan uses (``_Search.check_shifts``) refuse what walking
+  them with every carry refuses;
+- the breadth-first search on arrays finds the candidate plans a plain one-move-at-a-time search finds;
 - the closed-form hold statuses computed per row in one call are those of one call each.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 import pytest
@@ -14,6 +19,7 @@ import pytest
 from palmopt.certify import _held_closed_form  # one configuration per call: the reference
 from palmopt.device import Device
 from palmopt.parts import default_part
+from palmopt import planner
 from palmopt.planner import _Search, candidate_waypoints
 from palmopt.regions import regions
 
@@ -33,14 +39,13 @@ def _search(house_map, mu=0.0):
 
 
 def _table(search, labels, starts):
+    """Every carry of ``labels`` from ``starts``, their shifted motions checked too."""
+    keys = [(label, a, b) for label in labels for a in starts if search.depth(label, a) > 0 for b in search.waypoints if b != a]
+    search.check_shifts([k for k in keys if search.carry(*k)[0] is not None])
     out = {}
-    for label in labels:
-        for a in starts:
-            if search.depth(label, a) > 0:
-                for b in search.waypoints:
-                    if b != a:
-                        final, crossings, margin, why = search.carry(label, a, b)
-                        out[(label, a, b)] = (final, margin, why, tuple((c.from_label, c.to_label, c.at) for c in crossings))
+    for key in keys:
+        final, crossings, margin, why = search.carry(*key)
+        out[key] = (final, margin if final else None, why, tuple((c.from_label, c.to_label, c.at) for c in crossings))
     return out
 
 
@@ -71,3 +76,67 @@ def test_row_hold_statuses_are_those_of_single_calls(house_map):
     assert judged
     for label, q in judged[:40]:
         assert s.held_statuses[(label, q)] == _held_closed_form(default_part(), DEVICE, label, np.asarray(q), 0.3)
+
+
+def _plain_breadth_first(search, starts, waypoints, goal, max_moves):
+    """The search as it was written before it ran on arrays: one move at a time, beliefs as sets."""
+    level, seen, counter = [], {}, itertools.count()
+    for q0, belief0 in starts:
+        known = seen.setdefault(q0, [])
+        if not any(map(belief0.issuperset, known)):
+            known[:] = [b for b in known if not belief0 <= b] + [belief0]
+            level.append((0.0, q0, belief0, None, None, q0))
+    home_of = {q0: abs(q0[0] - 45.0) + abs(q0[1] - 45.0) for q0, _ in starts}
+    for _depth in range(max_moves):
+        children = []
+        for node in level:
+            motion, q, belief, _, _, q0 = node
+            for q2 in waypoints:
+                mv = search.move(belief, q, q2) if q2 != q else None
+                if mv is None:
+                    continue
+                belief2 = frozenset(mv.final.values())
+                if any(map(belief2.issuperset, seen.get(q2, ()))):
+                    continue
+                cost = motion + max(abs(q2[0] - q[0]), abs(q2[1] - q[1]))
+                children.append((cost, home_of[q0], next(counter), (cost, q2, belief2, node, mv, q0)))
+        children.sort(key=lambda c: c[:3])
+        candidates, goals = [], []
+        for _, _, order, entry in children:
+            known = seen.setdefault(entry[1], [])
+            if any(map(entry[2].issuperset, known)):
+                continue
+            known[:] = [b for b in known if not entry[2] <= b] + [entry[2]]
+            if len(entry[2]) == 1 and (goal is None or goal in entry[2]):
+                goals.append(entry)
+            candidates.append((len(entry[2]), entry[0], order, entry))
+        if goals:
+            return [_path(e) for e in goals]
+        candidates.sort(key=lambda c: c[:3])
+        level = [c[3] for c in candidates[:planner.MAX_LEVEL_NODES]]
+    return []
+
+
+def _path(node):
+    path = []
+    while node[3] is not None:
+        path.append((node[1], tuple(sorted(node[4].final.items()))))
+        node = node[3]
+    return node[1], path[::-1]
+
+
+@pytest.fixture(scope="module")
+def house_context(house_map):
+    return planner._setup(default_part(), DEVICE, 0.0, 1.0, 10.0, 10.0, house_map, None, None)
+
+
+@pytest.mark.parametrize("goal", [None, "R:0-1"])
+def test_the_array_search_finds_what_a_plain_search_finds(house_context, goal):
+    ctx = house_context  # the carries computed for one goal serve the other
+    starts = [(q0, frozenset(s.label for s in states)) for q0, states in ctx.starts[:6]]
+    found = planner._breadth_first(ctx.search, starts, ctx.waypoints, goal)
+    assert found and ctx.search.depth_reached >= 2
+    got = [(q0, [(b, tuple(sorted(mv.final.items()))) for b, mv in zip(path, moves)]) for q0, path, moves in found]
+    assert got == _plain_breadth_first(ctx.search, starts, ctx.waypoints, goal, ctx.search.depth_reached)
+    # every node's move was recorded, each move robust for the belief it starts from
+    assert ctx.search.claimed and all(ctx.search.move(b, q, q2) is not None for b, q, q2 in ctx.search.claimed[:200])
