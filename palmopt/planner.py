@@ -50,7 +50,7 @@ from .errors import NoPlanError, PalmoptError, PlanningError
 from .part import Part
 from .regions import Region, regions
 from .states import State, stable_states
-from .walk import Walk, walks
+from .walk import Walk, walks_from
 
 DEFAULT_CALIBRATION_DEG = 1.0
 DEFAULT_GRID_STEP_DEG = 10.0
@@ -257,75 +257,86 @@ class _Search:
         """(final label or None, crossings, calibration margin, reason) for one state on one move.
 
         From a candidate waypoint, the motions of ``label`` to every other waypoint are computed at
-        once (the search asks for nearly all of them, and :func:`palmopt.walk.walks` shares work
-        between them)."""
+        once (the search asks for nearly all of them, and :func:`palmopt.walk.walks_from` shares
+        work between them)."""
         key = (label, a, b)
         if key in self.uncertified:
             return None, (), 0.0, f"{label}: {self.uncertified[key]}"
         if key not in self.cache:
-            row = [b] if b not in self.waypoint_set or a not in self.waypoint_set else [
-                q for q in self.waypoints if q != a and (label, a, q) not in self.cache and (label, a, q) not in self.uncertified]
-            for q, result in zip(row, self._carries(label, a, row)):
-                self.cache[(label, a, q)] = result
+            self._fill([(label, a)] if a in self.waypoint_set and b in self.waypoint_set else [], [key])
         return self.cache[key]
 
-    def _carries(self, label: str, a: tuple[float, float], targets: list[tuple[float, float]]) -> list[tuple[str | None, tuple, float, str]]:
-        """The carries of state ``label`` from ``a`` to each of ``targets`` on their nominal
-        motions, in one :func:`palmopt.walk.walks` call. The motions shifted by the corners of the
-        calibration box are walked later, only for carries a candidate plan uses
-        (:meth:`check_shifts`): nearly all carries pass that test, and the search asks for far more
-        of them than any plan uses. The keys still to be checked are kept in ``unshifted``."""
-        nominal = walks(self.region_map, label, [(a, b) for b in targets])
-        self._judge_held(nominal, targets)
-        sines = _crossing_sines(a, targets, nominal)
-        results = [self._nominal_verdict(label, a, b, w, s) for b, w, s in zip(targets, nominal, sines)]
-        d = self.calibration
-        pending = [k for k, r in enumerate(results) if r[0] is not None]
-        if d > 0 and pending:
-            for k in self._not_clear(label, a, targets, nominal, pending, d * math.sqrt(2.0)):
-                self.unshifted.add((label, a, targets[k]))
+    def _fill(self, rows: list[tuple[str, tuple[float, float]]], keys: list = ()) -> None:
+        """Compute the carries of ``rows`` ((label, from): to every other waypoint) and ``keys``
+        ((label, from, to)) not known yet, all in one :func:`_carries` call."""
+        todo = list(dict.fromkeys([(label, a, q) for label, a in rows for q in self.waypoints if q != a] + list(keys)))
+        todo = [k for k in todo if k not in self.cache and k not in self.uncertified]
+        for key, result in zip(todo, self._carries(todo) if todo else ()):
+            self.cache[key] = result
+
+    def fill_rows(self, nodes) -> None:
+        """Compute at once the rows of carries (label, from a node's waypoint to every other) that
+        expanding ``nodes`` ((waypoint, belief) pairs: a level of the search) needs and that are
+        not known yet: one batch shares the vectorised walks best."""
+        self._fill(list(dict.fromkeys((label, q) for q, belief in nodes for label in sorted(belief)
+                                      if (label, q) not in self.row_arrays and belief not in self.rows.get(q, ()))))
+
+    def _carries(self, keys: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[tuple[str | None, tuple, float, str]]:
+        """The carries ``keys`` ((label, from, to)) on their nominal motions, walked together
+        (:func:`palmopt.walk.walks_from`). The motions shifted by the corners of the calibration box
+        are walked later, only for carries a candidate plan uses (:meth:`check_shifts`): nearly all
+        carries pass that test, and the search asks for far more of them than any plan uses. The
+        keys still to be checked are kept in ``unshifted``."""
+        nominal = walks_from(self.region_map, keys)
+        self._judge_held(nominal, [b for _, _, b in keys])
+        sines = _crossing_sines(keys, nominal)
+        results = [self._nominal_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
+        if self.calibration > 0:
+            self.unshifted.update(key for key, r in zip(keys, results) if r[0] is not None)
         return results
 
     def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
         """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
-        checked yet; a copy that ends elsewhere or crosses other transitions blacklists its carry.
-        Returns the keys that failed (now or before)."""
+        checked yet (but for those :meth:`_not_clear` lets pass); a copy that ends elsewhere or
+        crosses other transitions blacklists its carry. Returns the keys that failed (now or before)."""
         d = self.calibration
         corners = ((d, d), (d, -d), (-d, d), (-d, -d))
         todo: dict[str, list] = {}
         for key in dict.fromkeys(keys):
             if key in self.unshifted:
                 todo.setdefault(key[0], []).append(key)
-        for label, batch in todo.items():
-            motions = [((a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for _, a, b in batch for dl, dr in corners]
-            shifted = walks(self.region_map, label, motions)
-            for n, key in enumerate(batch):
-                self.unshifted.discard(key)
-                final, crossings = self.cache[key][0], self.cache[key][1]
-                chain = [(c.from_label, c.to_label) for c in crossings]
-                for (dl, dr), moved in zip(corners, shifted[n * len(corners):(n + 1) * len(corners)]):
-                    if moved.final_label != final or [(c.from_label, c.to_label) for c in moved.crossings] != chain:
-                        self.blacklist(*key, f"a calibration-shifted motion ends elsewhere "
-                                             f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
-                        break
+        batch = []
+        for label, group in todo.items():
+            walked = self._not_clear(label, group, d * math.sqrt(2.0))
+            self.unshifted.difference_update(group)
+            batch += walked
+        motions = [(label, (a[0] + dl, a[1] + dr), (b[0] + dl, b[1] + dr)) for label, a, b in batch for dl, dr in corners]
+        shifted = walks_from(self.region_map, motions)
+        for n, key in enumerate(batch):
+            final, crossings = self.cache[key][0], self.cache[key][1]
+            chain = [(c.from_label, c.to_label) for c in crossings]
+            for (dl, dr), moved in zip(corners, shifted[n * len(corners):(n + 1) * len(corners)]):
+                if moved.final_label != final or [(c.from_label, c.to_label) for c in moved.crossings] != chain:
+                    self.blacklist(*key, f"a calibration-shifted motion ends elsewhere "
+                                         f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
+                    break
         return [key for key in keys if key in self.uncertified]
 
-    def _not_clear(self, label: str, a: tuple[float, float], targets: list[tuple[float, float]], nominal: list[Walk],
-                   pending: list[int], reach: float) -> list[int]:
-        """Those of ``pending`` (indices of ``targets``) whose shifted motions must be walked: all
-        but the motions that cross nothing and pass farther than ``reach`` (the corner shifts'
-        length) from every boundary chord of the region, whose shifted copies cannot meet the
-        boundary either and so stay in the state, as the nominal motion does."""
-        quiet = [k for k in pending if not nominal[k].crossings]
+    def _not_clear(self, label: str, keys: list, reach: float) -> list:
+        """Those carries ``keys`` of ``label`` whose shifted motions must be walked: all but the
+        motions that cross nothing and pass farther than ``reach`` (the corner shifts' length) from
+        every boundary chord of the region, whose shifted copies cannot meet the boundary either
+        and so stay in the state, as the nominal motion does."""
+        quiet = [k for k in keys if not self.cache[k][1]]
         if not quiet:
-            return pending
+            return keys
         lines, tree = self.region_map[label].segments
         if not len(lines):
-            return pending
-        motions = shapely.linestrings([[a, targets[k]] for k in quiet])
+            return keys
+        motions = shapely.linestrings([[a, b] for _, a, b in quiet])
         near = tree.query(motions, predicate="dwithin", distance=reach * (1.0 + 1e-9) + 1e-9)
         touched = {quiet[i] for i in near[0].tolist()}
-        return [k for k in pending if nominal[k].crossings or k in touched]
+        return [k for k in keys if self.cache[k][1] or k in touched]
 
     def _nominal_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk, sines: list[float]
                          ) -> tuple[str | None, tuple, float, str]:
@@ -469,10 +480,7 @@ class _Search:
         key = (label, a)
         got = self.row_arrays.get(key)
         if got is None:
-            todo = [q for q in self.waypoints if q != a and (label, a, q) not in self.cache and (label, a, q) not in self.uncertified]
-            if todo:
-                for q, result in zip(todo, self._carries(label, a, todo)):
-                    self.cache[(label, a, q)] = result
+            self._fill([(label, a)])
             finals = np.full(len(self.waypoints), -1, dtype=np.int64)
             causes = np.zeros(len(self.waypoints), dtype=np.int64)
             for j, q in enumerate(self.waypoints):
@@ -550,8 +558,8 @@ class _Search:
         return _Move(finals, margin, tuple(carried)), ""
 
 
-def _crossing_sines(a: tuple[float, float], targets: list[tuple[float, float]], nominal: list[Walk]) -> list[list[float]]:
-    """Per walk (the motion from ``a`` to each of ``targets``), |sin| of the angle between the
+def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk]) -> list[list[float]]:
+    """Per walk (of each motion ``(label, from, to)`` of ``keys``), |sin| of the angle between the
     motion and the boundary at each of its crossings: the boundary's direction is the chord from
     1e-3 before to 1e-3 after the crossing along its piece (for resting walks; [] for others).
     Computed for all crossings at once with shapely's vectorised functions."""
@@ -567,7 +575,7 @@ def _crossing_sines(a: tuple[float, float], targets: list[tuple[float, float]], 
     tangent = q - p
     norm = np.hypot(tangent[:, 0], tangent[:, 1])
     own = np.array(owners)
-    direction = np.array([targets[k] for k in owners], dtype=float) - np.array(a, dtype=float)
+    direction = np.array([keys[k][2] for k in owners], dtype=float) - np.array([keys[k][1] for k in owners], dtype=float)
     direction /= np.maximum(np.hypot(direction[:, 0], direction[:, 1]), 1e-12)[:, None]
     safe = np.where(norm == 0.0, 1.0, norm)[:, None]
     tangent = tangent / safe
@@ -926,6 +934,7 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     goal_bit = search.bits.get(goal) if goal is not None else None
     for depth in range(1, MAX_MOVES + 1):
         parents, targets, masks, extras = [], [], [], {}
+        search.fill_rows((node[1], node[2]) for node in level)
         for n, node in enumerate(level):
             motion, q, belief, parent, _, q0 = node
             js, words = search.successor_arrays(belief, q)

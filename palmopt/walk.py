@@ -1054,7 +1054,19 @@ def walks(region_map: dict[str, Region], start_label: str,
     >>> [(w.outcome, w.reason) for w in walks({}, "L:0-1", [((10.0, 10.0), (20.0, 20.0)), ((0.0, 0.0), (0.0, 0.0))])]
     [('uncertain', "no region for state 'L:0-1'"), ('uncertain', "no region for state 'L:0-1'")]
     """
-    runs = [_Run(start_label, a, b, measure=False) for a, b in motions]
+    return walks_from(region_map, [(start_label, a, b) for a, b in motions])
+
+
+def walks_from(region_map: dict[str, Region],
+               motions: Sequence[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[Walk]:
+    """:func:`walk` for several motions, each ``(start_label, start_deg, end_deg)``, computed
+    together: the motions in one region at each step share its vectorised tests, whichever state
+    they started from (the same results as one call each).
+
+    >>> [w.final_label for w in walks_from({}, [("L:0-1", (10.0, 10.0), (10.0, 10.0))])]
+    [None]
+    """
+    runs = [_Run(start_label, a, b, measure=False) for start_label, a, b in motions]
     if runs:
         for r, length in zip(runs, np.hypot([r.d0 for r in runs], [r.d1 for r in runs]).tolist()):
             r.length = length

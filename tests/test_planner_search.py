@@ -54,14 +54,14 @@ def test_skipping_the_shifted_walks_of_clear_motions_changes_no_carry(house_map,
     skipped = []
     original = _Search._not_clear
 
-    def counting(self, label, a, targets, nominal, pending, reach):
-        kept = original(self, label, a, targets, nominal, pending, reach)
-        skipped.append(len(pending) - len(kept))
+    def counting(self, label, keys, reach):
+        kept = original(self, label, keys, reach)
+        skipped.append(len(keys) - len(kept))
         return kept
 
     monkeypatch.setattr(_Search, "_not_clear", counting)
     fast = _table(_search(house_map), labels, starts)
-    monkeypatch.setattr(_Search, "_not_clear", lambda self, label, a, targets, nominal, pending, reach: pending)
+    monkeypatch.setattr(_Search, "_not_clear", lambda self, label, keys, reach: keys)
     slow = _table(_search(house_map), labels, starts)
     assert fast == slow and len(fast) > 500
     assert sum(skipped) > 100  # the shortcut is taken
