@@ -439,13 +439,25 @@ class _Search:
         self.cache.pop((label, a, b), None)
         self.unshifted.discard((label, a, b))
         self.moves.pop((a, b), None)  # every belief's move a -> b is evaluated again
-        self.rows.pop(a, None)
-        self.row_arrays.pop((label, a), None)
+        j = self.waypoint_index.get(b)
+        if j is None:
+            self.rows.pop(a, None)
+            self.row_arrays.pop((label, a), None)
+            return
+        cause = reason.split(" (")[0]
+        row = self.row_arrays.get((label, a))
+        if row is not None:
+            row[0][j], row[1][j] = -1, self._cause(cause)
+        for belief, (js, words) in list(self.rows.get(a, {}).items()):
+            k = int(np.searchsorted(js, j))
+            if label in belief and k < len(js) and js[k] == j:  # that move of the belief is refused now
+                self.rows[a][belief] = (np.delete(js, k), np.delete(words, k, axis=0))
+                self._count(a, belief, b, cause)
 
     def successor_arrays(self, belief: frozenset[str], a: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
         """The robust moves of a belief from ``a``: the indices (into ``waypoints``, in order) of
         the waypoints they lead to and the beliefs they lead to as bit masks (:meth:`mask_of`), an
-        array of shape (moves, words) (cached until a move from ``a`` is blacklisted). Each move
+        array of shape (moves, words) (cached; :meth:`blacklist` takes refused moves out). Each move
         refused counts its cause: that of the first state, in label order, whose carry fails."""
         row = self.rows.setdefault(a, {})
         got = row.get(belief)
