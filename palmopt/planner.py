@@ -523,6 +523,7 @@ class _Search:
         self.names = sorted(self.bits, key=self.bits.get)
         if new and known:
             self.rows.clear()  # the masks have more words now
+        self.beliefs: dict[int, frozenset[str]] = {}
         self.waypoint_index = {q: j for j, q in enumerate(self.waypoints)}
 
     def mask_of(self, belief) -> int:
@@ -530,7 +531,11 @@ class _Search:
         return sum(1 << self.bits[label] for label in belief)
 
     def belief_of(self, mask: int) -> frozenset[str]:
-        return frozenset(self.names[k] for k in range(mask.bit_length()) if mask >> k & 1)
+        """The labels of a bit mask (memoised)."""
+        got = self.beliefs.get(mask)
+        if got is None:
+            got = self.beliefs[mask] = frozenset(self.names[k] for k in range(mask.bit_length()) if mask >> k & 1)
+        return got
 
     def claimed_carries(self) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
         """The carries of the moves that made the last search's nodes."""
@@ -979,18 +984,21 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
         first = _first_of_each(target[order], mask[order], len(waypoints))
         candidates = []
         goals = []
-        for t in np.sort(first).tolist():
-            c = int(order[t])
-            q2 = waypoints[int(target[c])]
-            m = int.from_bytes(mask[c].astype("<u8").tobytes(), "little")
+        first = np.sort(first)
+        chosen = order[first]
+        chosen_masks = mask[chosen]
+        masks_int = (chosen_masks[:, 0].tolist() if search.words == 1 else
+                     [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in chosen_masks])
+        for c, j, n, m, c_cost in zip(chosen.tolist(), target[chosen].tolist(), parent_of[chosen].tolist(),
+                                          masks_int, cost[chosen].tolist()):
+            q2 = waypoints[j]
             known = seen.setdefault(q2, [])
             if any((m & k) == k for k in known):
                 continue
             known[:] = [k for k in known if (m & k) != m] + [m]
-            n = int(parent_of[c])
             node = level[n]
             belief2 = search.belief_of(m)
-            entry = (float(cost[c]), q2, belief2, node, extras.get((n, int(target[c]))), node[5])
+            entry = (c_cost, q2, belief2, node, extras.get((n, j)), node[5])
             search.claimed.append((node[2], node[1], q2))
             if len(belief2) < len(search.smallest[0]):
                 q0, path, _ = _unwind(search, entry)
