@@ -4,7 +4,11 @@ The fingerprint (sha256 of the plan's JSON) shows whether a speed-up changed any
 before and after a change and compare the ``plan sha256`` column. Results are appended to
 benchmarks/results/plan_time.md, one table per run with the commit it ran at.
 
-    python benchmarks/plan_time.py [--parts house kite] [--mu 0]
+    python benchmarks/plan_time.py [--parts house kite] [--mu 0] [--known]
+
+``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
+request with no plan the fingerprint is that of the message with its counts left out (the counts of
+refused moves depend on how the search got there; the verdict and its reasons do not).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import argparse
 import hashlib
 import os
 import platform
+import re
 import sys
 import time
 from pathlib import Path
@@ -25,32 +30,40 @@ import palmopt  # noqa: E402
 from pipeline import append_section, revision  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "plan_time.md"
+#: known-start plans certified at mu_max 0.3 from (45, 50) (docs/experiments.md): part, start, goal
+KNOWN_START = [("house", "R:0-1", "L:4-0"), ("kite", "L:3-0", "R:0-1")]
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--parts", nargs="+", default=["house", "kite"])
     parser.add_argument("--mu", type=float, default=0.0)
+    parser.add_argument("--known", action="store_true", help="add two known-start plans at mu_max 0.3")
     args = parser.parse_args(argv)
+    cases = [(name, f"{name}", {"mu_max": args.mu}) for name in args.parts]
+    if args.known:
+        cases += [(name, f"{name} {start} -> {goal} at mu 0.3", {"mu_max": 0.3, "start": start, "goal": goal, "start_deg": (45.0, 50.0)})
+                  for name, start, goal in KNOWN_START]
     rows = []
-    for name in args.parts:
+    for name, title, kwargs in cases:
         part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
         searches = _count_searches()
         cpu, wall = time.process_time(), time.perf_counter()
         try:
-            p = palmopt.plan(part, mu_max=args.mu)
+            p = palmopt.plan(part, **kwargs)
             outcome = f"plan to {p.goal}, {len(p.waypoints)} waypoints"
             sha = hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
         except palmopt.NoPlanError as exc:
-            outcome, sha = "no plan: " + str(exc).split(":")[0], "-"
-        rows.append((name, time.process_time() - cpu, time.perf_counter() - wall, searches(), outcome, sha))
+            outcome = "no plan: " + str(exc).split(":")[0]
+            sha = "message " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
+        rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), outcome, sha))
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}", "",
              f"`python benchmarks/plan_time.py {' '.join(sys.argv[1:])}` on {platform.machine()}, {os.cpu_count()} cores "
              f"(load average at the end {load}), Python {platform.python_version()}.", "",
              "| part | CPU s | wall s | searches | outcome | plan sha256 |", "|---|---|---|---|---|---|"]
-    lines += [f"| {n} | {c:.1f} | {w:.1f} | {k} | {o} | {s} |" for n, c, w, k, o, s in rows]
+    lines += [f"| {n} | {c:.2f} | {w:.2f} | {k} | {o} | {s} |" for n, c, w, k, o, s in rows]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
 
