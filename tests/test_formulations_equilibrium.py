@@ -132,5 +132,5 @@ def test_reused_clarabel_solver_answers_like_a_fresh_one():
     for formation in FIXED:
         reused, fresh = fm.equilibrium(formation, "clarabel"), fm.equilibrium(formation, "clarabel-fresh")
         assert reused.status == fresh.status
-        assert reused.value == pytest.approx(fresh.value, abs=1e-7)
+        assert reused.value == fresh.value  # bit for bit: a refilled solver keeps nothing of earlier data
         assert fresh.solver_time is not None and reused.solver_time is None
