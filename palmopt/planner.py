@@ -18,9 +18,9 @@ waypoint; each state of the belief is carried along it through the region map
   consistent. Certification is lazy: a candidate plan's transitions are certified after the
   search finds it (every candidate of that depth, cheapest first); a move with an uncertified
   transition is excluded and the search repeated until its cheapest candidate passes. The
-  calibration-shifted motions are walked lazily the same way (for a candidate's moves, and, when
-  a search finds no plan, for every move its nodes were reached by, so that a "no plan" rests on
-  checked moves only).
+  calibration-shifted motions are walked only for the moves the search keeps: each level's nodes
+  are checked before the next level is made (a level resting on a failing carry is made again
+  without it), so the search is the one that walking every shifted copy of every carry gives.
 
 Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
 the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
@@ -537,10 +537,6 @@ class _Search:
             got = self.beliefs[mask] = frozenset(self.names[k] for k in range(mask.bit_length()) if mask >> k & 1)
         return got
 
-    def claimed_carries(self) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
-        """The carries of the moves that made the last search's nodes."""
-        return [(label, a, b) for belief, a, b in self.claimed for label in sorted(belief)]
-
     def move(self, belief: frozenset[str], a: tuple[float, float], b: tuple[float, float]) -> _Move | None:
         """The move a -> b of a belief (None if some state's carry is not robust), cached per
         (a, b) across searches: the lazy certification rounds re-run the search."""
@@ -862,8 +858,6 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
     for _round in range(MAX_CERTIFICATION_ROUNDS):
         found = _breadth_first(search, beliefs, ctx.waypoints, goal, ctx.held)
         if not found:
-            if search.check_shifts(search.claimed_carries()):
-                continue  # the search relied on carries whose calibration-shifted motions fail: search without them
             raise NoPlanError(_why_not(search, beliefs, goal))
         # Check the cheapest candidates in order: the first that passes is the plan if it is the
         # search's cheapest; otherwise the failures found on the way (blacklisted) make the next
@@ -927,8 +921,10 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     unless a level exceeds MAX_LEVEL_NODES (then the smallest beliefs are kept and the search is
     marked not exhaustive). Parents are expanded cheapest first, and among the goal nodes of the
     first depth that has any the least palm motion wins. The moves of every node are kept in
-    ``search.claimed``. A level's children are made as arrays (:meth:`_Search.successor_arrays`);
-    only the first child of each (waypoint, belief) is looked at one by one.
+    ``search.claimed``, their calibration-shifted walks checked (:meth:`_Search.check_shifts`)
+    before the level is used. A level's children are made as arrays
+    (:meth:`_Search.successor_arrays`); only the first child of each (waypoint, belief) is looked
+    at one by one.
     """
     search.use_labels(label for _, belief in starts for label in belief)
     wx = np.array([q[0] for q in waypoints], dtype=float)
@@ -950,75 +946,94 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     home_of: dict[tuple[float, float], float] = {q0: abs(q0[0] - 45.0) + abs(q0[1] - 45.0) for q0, _ in starts}
     goal_bit = search.bits.get(goal) if goal is not None else None
     for depth in range(1, MAX_MOVES + 1):
-        parents, targets, masks, extras = [], [], [], {}
-        search.fill_rows((node[1], node[2]) for node in level)
-        for n, node in enumerate(level):
-            motion, q, belief, parent, _, q0 = node
-            js, words = search.successor_arrays(belief, q)
-            if parent is None and held and held.get(q):  # the first move must release what friction holds
-                keep, words = [], words.copy()
-                for t, j in enumerate(js.tolist()):
-                    released = search.known_held_move(held[q], q, waypoints[j])  # type: ignore[index]
-                    if released is None:
-                        continue
-                    if released is not _UNCHECKED:  # else optimistic: checked when a plan uses it (see _solve)
-                        words[t] |= _bit_words(np.array([[search.bits[x] for x in released[0]]]).T, search.words)[0]
-                        extras[(n, j)] = released[1]
-                    keep.append(t)
-                js, words = js[keep], words[keep]
-            parents.append(np.full(len(js), n))
-            targets.append(js)
-            masks.append(words)
-        if not level or not sum(len(t) for t in targets):
-            search.depth_reached = depth
-            return []
-        parent_of = np.concatenate(parents)
-        target = np.concatenate(targets)
-        mask = np.concatenate(masks)
-        at = np.array([node[1] for node in level], dtype=float)
-        cost = (np.array([node[0] for node in level])[parent_of]
-                + np.maximum(np.abs(wx[target] - at[parent_of, 0]), np.abs(wy[target] - at[parent_of, 1])))
-        home = np.array([home_of[node[5]] for node in level])[parent_of]
-        order = np.lexsort((np.arange(len(cost)), home, cost))  # the cheapest path to each (waypoint, belief) claims it
-        # only the first child of each (waypoint, belief) in that order can claim it
-        first = _first_of_each(target[order], mask[order], len(waypoints))
-        candidates = []
-        goals = []
-        first = np.sort(first)
-        chosen = order[first]
-        chosen_masks = mask[chosen]
-        masks_int = (chosen_masks[:, 0].tolist() if search.words == 1 else
-                     [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in chosen_masks])
-        for c, j, n, m, c_cost in zip(chosen.tolist(), target[chosen].tolist(), parent_of[chosen].tolist(),
-                                          masks_int, cost[chosen].tolist()):
-            q2 = waypoints[j]
-            known = seen.setdefault(q2, [])
-            if any((m & k) == k for k in known):
-                continue
-            known[:] = [k for k in known if (m & k) != m] + [m]
-            node = level[n]
-            belief2 = search.belief_of(m)
-            entry = (c_cost, q2, belief2, node, extras.get((n, j)), node[5])
-            search.claimed.append((node[2], node[1], q2))
-            if len(belief2) < len(search.smallest[0]):
+        while True:  # a level whose nodes rest on a carry failing its calibration-shifted walks is made again without it
+            children = _children(search, level, waypoints, wx, wy, home_of, held)
+            if children is None:
+                search.depth_reached = depth
+                return []
+            trial = {q: list(masks) for q, masks in seen.items()}
+            claimed, goals = _claim(search, level, children, trial, waypoints, goal_bit, goal is None)
+            if not search.check_shifts([(label, node[1], entry[1]) for entry, node, _ in claimed for label in sorted(node[2])]):
+                break
+        seen = trial
+        for entry, node, _ in claimed:
+            search.claimed.append((node[2], node[1], entry[1]))
+            if len(entry[2]) < len(search.smallest[0]):
                 q0, path, _ = _unwind(search, entry)
-                search.smallest = (belief2, [q0] + path)
-            if len(belief2) == 1 and (goal is None or (goal_bit is not None and m == 1 << goal_bit)):
-                goals.append(entry)
-            candidates.append((len(belief2), entry[0], c, entry))  # c: the order the children were made in
+                search.smallest = (entry[2], [q0] + path)
         search.depth_reached = depth
         if goals:
             search.exhaustive = False  # stopped at the first goal: says nothing about other paths
             return [_unwind(search, entry) for entry in goals]  # cheapest first: children are claimed in cost order
-        if not candidates:
+        if not claimed:
             return []
-        candidates.sort(key=lambda e: e[:3])
-        if len(candidates) > MAX_LEVEL_NODES:
+        claimed.sort(key=lambda c: (len(c[0][2]), c[0][0], c[2]))  # the smallest beliefs first, then the cheapest
+        if len(claimed) > MAX_LEVEL_NODES:
             search.exhaustive = False
-            candidates = candidates[:MAX_LEVEL_NODES]
-        level = [c[3] for c in candidates]
+            claimed = claimed[:MAX_LEVEL_NODES]
+        level = [c[0] for c in claimed]
     search.exhaustive = False
     return []
+
+
+def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.ndarray, home_of: dict,
+              held: dict | None):
+    """The children of a level of the search as arrays, in the order they claim their (waypoint,
+    belief): (parent index, waypoint index, belief mask words, palm motion so far, generation order,
+    extra records of first moves that release friction-held start configurations); None if there
+    are none. Only the first child of each (waypoint, belief) is kept (the others cannot claim it)."""
+    parents, targets, masks, extras = [], [], [], {}
+    search.fill_rows((node[1], node[2]) for node in level)
+    for n, node in enumerate(level):
+        motion, q, belief, parent, _, q0 = node
+        js, words = search.successor_arrays(belief, q)
+        if parent is None and held and held.get(q):  # the first move must release what friction holds
+            keep, words = [], words.copy()
+            for t, j in enumerate(js.tolist()):
+                released = search.known_held_move(held[q], q, waypoints[j])
+                if released is None:
+                    continue
+                if released is not _UNCHECKED:  # else optimistic: checked when a plan uses it (see _solve)
+                    words[t] |= _bit_words(np.array([[search.bits[x] for x in released[0]]]).T, search.words)[0]
+                    extras[(n, j)] = released[1]
+                keep.append(t)
+            js, words = js[keep], words[keep]
+        parents.append(np.full(len(js), n))
+        targets.append(js)
+        masks.append(words)
+    if not level or not sum(len(t) for t in targets):
+        return None
+    parent_of = np.concatenate(parents)
+    target = np.concatenate(targets)
+    mask = np.concatenate(masks)
+    at = np.array([node[1] for node in level], dtype=float)
+    cost = (np.array([node[0] for node in level])[parent_of]
+            + np.maximum(np.abs(wx[target] - at[parent_of, 0]), np.abs(wy[target] - at[parent_of, 1])))
+    home = np.array([home_of[node[5]] for node in level])[parent_of]
+    order = np.lexsort((np.arange(len(cost)), home, cost))  # the cheapest path to each (waypoint, belief) claims it
+    chosen = order[np.sort(_first_of_each(target[order], mask[order], len(waypoints)))]
+    return parent_of[chosen], target[chosen], mask[chosen], cost[chosen], chosen, extras
+
+
+def _claim(search: _Search, level: list, children, seen: dict, waypoints, goal_bit: int | None, any_goal: bool):
+    """The children (:func:`_children`) that claim their (waypoint, belief), in order, as
+    (node, parent node, generation order), and those of them that are goal nodes; updates ``seen``."""
+    parent_of, target, mask, cost, generated, extras = children
+    masks_int = (mask[:, 0].tolist() if search.words == 1 else
+                 [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in mask])
+    claimed, goals = [], []
+    for j, n, m, motion, order in zip(target.tolist(), parent_of.tolist(), masks_int, cost.tolist(), generated.tolist()):
+        q2 = waypoints[j]
+        known = seen.setdefault(q2, [])
+        if any((m & b) == b for b in known):
+            continue
+        known[:] = [b for b in known if (m & b) != m] + [m]
+        node = level[n]
+        entry = (motion, q2, search.belief_of(m), node, extras.get((n, j)), node[5])
+        claimed.append((entry, node, order))
+        if len(entry[2]) == 1 and (any_goal or (goal_bit is not None and m == 1 << goal_bit)):
+            goals.append(entry)
+    return claimed, goals
 
 
 def _first_of_each(target: np.ndarray, mask: np.ndarray, count: int) -> np.ndarray:
