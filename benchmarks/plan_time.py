@@ -6,7 +6,8 @@ benchmarks/results/plan_time.md, one table per run with the commit it ran at.
 
     python benchmarks/plan_time.py [--parts house kite] [--mu 0] [--known]
 
-``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
+``carries`` counts the planner's carries (one state on one move, walked nominally) and ``walked
+shifted`` those whose four calibration-shifted copies were walked too. ``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
 request with no plan the fingerprint is that of the message with its counts left out (the counts of
 refused moves depend on how the search got there; the verdict and its reasons do not).
 """
@@ -47,7 +48,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows = []
     for name, title, kwargs in cases:
         part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
-        searches = _count_searches()
+        searches, carries = _count_searches(), _count_carries()
         cpu, wall = time.process_time(), time.perf_counter()
         try:
             p = palmopt.plan(part, **kwargs)
@@ -56,16 +57,40 @@ def main(argv: Sequence[str] | None = None) -> None:
         except palmopt.NoPlanError as exc:
             outcome = "no plan: " + str(exc).split(":")[0]
             sha = "message " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
-        rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), outcome, sha))
+        rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), *carries(), outcome, sha))
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}", "",
              f"`python benchmarks/plan_time.py {' '.join(sys.argv[1:])}` on {platform.machine()}, {os.cpu_count()} cores "
              f"(load average at the end {load}), Python {platform.python_version()}.", "",
-             "| part | CPU s | wall s | searches | outcome | plan sha256 |", "|---|---|---|---|---|---|"]
-    lines += [f"| {n} | {c:.2f} | {w:.2f} | {k} | {o} | {s} |" for n, c, w, k, o, s in rows]
+             "| part | CPU s | wall s | searches | carries | walked shifted | outcome | plan sha256 |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {n} | {c:.2f} | {w:.2f} | {k} | {m:,} | {x:,} | {o} | {s} |" for n, c, w, k, m, x, o, s in rows]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
+
+
+def _count_carries():
+    """Count the carries the planner computes and those whose calibration-shifted copies it walks,
+    from now on; returns a function giving (carries, walked shifted) so far."""
+    from palmopt import planner
+
+    count = [0, 0]
+    carries = getattr(planner._Search, "_plain_carries", planner._Search._carries)
+    clear = getattr(planner._Search, "_plain_not_clear", planner._Search._not_clear)
+    planner._Search._plain_carries, planner._Search._plain_not_clear = carries, clear
+
+    def counted_carries(self, keys):
+        count[0] += len(keys)
+        return carries(self, keys)
+
+    def counted_clear(self, label, keys, reach):
+        walked = clear(self, label, keys, reach)
+        count[1] += len(walked)
+        return walked
+
+    planner._Search._carries, planner._Search._not_clear = counted_carries, counted_clear
+    return lambda: tuple(count)
 
 
 def _count_searches():
