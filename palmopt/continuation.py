@@ -11,6 +11,16 @@ Vanishing points are located by bisection on the path parameter to about 1e-13 o
 the reported palm angles are exact to far better than 1e-6 degrees; events shorter than
 ``step_deg`` of palm motion can be missed (a stated resolution, not a tolerance on the angles).
 
+The computation is the direct one (a curve and :func:`palmopt.states.find_state` wherever the
+state is probed, every minimum built) taken in cheaper steps that give the same results to the
+bit: the probes are decided in plain floats with rounding bounds (:func:`palmopt.states.probe_held`,
+the exact curve only where the bounds do not settle it), a bisection reuses the curve's breakpoint
+order where it is proved the same along its interval, the tracked state and the minima at an event
+are built only where they are reported, descend skips the palm-end check where no contact can reach
+a palm's end, and what was computed for a part is kept across calls (the planner follows many
+states along the same moves). tests/test_follow_fast.py and benchmarks/follow_speed.py compare with
+the direct computation.
+
 >>> from palmopt.part import Part
 >>> from palmopt.device import Device
 >>> box = Part.from_vertices([[0, 0], [0.04, 0], [0.04, 0.02], [0, 0.02]])
@@ -25,6 +35,7 @@ the reported palm angles are exact to far better than 1e-6 degrees; events short
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import Literal, Sequence
 
@@ -33,8 +44,9 @@ import numpy as np
 from .device import Configuration, Device
 from .errors import MechanicsError
 from .flush import flush_state_exists
-from .potential import PotentialCurve, wedged_hulls, wrap
-from .states import State, find_state, is_kink_minimum, kink_state, minima
+from .potential import PotentialCurve, _geometry, wedged_hulls, wrap
+from .states import (UNDECIDED, Contact, CurveStructure, State, find_state, is_kink_minimum, kink_formation, kink_identities,
+                     kink_state, minima, minimum_breakpoints, probe_held_structure, probe_held_with, same_structure_between)
 
 EventKind = Literal["transition", "formation change", "left the palms", "uncertain"]
 Outcome = Literal["resting", "left the palms", "uncertain"]
@@ -78,49 +90,167 @@ def _interpolate(a: Configuration, b: Configuration, s: float) -> Configuration:
     return Configuration(a.phi_left + s * (b.phi_left - a.phi_left), a.phi_right + s * (b.phi_right - a.phi_right))
 
 
-def _match(states: list[State], tracked: State) -> State | None:
-    for s in states:
-        if s.identities & tracked.identities:
-            return s
-    return None
+class _Memo:
+    """What :func:`follow` found for one part, kept across calls (the planner follows every start
+    state along the same moves, nominally and shifted): per configuration the curve, the answers
+    of :func:`palmopt.states.probe_held` and the states found; per segment the existence scans and
+    the events resolved. Every entry is a pure function of its key (the part is immutable; of the
+    device only the palm length counts; of a tracked state what :func:`_resolve` reads), so a hit
+    returns what the computation would; states are kept as templates and handed out as fresh
+    copies (:func:`_fresh`), never shared between results. Configurations with a zero palm angle
+    are not kept (0.0 and -0.0 are equal keys but not the same input). A full table is emptied."""
+
+    #: entries per table (a curve of a 30-gon takes some 50 kB, a state some 2 kB, a probe's answer little)
+    LIMITS = {"curves": 1_000, "held": 100_000, "scans": 20_000, "states": 20_000, "events": 20_000}
+
+    __slots__ = ("curves", "held", "scans", "states", "events")
+
+    def __init__(self) -> None:
+        self.curves: dict[tuple[float, float], PotentialCurve] = {}
+        self.held: dict[tuple, frozenset[str] | None] = {}
+        self.scans: dict[tuple, tuple[int, np.ndarray]] = {}
+        self.states: dict[tuple, State] = {}
+        self.events: dict[tuple, tuple] = {}
+
+    def put(self, name: str, key, value) -> None:
+        table = getattr(self, name)
+        if len(table) >= self.LIMITS[name]:
+            table.clear()
+        table[key] = value
+
+
+_MEMO: "weakref.WeakKeyDictionary[object, _Memo]" = weakref.WeakKeyDictionary()
+
+
+def _fresh(state: State) -> State:
+    """A copy of ``state`` with copies of its arrays (contacts on one palm sharing one normal
+    array, as :func:`palmopt.states.kink_state` builds them): equal in every number, shared with
+    nothing."""
+    arrays: dict[int, np.ndarray] = {}
+
+    def copy(a: np.ndarray) -> np.ndarray:
+        if id(a) not in arrays:
+            arrays[id(a)] = a.copy()
+        return arrays[id(a)]
+
+    contacts = []
+    for c in state.contacts:
+        fresh = object.__new__(Contact)
+        fresh.__dict__.update(c.__dict__)  # a frozen dataclass without __post_init__: its fields
+        fresh.__dict__["point"], fresh.__dict__["normal"] = copy(c.point), copy(c.normal)
+        contacts.append(fresh)
+    out = object.__new__(State)
+    out.__dict__.update(state.__dict__)
+    d = out.__dict__
+    d["position"], d["com"], d["contacts"] = copy(state.position), copy(state.com), tuple(contacts)
+    return out
+
+
+def _memo(part) -> _Memo:
+    try:
+        return _MEMO[part]
+    except KeyError:
+        memo = _MEMO[part] = _Memo()
+        return memo
 
 
 class _Segment:
-    """One straight segment of the path with cached minima per parameter value."""
+    """One straight segment of the path; curves, probes and scans are kept in the part's memo."""
 
     def __init__(self, part, device: Device, a: Configuration, b: Configuration) -> None:
         self.part, self.device, self.a, self.b = part, device, a, b
+        self.memo = _memo(part)
+        self.geo = _geometry(part)
+        self._keep = all((a.phi_left, a.phi_right, b.phi_left, b.phi_right))  # no zero angle (see _Memo)
 
     def config(self, s: float) -> Configuration:
         return _interpolate(self.a, self.b, s)
 
     def curve(self, s: float) -> PotentialCurve:
-        return PotentialCurve(self.part, self.config(s))
+        q = self.config(s)
+        key = (q.phi_left, q.phi_right)
+        curves = self.memo.curves
+        curve = curves.get(key) if key[0] and key[1] else None
+        if curve is None:
+            curve = PotentialCurve(self.part, q)
+            if key[0] and key[1]:
+                self.memo.put("curves", key, curve)
+        return curve
 
-    def minima(self, s: float) -> list[State]:
-        return minima(self.curve(s), self.device)
-
-    def first_failure(self, tracked: State, k: int, steps: int) -> int:
+    def first_failure(self, identities: frozenset[str], k: int, steps: int) -> int:
         """The first step index >= k at which the scan finds none of the tracked state's flush
-        edges holding (the last step if all hold). A fast pre-scan: every step it reports is
-        re-examined exactly by :meth:`holds`."""
-        ks = np.arange(k, steps + 1)
-        if len(ks) <= 1:
-            return k
-        s = ks / steps
-        phi_l = np.degrees(self.a.phi_left + s * (self.b.phi_left - self.a.phi_left))
-        phi_r = np.degrees(self.a.phi_right + s * (self.b.phi_right - self.a.phi_right))
-        ok = np.zeros(len(ks), dtype=bool)
-        for identity in tracked.identities:
-            palm, edge = identity.split(":")
-            i, j = (int(x) for x in edge.split("-"))
-            ok |= flush_state_exists(self.part, self.device, palm, (i, j), phi_l, phi_r)  # type: ignore[arg-type]
-        bad = np.flatnonzero(~ok)
-        return int(ks[bad[0]]) if len(bad) else steps
+        edges (``identities``) holding (the last step if all hold). A fast pre-scan: every step it
+        reports is re-examined exactly by :meth:`held`.
 
-    def holds(self, s: float, tracked: State) -> State | None:
-        m = find_state(self.curve(s), self.device, tracked.identities)
+        The scan of a segment is kept from the lowest ``k`` asked: every operation in it is
+        elementwise (or a reduction within one configuration's row), so a step's verdict does not
+        depend on which other steps share its array."""
+        if k >= steps:
+            return k
+        key = (self.device.palm_length, self.a.phi_left, self.a.phi_right, self.b.phi_left, self.b.phi_right, steps, identities)
+        kept = self.memo.scans.get(key) if self._keep else None
+        if kept is None or kept[0] > k:
+            ks = np.arange(k, steps + 1)
+            s = ks / steps
+            phi_l = np.degrees(self.a.phi_left + s * (self.b.phi_left - self.a.phi_left))
+            phi_r = np.degrees(self.a.phi_right + s * (self.b.phi_right - self.a.phi_right))
+            ok = np.zeros(len(ks), dtype=bool)
+            for identity in identities:
+                palm, edge = identity.split(":")
+                i, j = (int(x) for x in edge.split("-"))
+                ok |= flush_state_exists(self.part, self.device, palm, (i, j), phi_l, phi_r)  # type: ignore[arg-type]
+            kept = (k, ks[~ok])
+            if self._keep:
+                self.memo.put("scans", key, kept)
+        bad = kept[1]
+        at = int(np.searchsorted(bad, k))
+        return int(bad[at]) if at < len(bad) else steps
+
+    def holds(self, s: float, identities: frozenset[str]) -> State | None:
+        """The state of one of ``identities`` at ``s`` if it lies on the palms (exactly)."""
+        m = find_state(self.curve(s), self.device, identities)
         return m if m is not None and m.on_palms else None
+
+    def structure(self, s: float) -> CurveStructure | None:
+        """The curve structure at ``s`` (None where there is no curve)."""
+        q = self.config(s)
+        if not 0.0 < q.opening_deg < 180.0:
+            return None
+        return CurveStructure(self.geo, q.phi_left, q.phi_right)
+
+    def held(self, s: float, identities: frozenset[str], structure: CurveStructure | None = None
+             ) -> tuple[frozenset[str] | None, CurveStructure | None]:
+        """The identities of :meth:`holds`'s state, or None: the same decision, mostly taken by
+        :func:`palmopt.states.probe_held` without building the curve (with ``structure``, valid
+        at ``s``, by :func:`palmopt.states.probe_held_with`). Also the curve structure at ``s``
+        where the probe computed it (else None)."""
+        q = self.config(s)
+        key = (self.device.palm_length, q.phi_left, q.phi_right, identities)
+        keep = q.phi_left and q.phi_right
+        table = self.memo.held
+        if keep and key in table:
+            return table[key], None
+        computed = None
+        if structure is None:
+            found, computed = probe_held_structure(self.part, self.device, q, identities)
+        else:
+            found = probe_held_with(structure, self.part, self.device, q, identities)
+        if found is UNDECIDED:
+            m = self.holds(s, identities)
+            found = None if m is None else m.identities
+        if keep:
+            self.memo.put("held", key, found)
+        return found, computed  # type: ignore[return-value]
+
+
+def _within_palms(part, config: Configuration, device: Device) -> bool:
+    """Whether no contact of the part wedged at ``config`` can lie beyond a palm's end, whatever its
+    orientation: the contacts c_P, c_Q on the palms are part points, so ``|c_P - c_Q| <= diameter``,
+    and c_Q lies on the other palm's line, at least ``d_P sin(opening)`` from c_P, so a contact's
+    distance ``d_P`` from the hinge is at most ``diameter / sin(opening)``. Required with a margin of
+    a tenth of the palm, far beyond the rounding of any computed contact."""
+    sine = math.sin(config.phi_left + config.phi_right)  # sin(opening)
+    return sine > 0.0 and part.diameter < 0.9 * device.palm_length * sine
 
 
 def descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State | None, EventKind, str]:
@@ -137,25 +267,30 @@ def descend(curve: PotentialCurve, device: Device, theta: float) -> tuple[State 
         direction = +1
     else:
         return None, "uncertain", f"no downhill direction at theta {math.degrees(theta):.6f} deg (slopes {left:.3g}, {right:.3g})"
-    kinks = [k for k in range(len(curve.breakpoints))
-             if is_kink_minimum(*curve.slopes_at_breakpoint(k), curve.part.diameter)]
-    if not kinks:
-        return None, "uncertain", "no minimum of U to descend to"
-    ahead = [(wrap(direction * (curve.breakpoints[k].theta - theta)), k) for k in kinks]
-    ahead = [(d, k) for d, k in ahead if d > SAME_MINIMUM_RAD]
-    if not ahead:
+    # the nearest minimum ahead: the breakpoints in order of their distance ahead (ties by index,
+    # as min() of (distance, index) pairs), the first kink minimum beyond SAME_MINIMUM_RAD
+    bps = curve.breakpoints
+    diameter = curve.part.diameter
+    nearest = None
+    for distance, k in sorted([(wrap(direction * (b.theta - theta)), k) for k, b in enumerate(bps)]):
+        if distance > SAME_MINIMUM_RAD and is_kink_minimum(*curve.slopes_at_breakpoint(k), diameter):
+            nearest = k
+            break
+    if nearest is None:
+        if not minimum_breakpoints(curve):
+            return None, "uncertain", "no minimum of U to descend to"
         return None, "uncertain", "no minimum of U ahead in the downhill direction"
-    distance, nearest = min(ahead)
+    # every contact on the way must stay on the palms
+    if not _within_palms(curve.part, curve.config, device):
+        hulls = wedged_hulls(curve.part, curve.config, theta + direction * np.linspace(0.0, distance, 65))
+        for palm in ("L", "R"):
+            n, u = curve.config.palm_normal(palm), curve.config.palm_direction(palm)
+            support = np.argmin(hulls @ n, axis=1)
+            reach = (hulls @ u)[np.arange(len(hulls)), support]
+            if float(reach.max()) > device.palm_length:
+                return None, "left the palms", f"a contact passes the end of palm {palm} while the part descends"
     target = kink_state(curve, device, nearest)
     assert target is not None
-    # every contact on the way must stay on the palms
-    hulls = wedged_hulls(curve.part, curve.config, theta + direction * np.linspace(0.0, distance, 65))
-    for palm in ("L", "R"):
-        n, u = curve.config.palm_normal(palm), curve.config.palm_direction(palm)
-        support = np.argmin(hulls @ n, axis=1)
-        reach = (hulls @ u)[np.arange(len(hulls)), support]
-        if float(reach.max()) > device.palm_length:
-            return None, "left the palms", f"a contact passes the end of palm {palm} while the part descends"
     if not target.on_palms:
         return None, "left the palms", f"the part would come to rest in {target.formation} with a contact beyond a palm end"
     return target, "transition", ""
@@ -187,19 +322,13 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
         raise MechanicsError(f"step_deg must be positive, got {step_deg!r}")
     for q in path:
         device.configuration(q.phi_left_deg, q.phi_right_deg)  # every waypoint within the limits
-    first = [s for s in minima(PotentialCurve(part, path[0]), device) if s.on_palms]
-    if isinstance(start, str):
-        matches = [s for s in first if start in s.identities or start == s.formation]
-        if not matches:
-            labels = ", ".join(s.label for s in first)
-            raise MechanicsError(f"no state {start!r} at the start configuration (states there: {labels})")
-        tracked = matches[0]
-    else:
-        match = _match(first, start)
-        if match is None:
-            raise MechanicsError(f"state {start.label!r} does not exist at the start configuration")
-        tracked = match
+    tracked = _start_state(part, path[0], device, start)
     result = Continuation(start=tracked)
+    # The tracked state is known by its identities; the State itself is built only where it is
+    # needed (an event, the end), from where it was last found: ``found`` = (segment, s, the
+    # identities asked for there), None while ``tracked`` is current.
+    identities = tracked.identities
+    found: tuple[_Segment, float, frozenset[str]] | None = None
     for a, b in zip(path[:-1], path[1:]):
         seg = _Segment(part, device, a, b)
         span = max(abs(b.phi_left_deg - a.phi_left_deg), abs(b.phi_right_deg - a.phi_right_deg))
@@ -207,22 +336,32 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
         s_prev = 0.0
         k = 1
         while k <= steps:
-            skip_to = seg.first_failure(tracked, k, steps)  # a vectorised scan skips the steps that hold
+            skip_to = seg.first_failure(identities, k, steps)  # a vectorised scan skips the steps that hold
             if skip_to > k:
                 k, s_prev = skip_to, (skip_to - 1) / steps
             s = k / steps
-            nxt = seg.holds(s, tracked)
+            nxt, at_s = seg.held(s, identities)
             if nxt is not None:
-                tracked, s_prev, k = nxt, s, k + 1
+                found, identities, s_prev, k = (seg, s, identities), nxt, s, k + 1
                 continue
             lo, hi = s_prev, s
+            # Where the curve structure (breakpoint order, supports) is provably the same all over
+            # [lo, hi], the probes in between reuse it (same_structure_between); until then each
+            # probe's own structure replaces the one at the end it moves.
+            at_lo, at_hi = seg.structure(lo), at_s or seg.structure(hi)
+            same = at_lo if at_lo is not None and at_hi is not None and same_structure_between(at_lo, at_hi, seg.geo) else None
             while hi - lo > BISECTION_TOLERANCE:
                 mid = 0.5 * (lo + hi)
-                held = seg.holds(mid, tracked)
+                held, at_mid = seg.held(mid, identities, same)
+                if same is None:
+                    at_mid = at_mid or seg.structure(mid)
                 if held is not None:
-                    tracked, lo = held, mid
+                    found, identities, lo, at_lo = (seg, mid, identities), held, mid, at_mid
                 else:
-                    hi = mid
+                    hi, at_hi = mid, at_mid
+                if same is None and at_lo is not None and at_hi is not None and same_structure_between(at_lo, at_hi, seg.geo):
+                    same = at_lo
+            tracked, found = _current(tracked, found), None
             event = _resolve(seg, device, tracked, hi)
             result.events.append(event)
             if event.kind in ("left the palms", "uncertain"):
@@ -231,21 +370,94 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 return result
             assert event.after is not None
             tracked, s_prev = event.after, hi
-    result.final = tracked
+            identities = tracked.identities
+    result.final = _current(tracked, found)
     return result
+
+
+def _current(tracked: State, found: tuple[_Segment, float, frozenset[str]] | None) -> State:
+    """The tracked state: ``tracked`` itself, or the state found at ``found``."""
+    if found is None:
+        return tracked
+    seg, s, asked = found
+    q = seg.config(s)
+    key = (seg.device.palm_length, q.phi_left, q.phi_right, asked)
+    keep = q.phi_left and q.phi_right
+    template = seg.memo.states.get(key) if keep else None
+    if template is None:
+        template = seg.holds(s, asked)
+        assert template is not None, "probe_held and find_state disagree"
+        if keep:
+            seg.memo.put("states", key, template)
+    return _fresh(template)
+
+
+def _start_state(part, config: Configuration, device: Device, start: State | str) -> State:
+    """The state on the palms at ``config`` that ``start`` names (a label or formation) or
+    continues: the first such in theta order. Only candidates are built."""
+    memo = _memo(part)
+    key = (device.palm_length, config.phi_left, config.phi_right, start if isinstance(start, str) else start.identities)
+    keep = config.phi_left and config.phi_right
+    template = memo.states.get(key) if keep else None
+    if template is None:
+        curve = PotentialCurve(part, config)
+        template = _first_state(curve, device, start)
+        if keep:
+            memo.put("states", key, template)
+    return _fresh(template)
+
+
+def _first_state(curve: PotentialCurve, device: Device, start: State | str) -> State:
+    """:func:`_start_state` on the curve (raises if there is no such state)."""
+    for k in minimum_breakpoints(curve):
+        if isinstance(start, str):
+            wanted = start in kink_identities(curve, k) or start == kink_formation(curve, k)
+        else:
+            wanted = bool(kink_identities(curve, k) & start.identities)
+        if wanted:
+            state = kink_state(curve, device, k)
+            assert state is not None
+            if state.on_palms:
+                return state
+    if isinstance(start, str):
+        labels = ", ".join(s.label for s in minima(curve, device) if s.on_palms)
+        raise MechanicsError(f"no state {start!r} at the start configuration (states there: {labels})")
+    raise MechanicsError(f"state {start.label!r} does not exist at the start configuration")
 
 
 def _resolve(seg: _Segment, device: Device, tracked: State, s: float) -> Event:
     """Decide what happens just past the point ``s`` where ``tracked`` ceased to hold."""
+    a, b = seg.a, seg.b
+    key = (device.palm_length, a.phi_left, a.phi_right, b.phi_left, b.phi_right, s, tracked.identities, tracked.theta,
+           tracked.potential)
+    kept = seg.memo.events.get(key) if seg._keep else None
+    if kept is None:
+        event = _resolve_event(seg, device, tracked, s)
+        kept = (event.kind, event.at, event.after, event.released_energy, event.reason)
+        if seg._keep:
+            seg.memo.put("events", key, kept)
+    kind, at, after, released, reason = kept
+    return Event(kind, at, tracked, None if after is None else _fresh(after), released, reason)
+
+
+def _resolve_event(seg: _Segment, device: Device, tracked: State, s: float) -> Event:
+    """:func:`_resolve`'s computation: what the potential says at ``s`` and just past it."""
     at = seg.config(s)
-    here = seg.minima(s)
-    same = _match(here, tracked)
-    if same is not None and not same.on_palms:
-        return Event("left the palms", at, tracked, None, reason=f"a contact of {same.formation} passes a palm end")
-    for m in here:
-        gap = abs(wrap(m.theta - tracked.theta + math.pi) - math.pi)
-        if gap < SAME_MINIMUM_RAD and m.on_palms:
-            return Event("formation change", at, tracked, m)
+    curve = seg.curve(s)
+    here = minimum_breakpoints(curve)  # the minima there, built only where needed
+    same = next((k for k in here if kink_identities(curve, k) & tracked.identities), None)
+    if same is not None:
+        state = kink_state(curve, device, same)
+        assert state is not None
+        if not state.on_palms:
+            return Event("left the palms", at, tracked, None, reason=f"a contact of {state.formation} passes a palm end")
+    for k in here:
+        gap = abs(wrap(curve.breakpoints[k].theta - tracked.theta + math.pi) - math.pi)
+        if gap < SAME_MINIMUM_RAD:
+            m = kink_state(curve, device, k)
+            assert m is not None
+            if m.on_palms:
+                return Event("formation change", at, tracked, m)
     s_past = min(1.0, s + 1e-9)
     curve = seg.curve(s_past)
     target, kind, why = descend(curve, device, tracked.theta)

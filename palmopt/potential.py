@@ -172,7 +172,8 @@ def _piece(start: float, length: float, support: tuple[int, int], alpha: float, 
 class _PartGeometry:
     """What a potential curve needs of a part that does not depend on the palm configuration."""
 
-    __slots__ = ("edges", "entries", "outward", "rows", "hull_points", "com", "min_edge", "diameter")
+    __slots__ = ("edges", "entries", "outward", "rows", "hull_points", "com", "min_edge", "diameter",
+                 "labels", "entry_of", "vx", "vy", "hx", "hy", "hull", "reach", "_wanted")
 
     def __init__(self, part: Part) -> None:
         pts = part.vertices
@@ -184,6 +185,9 @@ class _PartGeometry:
         self.outward = outward
         #: breakpoint entry 2e is edge e on the left palm, 2e + 1 the same edge on the right one
         self.entries = [((palm, edge),) for edge in self.edges for palm in PALMS]
+        #: the state label of each entry ("L:i-j") and the entry of each label
+        self.labels = [f"{palm}:{edge[0]}-{edge[1]}" for edge in self.edges for palm in PALMS]
+        self.entry_of = {label: e for e, label in enumerate(self.labels)}
         vertices = np.ascontiguousarray(pts, dtype=float)
         #: every vertex and, below them, its quarter turn: ``rows @ n`` gives n . v and n . J v
         self.rows = np.ascontiguousarray(np.concatenate([vertices, perp(vertices)]))
@@ -191,6 +195,21 @@ class _PartGeometry:
         self.com = (float(part.center_of_mass[0]), float(part.center_of_mass[1]))
         self.min_edge = min(math.hypot(*(pts[j] - pts[i])) for i, j in self.edges)
         self.diameter = part.diameter
+        #: the same numbers as Python floats (vertices by file index, hull corners in hull order)
+        self.vx, self.vy = vertices[:, 0].tolist(), vertices[:, 1].tolist()
+        self.hx, self.hy = self.hull_points[:, 0].tolist(), self.hull_points[:, 1].tolist()
+        self.hull = [int(k) for k in part.hull]
+        #: the largest |x| + |y| of a vertex (a scale for rounding-error bounds)
+        self.reach = max(abs(x) + abs(y) for x, y in zip(self.vx, self.vy))
+        self._wanted: dict[frozenset[str], frozenset[int]] = {}
+
+    def wanted(self, identities: frozenset[str]) -> frozenset[int]:
+        """The breakpoint entries whose state label is one of ``identities``."""
+        try:
+            return self._wanted[identities]
+        except KeyError:
+            found = self._wanted[identities] = frozenset(self.entry_of[x] for x in identities if x in self.entry_of)
+            return found
 
 
 _GEOMETRY: "weakref.WeakKeyDictionary[Part, _PartGeometry]" = weakref.WeakKeyDictionary()
@@ -205,6 +224,99 @@ def _geometry(part: Part) -> _PartGeometry:
         return geometry
 
 
+def breakpoint_entries(geo: _PartGeometry, phi_left: float, phi_right: float) -> tuple[list[float], list[tuple[int, ...]]]:
+    """The breakpoints of the curve at palm angles ``phi_left``, ``phi_right`` (radians): their
+    thetas in [0, 2 pi), sorted, and per breakpoint the entries flush there (entry 2e is hull edge e
+    on the left palm, 2e + 1 on the right one; two entries make a double flush, in sorted order of
+    theta). The one computation behind :attr:`PotentialCurve.breakpoints` and the probes of
+    :mod:`palmopt.states`, in plain floats.
+    """
+    # the angle of -n per palm: the orientation at which an edge's outward normal points into it
+    into_l = math.atan2(-math.cos(phi_left), -math.sin(phi_left))
+    into_r = math.atan2(-math.cos(phi_right), math.sin(phi_right))
+    fmod = math.fmod
+    thetas: list[float] = []
+    append = thetas.append
+    for outward in geo.outward:  # entry 2e: edge e on L, 2e + 1: on R (wrap() inlined)
+        w = fmod(into_l - outward, TWO_PI)
+        append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
+        w = fmod(into_r - outward, TWO_PI)
+        append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
+    order = sorted(range(len(thetas)), key=thetas.__getitem__)  # stable, as list.sort
+    merged_t: list[float] = []
+    merged_e: list[tuple[int, ...]] = []
+    last_t = -math.inf
+    for idx in order:
+        theta = thetas[idx]
+        if theta - last_t < COINCIDENT_BREAKPOINTS_RAD:  # sorted: |theta - last_t| = theta - last_t
+            last = merged_e[-1]
+            if all((e ^ idx) & 1 for e in last):  # another palm's entry: a double flush
+                merged_e[-1] = last + (idx,)
+                continue
+        merged_t.append(theta)
+        merged_e.append((idx,))
+        last_t = theta
+    if len(merged_t) > 1 and TWO_PI - merged_t[-1] + merged_t[0] < COINCIDENT_BREAKPOINTS_RAD:
+        last_theta, last = merged_t.pop(), merged_e.pop()
+        if all((e ^ last[0]) & 1 for e in merged_e[0]):
+            merged_e[0] = merged_e[0] + last
+        else:  # pragma: no cover - two edges of one palm cannot be flush at once
+            merged_t.append(last_theta)
+            merged_e.append(last)
+    return merged_t, merged_e
+
+
+class CurveStructure:
+    """The discrete part of :class:`PotentialCurve` at palm angles ``phi_left``, ``phi_right``
+    (radians), in plain floats: the breakpoints' thetas and entries
+    (:func:`breakpoint_entries`, as :attr:`PotentialCurve.breakpoints`), each piece's support
+    vertices (L, R) as :meth:`PotentialCurve._pieces` finds them from the breakpoints, the
+    shortest piece, and whether the curve is degenerate (pieces too short for that: the curve takes
+    the supports from the heights at the pieces' midpoints instead). :mod:`palmopt.states`' probes
+    read it without building the curve; tests check it against the curve."""
+
+    __slots__ = ("phi_left", "phi_right", "thetas", "groups", "supports", "shortest", "degenerate", "plain", "position")
+
+    def __init__(self, geo: _PartGeometry, phi_left: float, phi_right: float) -> None:
+        self.phi_left, self.phi_right = phi_left, phi_right
+        self.thetas, self.groups = thetas, groups = breakpoint_entries(geo, phi_left, phi_right)
+        edges = geo.edges
+        cur: dict[int, int] = {}
+        for group in reversed(groups):  # the support at 0: the one left by each palm's last breakpoint
+            for e in group:
+                cur.setdefault(e & 1, edges[e >> 1][0])
+            if len(cur) == 2:
+                break
+        i, j = cur.get(0, -1), cur.get(1, -1)
+        supports = []
+        shortest = math.inf
+        nexts = thetas[1:] + thetas[:1]
+        for group, start, nxt in zip(groups, thetas, nexts):
+            for e in group:
+                if e & 1:
+                    j = edges[e >> 1][0]
+                else:
+                    i = edges[e >> 1][0]
+            supports.append((i, j))
+            length = (nxt - start) % TWO_PI
+            if length == 0.0:  # a single breakpoint (cannot happen for a polygon)
+                length = TWO_PI
+            if length < shortest:
+                shortest = length
+        self.supports, self.shortest = supports, shortest
+        self.degenerate = not (len(cur) == 2 and shortest > _SHORT_PIECE_RAD
+                               and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter)
+        #: whether no two entries share a breakpoint (no double flush)
+        self.plain = len(groups) == len(geo.entries)
+        self.position: dict[int, int] | None = None  # the breakpoint of each entry, for a plain curve (on demand)
+
+    def positions(self) -> dict[int, int]:
+        """The breakpoint of each entry of a plain curve."""
+        if self.position is None:
+            self.position = {group[0]: k for k, group in enumerate(self.groups)}
+        return self.position
+
+
 def _inverse_second_row(n: FloatArray) -> tuple[float, float]:
     """Row 1 of ``inv(n)`` for a 2x2 matrix, in the operations of LAPACK's ``getrf``/``getrs``
     (partial pivoting, division by a pivot as multiplication by its reciprocal), so the result is
@@ -215,6 +327,11 @@ def _inverse_second_row(n: FloatArray) -> tuple[float, float]:
     True
     """
     (a, b), (c, d) = n.tolist()
+    return inverse_second_row(a, b, c, d)
+
+
+def inverse_second_row(a: float, b: float, c: float, d: float) -> tuple[float, float]:
+    """:func:`_inverse_second_row` of the matrix ``[[a, b], [c, d]]`` given as floats."""
     if abs(a) >= abs(c):  # the first row is the pivot
         low = c * (1.0 / a)
         inv_u = 1.0 / (d - low * b)
@@ -266,46 +383,13 @@ class PotentialCurve:
 
     # construction -----------------------------------------------------------------------------
     def _breakpoints(self) -> list[Breakpoint]:
-        config = self.config
-        geo = self._geo
-        # the angle of -n per palm: the orientation at which an edge's outward normal points into it
-        into_l = math.atan2(-math.cos(config.phi_left), -math.sin(config.phi_left))
-        into_r = math.atan2(-math.cos(config.phi_right), math.sin(config.phi_right))
-        fmod = math.fmod
-        thetas: list[float] = []
-        append = thetas.append
-        for outward in geo.outward:  # entry 2e: edge e on L, 2e + 1: on R (wrap() inlined)
-            w = fmod(into_l - outward, TWO_PI)
-            append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
-            w = fmod(into_r - outward, TWO_PI)
-            append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
-        order = sorted(range(len(thetas)), key=thetas.__getitem__)  # stable, as list.sort
-        entries = geo.entries
-        merged_t: list[float] = []
-        merged_e: list[tuple[tuple[Palm, tuple[int, int]], ...]] = []
-        last_t = -math.inf
-        for idx in order:
-            theta = thetas[idx]
-            if theta - last_t < COINCIDENT_BREAKPOINTS_RAD:  # sorted: |theta - last_t| = theta - last_t
-                last, entry = merged_e[-1], entries[idx]
-                if all(p != entry[0][0] for p, _ in last):
-                    merged_e[-1] = last + entry
-                    continue
-            merged_t.append(theta)
-            merged_e.append(entries[idx])
-            last_t = theta
-        if len(merged_t) > 1 and TWO_PI - merged_t[-1] + merged_t[0] < COINCIDENT_BREAKPOINTS_RAD:
-            last_theta, last = merged_t.pop(), merged_e.pop()
-            if all(p != last[0][0] for p, _ in merged_e[0]):
-                merged_e[0] = merged_e[0] + last
-            else:  # pragma: no cover - two edges of one palm cannot be flush at once
-                merged_t.append(last_theta)
-                merged_e.append(last)
+        entries = self._geo.entries
         out = []
-        for t, e in zip(merged_t, merged_e):  # Breakpoint(t, edges), sorted by palm when two
-            b = _new(Breakpoint)
+        for t, group in zip(*breakpoint_entries(self._geo, self.config.phi_left, self.config.phi_right)):
+            b = _new(Breakpoint)  # Breakpoint(t, edges), sorted by palm when two
             d = b.__dict__
-            d["theta"], d["edges"] = t, (e if len(e) == 1 else tuple(sorted(e)))
+            d["theta"] = t
+            d["edges"] = entries[group[0]] if len(group) == 1 else tuple(sorted(entries[e][0] for e in group))
             out.append(b)
         return out
 

@@ -33,11 +33,17 @@ import numpy as np
 from .device import PALMS, Configuration, Device, Palm
 from .geometry import FloatArray, rotation
 from .part import Part
-from .potential import GRAVITY, PotentialCurve, wrap, wrap_signed
+from .potential import (_SHORT_PIECE_EDGE, _SHORT_PIECE_RAD, GRAVITY, TWO_PI, CurveStructure, PotentialCurve, _geometry,
+                        inverse_second_row, wrap, wrap_signed)
 
 StateKind = Literal["edge_left", "edge_right", "both", "vertex_vertex"]
 #: Slopes of the centre-of-mass height below this fraction of the part's diameter count as zero.
 SLOPE_TOLERANCE = 1e-12
+#: The unit roundoff of a double.
+_UNIT_ROUNDOFF = 2.0 ** -53
+#: :func:`probe_held` leaves to the exact computation configurations where the palm normals are this
+#: close to parallel (the determinant of their matrix, the sine of the opening).
+_PROBE_MIN_DETERMINANT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -194,6 +200,24 @@ def minima(curve: PotentialCurve, device: Device) -> list[State]:
     return [s for s in found if s is not None]
 
 
+def minimum_breakpoints(curve: PotentialCurve) -> list[int]:
+    """The breakpoints (indices) where U has a kink minimum: where :func:`minima`'s states lie, in
+    the same order, without building them."""
+    diameter = curve.part.diameter
+    return [k for k in range(len(curve.breakpoints)) if is_kink_minimum(*curve.slopes_at_breakpoint(k), diameter)]
+
+
+def kink_identities(curve: PotentialCurve, k: int) -> frozenset[str]:
+    """The ``identities`` of a state at breakpoint ``k`` (those :func:`kink_state` gives it)."""
+    return frozenset(_side(p, e, 0) for p, e in curve.breakpoints[k].edges)
+
+
+def kink_formation(curve: PotentialCurve, k: int) -> str:
+    """The ``formation`` of a state at breakpoint ``k`` (the one :func:`kink_state` gives it)."""
+    b, piece = curve.breakpoints[k], curve.pieces[k]
+    return "|".join(_side(p, b.edge_on(p), piece.support[i]) for i, p in enumerate(PALMS))
+
+
 def find_state(curve: PotentialCurve, device: Device, identities: frozenset[str]) -> State | None:
     """The minimum at the curve's configuration belonging to one of ``identities``, if any.
 
@@ -205,6 +229,256 @@ def find_state(curve: PotentialCurve, device: Device, identities: frozenset[str]
             if state is not None and state.identities & identities:
                 return state
     return None
+
+
+class _Undecided:
+    """The type of :data:`UNDECIDED`."""
+
+    def __repr__(self) -> str:
+        return "UNDECIDED"
+
+
+#: What :func:`probe_held` returns when its rounding-error bounds do not settle the answer.
+UNDECIDED = _Undecided()
+
+
+def _less(x: float, y: float, error: float) -> bool | None:
+    """``x < y`` (or ``x <= y``: the same where it is decided) for a value ``x`` known to within
+    ``error``: True, False, or None where ``|x - y| <= error`` (not sure)."""
+    if x + error < y:
+        return True
+    if x - error > y:
+        return False
+    return None
+
+
+def _and(*terms: bool | None) -> bool | None:
+    """Three-valued conjunction (None: unknown)."""
+    if False in terms:
+        return False
+    return None if None in terms else True
+
+
+def _or(*terms: bool | None) -> bool | None:
+    """Three-valued disjunction (None: unknown)."""
+    if True in terms:
+        return True
+    return None if None in terms else False
+
+
+#: Bound on the difference between a computed breakpoint theta and the exact one of the same
+#: float palm angles (radians): the palm angle along a segment, sine, cosine, atan2, a subtraction
+#: and the wrap each round by an ulp of 2 pi or less, some 5e-15 in all.
+_THETA_ERROR = 1e-13
+
+
+def same_structure_between(a: CurveStructure, b: CurveStructure, geo) -> bool:
+    """Whether every configuration on the straight segment between those of ``a`` and ``b`` has
+    the same curve structure as ``a`` (breakpoint order, no double flush, the same supports, not
+    degenerate), so that :func:`probe_held_with` may use ``a`` there.
+
+    Each entry's theta is, exactly, an affine function of the segment parameter modulo 2 pi (the
+    palm angle minus a constant), and each computed theta is within ``_THETA_ERROR`` of it. With
+    the same order of entries at both ends no entry wraps through 0 in between (it would move from
+    last to first), so every gap between consecutive entries (and the gap across 2 pi) is affine
+    too and at least the smaller of its two end values there, less rounding. Both curves must be
+    plain (one entry per breakpoint, not degenerate) with every gap above the degenerate threshold
+    by a margin; then no gap in between comes within the merge distance or the short-piece limits.
+    """
+    if not (a.plain and b.plain) or a.degenerate or b.degenerate:
+        return False
+    if a.groups != b.groups:
+        return False
+    limit = max(_SHORT_PIECE_RAD, _SHORT_PIECE_EDGE * geo.diameter / geo.min_edge) * (1.0 + 1e-9) + 8 * _THETA_ERROR
+    return min(a.shortest, b.shortest) > limit
+
+
+def probe_held(part: Part, device: Device, config: Configuration, identities: frozenset[str]) -> frozenset[str] | None | _Undecided:
+    """What ``find_state(PotentialCurve(part, config), device, identities)`` decides, cheaply.
+
+    Returns the found state's identities if it exists and lies on the palms, None if there is no
+    such state or it does not lie on the palms, or :data:`UNDECIDED`: then only the exact
+    computation can tell.
+
+    The curve's breakpoints and support vertices are the same plain-float computation as
+    :class:`PotentialCurve` (:class:`CurveStructure`), so which breakpoint is examined, and its
+    kind, are exact. The kink's slopes and the contacts' distances along the palms are recomputed
+    in plain floats where the exact path uses BLAS (whose fused multiply-adds round differently);
+    every comparison they enter is decided only when its margin exceeds a bound on the difference
+    of the two computations (both within a small multiple of the unit roundoff of the sum of the
+    magnitudes of their terms, taken 4-8 times over), else the answer is :data:`UNDECIDED`.
+    Degenerate curves take the supports they need from the midpoint heights when those are
+    clearly apart; nearly parallel palms are always left undecided.
+    """
+    return probe_held_structure(part, device, config, identities)[0]
+
+
+def probe_held_structure(part: Part, device: Device, config: Configuration, identities: frozenset[str]
+                         ) -> tuple[frozenset[str] | None | _Undecided, CurveStructure | None]:
+    """:func:`probe_held`, and the curve structure it computed at ``config`` (None if none)."""
+    if not 0.0 < config.opening_deg < 180.0:
+        return UNDECIDED, None  # the exact path says why there is no curve
+    geo = _geometry(part)
+    structure = CurveStructure(geo, config.phi_left, config.phi_right)
+    wanted = geo.wanted(identities)
+    if not wanted:
+        return None, structure
+    groups = structure.groups
+    candidates = [k for k, group in enumerate(groups) if not wanted.isdisjoint(group)]
+    return _decide(geo, device, structure, config, [(k, structure.thetas[k]) for k in candidates]), structure
+
+
+def probe_held_with(structure: CurveStructure, part: Part, device: Device, config: Configuration,
+                    identities: frozenset[str]) -> frozenset[str] | None | _Undecided:
+    """:func:`probe_held` at ``config`` using the curve structure of another configuration, valid
+    here (:func:`same_structure_between`): only the examined breakpoints' thetas are computed, with
+    the operations of :func:`palmopt.potential.breakpoint_entries`."""
+    if not 0.0 < config.opening_deg < 180.0:
+        return UNDECIDED
+    geo = _geometry(part)
+    wanted = geo.wanted(identities)
+    if not wanted:
+        return None
+    assert structure.plain
+    position = structure.positions()
+    candidates = []
+    for k in sorted(position[e] for e in wanted):
+        e = structure.groups[k][0]
+        if e & 1:
+            into = math.atan2(-math.cos(config.phi_right), math.sin(config.phi_right))
+        else:
+            into = math.atan2(-math.cos(config.phi_left), -math.sin(config.phi_left))
+        w = math.fmod(into - geo.outward[e >> 1], TWO_PI)
+        candidates.append((k, w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w)))
+    return _decide(geo, device, structure, config, candidates)
+
+
+def _decide(geo, device: Device, structure: CurveStructure, config: Configuration,
+            candidates: list[tuple[int, float]]) -> frozenset[str] | None | _Undecided:
+    """The rest of :func:`probe_held`: the first candidate breakpoint (index, theta) with a kink
+    minimum decides."""
+    if not candidates:
+        return None
+    phi_l, phi_r = config.phi_left, config.phi_right
+    s_l, c_l, s_r, c_r = math.sin(phi_l), math.cos(phi_l), math.sin(phi_r), math.cos(phi_r)
+    nr0 = -s_r
+    det = s_l * c_r - c_l * nr0
+    if not det > _PROBE_MIN_DETERMINANT:
+        return UNDECIDED
+    supports = structure.supports
+    if structure.degenerate:
+        # PotentialCurve takes every piece's supports from the heights at its midpoint
+        if len(set(e & 1 for g in structure.groups for e in g)) != 2:
+            return UNDECIDED
+        supports = list(supports)
+        count = len(structure.thetas)
+        for m in {(k + d) % count for k, _ in candidates for d in (-1, 0)}:
+            support = _midpoint_support(geo, structure.thetas, m, ((s_l, c_l), (nr0, c_r)))
+            if support is None:
+                return UNDECIDED
+            supports[m] = support
+    m0, m1 = inverse_second_row(s_l, c_l, nr0, c_r)
+    am0, am1 = abs(m0), abs(m1)
+    c0, c1 = geo.com
+    vx, vy = geo.vx, geo.vy
+    u = _UNIT_ROUNDOFF
+    tol = SLOPE_TOLERANCE * geo.diameter
+
+    def slope(support: tuple[int, int], sin_t: float, cos_t: float) -> tuple[float, float]:
+        """Piece.slope of the piece with these supports, and a bound on its difference from it."""
+        a, b = support
+        # n_L . v_a, n_R . v_b and the same of the quarter turns, as rows @ n (BLAS there)
+        la, lb = vx[a] * s_l + vy[a] * c_l, vx[b] * nr0 + vy[b] * c_r
+        pa, pb = (-vy[a]) * s_l + vx[a] * c_l, (-vy[b]) * nr0 + vx[b] * c_r
+        alpha = c1 - (m0 * la + m1 * lb)
+        beta = c0 - (m0 * pa + m1 * pb)
+        sa = abs(vx[a] * s_l) + abs(vy[a] * c_l)
+        sb = abs(vx[b] * nr0) + abs(vy[b] * c_r)
+        qa = abs(vy[a] * s_l) + abs(vx[a] * c_l)
+        qb = abs(vy[b] * nr0) + abs(vx[b] * c_r)
+        size = abs(sin_t) * (abs(c1) + am0 * sa + am1 * sb) + abs(cos_t) * (abs(c0) + am0 * qa + am1 * qb)
+        return -alpha * sin_t + beta * cos_t, 64.0 * u * size  # each side within 7 u * size
+
+    for k, theta in candidates:
+        sin_t, cos_t = math.sin(theta), math.cos(theta)
+        before, e_before = slope(supports[k - 1], sin_t, cos_t)
+        after, e_after = slope(supports[k], sin_t, cos_t)
+        # is_kink_minimum: before <= tol, after >= -tol, and before < -tol or after > tol
+        kink = _and(_less(before, tol, e_before), _less(-tol, after, e_after),
+                    _or(_less(before, -tol, e_before), _less(tol, after, e_after)))
+        if kink is None:
+            return UNDECIDED
+        if not kink:
+            continue
+        return _probe_on_palms(geo, device, structure.groups[k], supports[k], theta, (s_l, c_l, s_r, c_r), det)
+    return None
+
+
+def _midpoint_support(geo, thetas: list[float], m: int, normals: tuple[tuple[float, float], ...]) -> tuple[int, int] | None:
+    """The support vertices (L, R) of piece ``m`` as PotentialCurve._support_at_midpoints picks
+    them (the lowest hull corner over each palm at the piece's midpoint, the first on a tie), or
+    None where two corners are too nearly equally low for plain floats to be sure."""
+    start = thetas[m]
+    length = (thetas[(m + 1) % len(thetas)] - start) % TWO_PI  # as numpy's remainder
+    if length == 0.0:
+        length = TWO_PI
+    mid = start + 0.5 * length
+    cos_m, sin_m = math.cos(mid), math.sin(mid)
+    gap = 512.0 * _UNIT_ROUNDOFF * geo.reach  # each height within about 40 u reach of the other computation's
+    hull = geo.hull
+    out = []
+    for n0, n1 in normals:
+        heights = [cos_m * (x * n0 + y * n1) + sin_m * ((-y) * n0 + x * n1) for x, y in zip(geo.hx, geo.hy)]
+        best = min(range(len(heights)), key=heights.__getitem__)
+        low = heights[best]
+        if any(h - low <= gap for v, h in enumerate(heights) if v != best):
+            return None
+        out.append(hull[best])
+    return out[0], out[1]
+
+
+def _probe_on_palms(geo, device: Device, group: tuple[int, ...], support: tuple[int, int], theta: float,
+                    trig: tuple[float, float, float, float], det: float) -> frozenset[str] | None | _Undecided:
+    """The rest of :func:`probe_held` for the kink minimum at a breakpoint with entries ``group``
+    and the support vertices ``support`` after it: the state's identities if its contacts lie on
+    the palms (as :func:`_make_state` decides from :meth:`PotentialCurve.pose`), else None."""
+    s_l, c_l, s_r, c_r = trig
+    nr0 = -s_r
+    edges = geo.edges
+    touching: list[tuple[int, ...]] = [(support[0],), (support[1],)]
+    for e in group:
+        touching[e & 1] = edges[e >> 1]
+    c, s = math.cos(theta), math.sin(theta)
+    low_l = low_r = math.inf
+    for x, y in zip(geo.hx, geo.hy):  # the wedged pose: each palm touches the hull's lowest corner over it
+        px, py = x * c - y * s, x * s + y * c
+        h_l, h_r = px * s_l + py * c_l, px * nr0 + py * c_r
+        if h_l < low_l:
+            low_l = h_l
+        if h_r < low_r:
+            low_r = h_r
+    b_l, b_r = -low_l, -low_r
+    tx = (b_l * c_r - c_l * b_r) / det  # [n_L; n_R] t = b by Cramer's rule
+    ty = (s_l * b_r - nr0 * b_l) / det
+    scale = 1024.0 * _UNIT_ROUNDOFF / det
+    size = max(abs(tx), abs(ty)) + geo.reach
+    slack = 1e-9 * geo.diameter
+    low, high = -slack, device.palm_length + slack
+    vx, vy = geo.vx, geo.vy
+    verdicts = []
+    for (ux, uy), vertices in (((-c_l, s_l), touching[0]), ((c_r, s_r), touching[1])):
+        for k in vertices:
+            px, py = tx + (vx[k] * c - vy[k] * s), ty + (vx[k] * s + vy[k] * c)
+            distance = px * ux + py * uy
+            error = scale * (size + abs(px) + abs(py))  # each side within about 100 u (size + |p|) / det
+            verdicts += [_less(low, distance, error), _less(distance, high, error)]
+    on_palms = _and(*verdicts)
+    if on_palms is None:
+        return UNDECIDED
+    if not on_palms:
+        return None
+    labels = geo.labels
+    return frozenset(labels[e] for e in group)
 
 
 @dataclass(frozen=True)
