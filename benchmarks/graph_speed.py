@@ -1,19 +1,26 @@
 """CPU time of ``palmopt.graph.transition_graph`` (every transition labelled by clarabel) before and
-after the speed work on graph.py, certify.py and formation.py, and whether the graphs are the same.
+after a speed change, and whether the graphs are the same.
 
 For every example part (examples/parts/*.json), the built-in default house and pipeline.py's
 ``polygon_30()``, at mu_max 0 and 0.3: the region map is computed once by the *reference* code
-(commit 52f19e4, a git worktree) and pickled, so that both sides label the very same regions; then
-one subprocess per side builds ``transition_graph(part, Device(), mu, region_map,
+(``--reference-commit``, a git worktree) and pickled, so that both sides label the very same
+regions; then one subprocess per side builds ``transition_graph(part, Device(), mu, region_map,
 calibration_deg=1.0)`` and reports its CPU seconds (``time.process_time``) and the graph: every
 edge with its usable flag, reason and certificate. The two graphs are compared: the same edges,
 flags and reasons, and every certificate number's relative difference (the largest is reported,
 with the release points' difference in degrees separately, since those come from a bisection).
 
+The reference is also run a second time with another solver history (``--spread``: the same graph
+built after the part's graph at the other mu_max in the same process), which measures how much
+clarabel's answers depend on the solves before them: a certificate difference between the two
+sides is within clarabel's run-to-run spread when it is no larger than that. Since 4f5f43a
+(reused solvers answer bit for bit like new ones) the spread is zero.
+
 Writes benchmarks/results/graph_speed.md (``--quick``: the house and the 30-gon only, printed, not
 written).
 
-    python benchmarks/graph_speed.py [--quick] [--reference /tmp/ref_graph] [--cache DIR] [--isolate DIR]
+    python benchmarks/graph_speed.py [--quick] [--reference-commit REV] [--reference DIR] [--isolate DIR]
+                                     [--cache DIR] [--spread] [--repeats N] [--modes]
 """
 
 from __future__ import annotations
@@ -32,9 +39,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-REFERENCE_COMMIT = "52f19e4"
+REFERENCE_COMMIT = "5e62f78"  # the revision the graph-labelling speed work (helper h2) started from
 MUS = (0.0, 0.3)
-OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/formation.py")  # the files the change is in
+#: the files the change is in (copied into a reference worktree by --isolate)
+OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "formulations/impact.py",
+       "formulations/friction.py", "formulations/closed_form.py", "formulations/equilibrium.py")
+#: the graph's CPU-time target of this change (issue 4: the whole 30-vertex pipeline in 10 s)
+TARGET_S = {"polygon_30": 3.0}
 CALIBRATION_DEG = 1.0
 #: Below this magnitude a certificate number is zero to rounding (e.g. a kinetic energy of 1e-33 J):
 #: relative differences are taken against it.
@@ -87,6 +98,11 @@ def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, k
     (``kind`` "modes": time the graph's mode enumerations plain and memoized instead)."""
     sys.path.insert(0, root)
     import palmopt  # noqa: F401  (the root's package, before pipeline.py puts this tree first)
+    if kind == "revision":  # the commit of the root's palmopt (pipeline.revision)
+        sys.path.insert(1, str(ROOT / "benchmarks"))
+        from pipeline import revision
+        Path(out).write_text(json.dumps({"revision": revision()}))
+        return
     from palmopt.device import Device
     from palmopt.graph import transition_graph
     from palmopt.part_io import load_part
@@ -139,6 +155,8 @@ def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, k
         Path(out).write_text(json.dumps({"name": part.name, "graph_s": graph_s, "count": len(seen), "plain_s": plain,
                                          "memo_s": memo, "same": same}))
         return
+    if kind == "warm":  # another solver history first: the part's graph at the other mu_max
+        transition_graph(part, device, 0.3 if mu == 0.0 else 0.0, region_map, calibration_deg=CALIBRATION_DEG)
     t0 = time.process_time()
     g = transition_graph(part, device, mu, region_map, calibration_deg=CALIBRATION_DEG)
     cpu = time.process_time() - t0
@@ -211,6 +229,10 @@ def compare(before: dict, after: dict) -> dict:
     return out
 
 
+def _same(diff: dict) -> bool:
+    return diff["same_edges"] and not diff["flag_diffs"] and not diff["reason_diffs"] and not diff["shape_diffs"]
+
+
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--child":
         root, spec, mu, pkl, out, kind = sys.argv[2:8]
@@ -218,18 +240,27 @@ def main() -> None:
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the house and the 30-gon only; print, do not write")
-    parser.add_argument("--reference", type=Path, default=Path("/tmp/ref_graph"),
-                        help=f"a git worktree of commit {REFERENCE_COMMIT} (created if missing)")
-    parser.add_argument("--cache", type=Path, default=Path("/tmp/graph_speed_cache"),
-                        help="where the region maps and the reference graphs are kept between runs")
+    parser.add_argument("--reference-commit", default=REFERENCE_COMMIT, help="the revision to compare with")
+    parser.add_argument("--reference", type=Path, default=None,
+                        help="a git worktree of the reference commit (default /tmp/graph_speed_ref_REV, created if missing)")
+    parser.add_argument("--cache", type=Path, default=None,
+                        help="where the region maps and the reference graphs are kept (default /tmp/graph_speed_cache_REV)")
     parser.add_argument("--fresh-reference", action="store_true", help="re-time the reference even if cached")
+    parser.add_argument("--spread", action="store_true",
+                        help="run the reference a second time after another graph (clarabel's run-to-run spread)")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="time each side this many times, alternating (the least CPU time is kept)")
     parser.add_argument("--isolate", type=Path, default=None, metavar="DIR",
-                        help=f"time 'after' in a worktree DIR of {REFERENCE_COMMIT} with this tree's {', '.join(OWN)} copied in "
-                             "(the change alone, without other uncommitted edits of this tree)")
+                        help="time 'after' in a worktree DIR of the reference commit with this tree's files of the change "
+                             "copied in (the change alone, without other uncommitted edits of this tree)")
+    parser.add_argument("--modes", action="store_true", help="also time the graph's contact-mode enumerations (house, 30-gon)")
     args = parser.parse_args()
+    rev = args.reference_commit
+    args.reference = args.reference or Path(f"/tmp/graph_speed_ref_{rev}")
+    args.cache = args.cache or Path(f"/tmp/graph_speed_cache_{rev}")
     for tree in (args.reference, args.isolate):
         if tree is not None and not (tree / "palmopt").is_dir():
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", str(tree), REFERENCE_COMMIT, "--detach"], check=True)
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", str(tree), rev, "--detach"], check=True)
     after_root = ROOT
     if args.isolate is not None:
         for name in OWN:
@@ -251,58 +282,79 @@ def main() -> None:
             print(f"{spec}: regions {info['regions_cpu_s']:.1f} CPU s (reference code)", flush=True)
         for mu in MUS:
             ref_out = args.cache / f"{stem}.mu{mu:g}.before.json"
-            if args.fresh_reference or not ref_out.exists():
-                before = _run_child(args.reference, spec, mu, pkl, ref_out)
-            else:
-                before = json.loads(ref_out.read_text())
-            after = _run_child(after_root, spec, mu, pkl, args.cache / f"{stem}.mu{mu:g}.after.json")
+            before_s, after_s = [], []
+            for rep in range(max(1, args.repeats)):
+                if rep or args.fresh_reference or not ref_out.exists():
+                    before = _run_child(args.reference, spec, mu, pkl, ref_out)
+                else:
+                    before = json.loads(ref_out.read_text())
+                before_s.append(before["cpu_s"])
+                after = _run_child(after_root, spec, mu, pkl, args.cache / f"{stem}.mu{mu:g}.after.json")
+                after_s.append(after["cpu_s"])
             diff = compare(before["edges"], after["edges"])
-            same = diff["same_edges"] and not diff["flag_diffs"] and not diff["reason_diffs"] and not diff["shape_diffs"]
+            spread = None
+            if args.spread:
+                warm = _run_child(args.reference, spec, mu, pkl, args.cache / f"{stem}.mu{mu:g}.warm.json", "warm")
+                spread = compare(before["edges"], warm["edges"])
             rows.append({"part": before["name"] + (" (built-in)" if spec == "default" else ""), "spec": spec, "mu": mu,
                          "edges": len(after["edges"]), "usable": sum(e["usable"] for e in after["edges"].values()),
-                         "before_s": before["cpu_s"], "after_s": after["cpu_s"], "same": same, **diff})
+                         "before_s": min(before_s), "after_s": min(after_s), "same": _same(diff), "spread": spread, **diff})
             r = rows[-1]
             print(f"{r['part']:>22} mu={mu:g}: {r['before_s']:7.2f} -> {r['after_s']:6.2f} CPU s, {r['edges']} edges "
-                  f"({r['usable']} usable), identical labels: {same}, max rel diff {r['max_rel']:.2g}, "
-                  f"release points moved <= {r['max_release_deg']:.2g} deg", flush=True)
+                  f"({r['usable']} usable), identical labels: {r['same']}, max rel diff {r['max_rel']:.2g}, "
+                  f"release points moved <= {r['max_release_deg']:.2g} deg"
+                  + (f"; reference spread: labels {'same' if _same(spread) else 'DIFFER'}, max rel {spread['max_rel']:.2g}"
+                     if spread else ""), flush=True)
             for key in diff["flag_diffs"] + diff["shape_diffs"]:
                 print("   differs:", key, flush=True)
             for key, rb, ra in diff["reason_diffs"]:
                 print(f"   reason differs: {key}\n     before: {rb}\n     after:  {ra}", flush=True)
     modes = []
-    for spec in ("default", "polygon_30"):
-        stem = Path(spec).stem
-        info = _run_child(after_root, spec, 0.3, args.cache / f"{stem}.regions.pkl", args.cache / f"{stem}.modes.json", "modes")
-        modes.append(info)
-        print(f"{info['name']:>22} mu=0.3: graph {info['graph_s']:.2f} CPU s, of which {info['count']} mode enumerations "
-              f"{info['plain_s']:.2f} s; memoized {info['memo_s']:.2f} s (same modes: {info['same']})", flush=True)
+    if args.modes:
+        for spec in ("default", "polygon_30"):
+            stem = Path(spec).stem
+            info = _run_child(after_root, spec, 0.3, args.cache / f"{stem}.regions.pkl", args.cache / f"{stem}.modes.json", "modes")
+            modes.append(info)
+            print(f"{info['name']:>22} mu=0.3: graph {info['graph_s']:.2f} CPU s, of which {info['count']} mode enumerations "
+                  f"{info['plain_s']:.2f} s; memoized {info['memo_s']:.2f} s (same modes: {info['same']})", flush=True)
     if args.quick:
         return
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from pipeline import machine
+    command = "python benchmarks/graph_speed.py" + "".join(" " + a for a in sys.argv[1:])
     lines = ["# Transition graph speed (every transition labelled by clarabel)", "",
-             f"Generated by `python benchmarks/graph_speed.py{''.join(' ' + a for a in sys.argv[1:])}`: `transition_graph(part, Device(), mu, region_map, "
-             f"calibration_deg={CALIBRATION_DEG:g})`, CPU seconds (`time.process_time`) of one subprocess each, "
-             f"before (commit {REFERENCE_COMMIT}, a git worktree) and after (this tree's code), on the same pickled region map "
+             f"Generated by `{command}`, 'after' at {_run_child(after_root, 'default', None, Path(), args.cache / 'revision.json', 'revision')['revision']}: `transition_graph(part, Device(), mu, region_map, "
+             f"calibration_deg={CALIBRATION_DEG:g})`, CPU seconds (`time.process_time`) of one subprocess each"
+             + (f", the least of {args.repeats} runs per side, alternating" if args.repeats > 1 else "")
+             + f", before (commit {rev}, a git worktree) and after (this tree's code), on the same pickled region map "
              "(computed by the reference code). "
-             + (f"'After' is commit {REFERENCE_COMMIT} with this tree's {', '.join(f'`{n}`' for n in OWN)} copied in (`--isolate`), "
+             + (f"'After' is commit {rev} with this tree's {', '.join(f'`{n}`' for n in OWN)} copied in (`--isolate`), "
                 "so other uncommitted work in the tree does not enter the comparison. " if args.isolate is not None else "")
              + "*Identical* means the same edges, the same usable flags, the same reasons "
              "and the same certificate fields; the certificate numbers' largest relative difference (against at least "
              f"{ABSOLUTE_FLOOR:g}, below which a number is zero to rounding) is given apart from the "
-             "release points (release_span_deg, the end of a bisection), whose largest difference is in degrees.", "",
+             "release points (release_span_deg, the end of a bisection), whose largest difference is in degrees."
+             + (" *Spread*: the reference's own graph built a second time after the part's graph at the other mu_max "
+                "(another clarabel history), against its first: the run-to-run spread a difference is measured against."
+                if args.spread else ""), "",
              "## Machine", ""]
     lines += [f"- {k}: {v}" for k, v in machine().items()]
     lines += ["- shared by several sessions: the load varies during the run; CPU time is less sensitive to it than wall time", "",
               "## Results", "",
-              "| part | mu_max | edges | usable | before CPU s | after CPU s | speed-up | identical | max rel. diff of certificate numbers | release points moved (deg) |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "| part | mu_max | edges | usable | before CPU s | after CPU s | speed-up | identical | max rel. diff of certificate numbers | release points moved (deg) |"
+              + (" spread: labels, max rel. diff |" if args.spread else ""),
+              "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if args.spread else "")]
     for r in rows:
+        sp = r["spread"]
         lines.append(f"| {r['part']} | {r['mu']:g} | {r['edges']} | {r['usable']} | {r['before_s']:.2f} | {r['after_s']:.2f} | "
                      f"{r['before_s'] / max(r['after_s'], 1e-9):.1f}x | {'yes' if r['same'] else 'NO'} | {r['max_rel']:.1e} | "
-                     f"{r['max_release_deg']:.1e} |")
+                     f"{r['max_release_deg']:.1e} |"
+                     + (f" {'same' if _same(sp) else 'DIFFER'}, {sp['max_rel']:.1e} |" if sp else ""))
+    total_before, total_after = sum(r["before_s"] for r in rows), sum(r["after_s"] for r in rows)
+    lines += ["", f"All graphs: {total_before:.1f} -> {total_after:.1f} CPU s ({total_before / max(total_after, 1e-9):.2f}x); "
+              f"identical labels in {sum(r['same'] for r in rows)} of {len(rows)}.", ""]
     worst = max(rows, key=lambda r: r["max_rel"])
-    lines += ["", f"Largest certificate difference: {worst['max_rel']:.2e} ({worst['part']}, mu {worst['mu']:g}: "
+    lines += [f"Largest certificate difference: {worst['max_rel']:.2e} ({worst['part']}, mu {worst['mu']:g}: "
               f"{worst['max_rel_at'] or 'none'}).", ""]
     if worst["max_rel_edge"] and "farkas_wrench" in worst["max_rel_path"]:
         # the same must-move program at the same end point, solved by the reference code in a fresh process
@@ -317,28 +369,29 @@ def main() -> None:
                   f"reference code itself, solving the same program at the same end point {tuple(cert['end_deg'])} (identical "
                   f"on both sides: {cert['end_deg'] == after_cert['end_deg']}) in a fresh process, returns "
                   f"{[round(v, 9) for v in fresh]}, against {[round(v, 9) for v in cert['must_move']['farkas_wrench']]} inside its "
-                  f"graph run and {[round(v, 9) for v in after_cert['must_move']['farkas_wrench']]} inside the new one: clarabel's "
-                  "answer depends on the solves before it (formulations' clarabel backend updates a cached solver rather than building a new one).", ""]
+                  f"graph run and {[round(v, 9) for v in after_cert['must_move']['farkas_wrench']]} inside the new one.", ""]
     by_name = {(r["spec"], r["mu"]): r for r in rows}
-    targets = [(spec, name, limit) for spec, name, limit in (("polygon_30", "30-gon", 6.0), ("default", "house", 0.5))
-               if (spec, 0.3) in by_name]
+    targets = [(spec, mu, limit) for spec, limit in TARGET_S.items() for mu in MUS if (spec, mu) in by_name]
     if targets:
-        lines += ["## Targets", "", "The speed targets of this change for the graph at mu_max 0.3 (CPU s, after):", ""]
-        for spec, name, limit in targets:
-            took = by_name[(spec, 0.3)]["after_s"]
-            lines.append(f"- {name} <= {limit:g} s: {'met' if took <= limit else 'NOT met'} ({took:.2f} s)")
+        lines += ["## Targets", "", "The graph's CPU time after the change (issue 4: states, regions, graph and plan of a "
+                  "30-vertex part within 10 s; this change's share, the graph, about 3 s):", ""]
+        for spec, mu, limit in targets:
+            took = by_name[(spec, mu)]["after_s"]
+            lines.append(f"- {by_name[(spec, mu)]['part']} at mu_max {mu:g} <= {limit:g} s: "
+                         f"{'met' if took <= limit else 'NOT met'} ({took:.2f} s)")
         lines.append("")
-    lines += ["## What is left: the contact-mode enumeration", "",
-              "At mu_max 0.3 the graph's own time is now mostly `formulations.enumerate_modes` (four release points per "
-              "certified-so-far transition; outside the files of this change). Its helpers `kinematically_blocked` (per mode, "
-              "independent of mu) and `_exact` (per mode and mu; `_some`'s recursion solves every piece's ends again) are pure; "
-              "memoizing them per formation is a proposed formulations change, measured here by monkeypatching them in the "
-              "'after' code on the very formations the graph enumerates:", "",
-              "| part | mu_max | graph CPU s | mode enumerations | their CPU s | memoized CPU s | same modes |", "|---|---|---|---|---|---|---|"]
-    for m in modes:
-        lines.append(f"| {m['name']} | 0.3 | {m['graph_s']:.2f} | {m['count']} | {m['plain_s']:.2f} | {m['memo_s']:.2f} | "
-                     f"{'yes' if m['same'] else 'NO'} |")
-    lines.append("")
+    if modes:
+        lines += ["## The contact-mode enumeration", "",
+                  "At mu_max 0.3 much of the graph's time is `formulations.enumerate_modes` (four release points per "
+                  "certified-so-far transition; outside the files of this change). Its helpers `kinematically_blocked` (per mode, "
+                  "independent of mu) and `_exact` (per mode and mu; `_some`'s recursion solves every piece's ends again) are pure; "
+                  "memoizing them per formation is a proposed formulations change, measured here by monkeypatching them in the "
+                  "'after' code on the very formations the graph enumerates:", "",
+                  "| part | mu_max | graph CPU s | mode enumerations | their CPU s | memoized CPU s | same modes |", "|---|---|---|---|---|---|---|"]
+        for m in modes:
+            lines.append(f"| {m['name']} | 0.3 | {m['graph_s']:.2f} | {m['count']} | {m['plain_s']:.2f} | {m['memo_s']:.2f} | "
+                         f"{'yes' if m['same'] else 'NO'} |")
+        lines.append("")
     diffs = [r for r in rows if not r["same"]]
     if diffs:
         lines += ["## Differences", ""]

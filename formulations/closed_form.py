@@ -31,6 +31,7 @@ True
 
 from __future__ import annotations
 
+from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
@@ -46,8 +47,17 @@ DEFAULT_BAND = 1e-6
 MU_LIMIT = 1e6            # friction coefficients above this count as "no mu suffices"
 
 
+@lru_cache(maxsize=None)
+def _combinations(count: int, size: int) -> tuple[np.ndarray, ...]:
+    """The index arrays of every ``size``-subset of ``range(count)`` (read-only, computed once)."""
+    arrays = tuple(np.array(list(combinations(range(count), size))).T)
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
 def _pairs(count: int) -> tuple[np.ndarray, np.ndarray]:
-    a, b = np.array(list(combinations(range(count), 2))).T
+    a, b = _combinations(count, 2)
     return a, b
 
 
@@ -210,7 +220,7 @@ def candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.nd
     ia, ib = _pairs(2 * k)
 
     def det(u, v):
-        return np.einsum("nc,npc->np", b, np.cross(u, v))
+        return np.einsum("nc,npc->np", b, _cross(u, v))
 
     c0 = det(base[:, ia], base[:, ib])
     c1 = det(base[:, ia], tang[:, ib]) + det(tang[:, ia], base[:, ib])
@@ -227,7 +237,7 @@ def candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.nd
         r2 = np.where(quadratic, c0 / q, np.nan)
     good = live & (disc >= -1e-14 * scale ** 2)
     roots = np.concatenate([np.where(good, r1, np.nan), np.where(good & quadratic, r2, np.nan)], 1)
-    cn, ct = np.cross(b[:, None, :], base), np.cross(b[:, None, :], tang)
+    cn, ct = _cross(b[:, None, :], base), _cross(b[:, None, :], tang)
     with np.errstate(divide="ignore", invalid="ignore"):
         ray = -np.einsum("npc,npc->np", cn, ct) / np.einsum("npc,npc->np", ct, ct)
     candidates = np.concatenate([np.zeros((count, 1)), roots, ray, _flattening_mus(base, tang),
@@ -258,11 +268,11 @@ def _flattening_mus(base: np.ndarray, tang: np.ndarray) -> np.ndarray:
     count, size = base.shape[:2]
     if size < 3:
         return np.zeros((count, 0))
-    ia, ib, ic = np.array(list(combinations(range(size), 3))).T
+    ia, ib, ic = _combinations(size, 3)
     parts = (base[:, ia], base[:, ib], base[:, ic]), (tang[:, ia], tang[:, ib], tang[:, ic])
 
     def det(u, v, w):
-        return np.einsum("npc,npc->np", u, np.cross(v, w))
+        return np.einsum("npc,npc->np", u, _cross(v, w))
 
     coefficients = np.zeros((4,) + ia.shape)[:, None].repeat(count, axis=1)
     for mask in range(8):
@@ -304,7 +314,17 @@ def min_friction_arrays(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) ->
     ...                     np.array([[0.0, 1.0, 0.0]])).tolist()
     [0.0]
     """
-    candidates = candidate_mus(normals, arms, b)
+    return least_feasible_mus(normals, arms, b, candidate_mus(normals, arms, b))
+
+
+def least_feasible_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """:func:`min_friction_arrays` from its :func:`candidate_mus` ``candidates`` (N, C): the smallest
+    candidate whose closed-form margin at ``c (1 + ROOT_OFFSET)`` is >= -ROOT_TOLERANCE, else inf.
+
+    >>> n, a, b = np.array([[[0.0, 1.0]]]), np.array([[[0.0, -1.0]]]), np.array([[0.0, 1.0, 0.0]])
+    >>> least_feasible_mus(n, a, b, candidate_mus(n, a, b)).tolist()
+    [0.0]
+    """
     count, many = candidates.shape
     order = np.argsort(candidates, axis=1)
     candidates = np.take_along_axis(candidates, order, axis=1)

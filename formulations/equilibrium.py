@@ -264,6 +264,44 @@ def decide(formation: ContactFormation, problem: str, backend: str, margin: floa
 
 # --- backends -------------------------------------------------------------------------------
 def _clarabel(formation, form, mu, band, problem, spec: Backend, name: str):
+    raw, mu_list, start, built = _clarabel_raw(formation, form, mu, spec)
+    solved = time.perf_counter()
+    margin = raw.x[-1] if raw.outcome == "solved" else np.nan
+    forces = _forces_from_x(formation, form, mu_list, raw.x) if margin >= -band else None
+    return decide(formation, problem, name, float(margin), forces, raw.z[:3], raw,
+                  built - start, solved - built, band, mu)
+
+
+def margin_value(formation: ContactFormation, backend: str = "clarabel", form: str = "lp",
+                 mu: float | np.ndarray | None = None) -> float:
+    """``equilibrium_margin(formation, backend, form, mu=mu).value`` (m* in weights; nan when the
+    backend's answer is not clean), without building and checking a certificate: for the clarabel
+    backends the very same solve, so the very same number.
+
+    >>> from formulations.formation import ContactFormation
+    >>> f = ContactFormation([(-0.5, 0), (0.5, 0)], [(0, 1), (0, 1)], 0.3, (0, 0.5), 1.0)
+    >>> margin_value(f) == equilibrium_margin(f).value
+    True
+    """
+    spec = parse_backend(backend)
+    if spec.family != "clarabel" or form not in FORMS:
+        return equilibrium_margin(formation, backend, form, mu=mu).value
+    raw = _clarabel_raw(formation, form, _mus(formation, mu), spec)[0]
+    return float(raw.x[-1]) if raw.outcome == "solved" else math.nan
+
+
+def _mus(formation: ContactFormation, mu: float | np.ndarray | None) -> np.ndarray:
+    """The friction coefficients of a solve: the formation's own, or ``mu`` per contact (>= 0)."""
+    if mu is None:
+        return formation.mu
+    mu = np.broadcast_to(np.asarray(mu, float), (formation.k,))
+    if np.any(~(mu >= 0)):
+        raise FormulationError(f"mu must be >= 0, got {np.asarray(mu).tolist()}")
+    return mu
+
+
+def _clarabel_raw(formation: ContactFormation, form: str, mu: np.ndarray, spec: Backend):
+    """Clarabel's raw answer to the margin program, the mu list it was built with and the build time."""
     start = time.perf_counter()
     mu_list = formation.plain.mu if mu is formation.mu else mu.tolist()
     key, values, _ = _margin_values(formation, form, mu_list)
@@ -273,11 +311,7 @@ def _clarabel(formation, form, mu, band, problem, spec: Backend, name: str):
         pattern = clarabel_backend.template(program, variable)
     built = time.perf_counter()
     raw = clarabel_backend.solve_values(pattern, values, formation.plain.load, reuse=not spec.fresh)
-    solved = time.perf_counter()
-    margin = raw.x[-1] if raw.outcome == "solved" else np.nan
-    forces = _forces_from_x(formation, form, mu_list, raw.x) if margin >= -band else None
-    return decide(formation, problem, name, float(margin), forces, raw.z[:3], raw,
-                  built - start, solved - built, band, mu)
+    return raw, mu_list, start, built
 
 
 def _cvxpy_margin_model(form: str, null: int):
@@ -387,12 +421,7 @@ def equilibrium_margin(formation: ContactFormation, backend: str = "clarabel", f
         raise FormulationError(f"form must be 'lp' or 'socp', got {form!r}")
     if not band >= 0:
         raise FormulationError(f"band must be >= 0, got {band}")
-    if mu is None:
-        mu = formation.mu
-    else:
-        mu = np.broadcast_to(np.asarray(mu, float), (formation.k,))
-        if np.any(~(mu >= 0)):
-            raise FormulationError(f"mu must be >= 0, got {np.asarray(mu).tolist()}")
+    mu = _mus(formation, mu)
     spec = parse_backend(backend)
     if spec.family == "clarabel":
         return _clarabel(formation, form, mu, band, problem, spec, backend)

@@ -44,7 +44,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import nnls
@@ -123,24 +123,76 @@ class ImpactResult:
 
 
 def _matrix(name: str, value: object, shape: tuple[int | None, ...]) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == len(shape) and all(
+            s is None or s == a for s, a in zip(shape, value.shape)) and np.isfinite(value).all():
+        return value  # what _array returns for it, without its generic conversion
     return _array(name, value, shape, free="?")
 
 
-@dataclass(frozen=True)
 class _Data:
-    """The validated problem in M-identity coordinates u = L^T v, scaled so that |u-| = 1."""
+    """The validated problem in M-identity coordinates u = L^T v, scaled so that |u-| = 1.
 
-    M: np.ndarray
-    J: np.ndarray
-    T: np.ndarray | None
-    v_minus: np.ndarray
-    mu: np.ndarray
-    L: np.ndarray          # M = L L^T (lower triangular)
-    scale: float           # |v-|_M
-    R: np.ndarray          # unit rows: J L^-T / |J L^-T|_row
-    row_norm: np.ndarray   # |J L^-T| per row
-    Tn: np.ndarray | None  # T L^-T / row_norm (same scaling as the normal row, so cones are preserved)
-    w_minus: np.ndarray    # L^T v- / scale
+    M, J, T (or None), v_minus, mu: the data; L: M = L L^T (lower triangular), Linv = L^-1;
+    scale = |v-|_M; R: unit rows J L^-T / |J L^-T|_row, row_norm = |J L^-T| per row; Tn = T L^-T /
+    row_norm (the normal row's scaling, so cones are preserved) or None; w_minus = L^T v- / scale.
+    """
+
+    __slots__ = ("M", "J", "T", "v_minus", "mu", "L", "scale", "R", "row_norm", "Tn", "w_minus", "Linv")
+
+    def __init__(self, M, J, T, v_minus, mu, L, scale, R, row_norm, Tn, w_minus, Linv) -> None:
+        self.M, self.J, self.T, self.v_minus, self.mu, self.L = M, J, T, v_minus, mu, L
+        self.scale, self.R, self.row_norm, self.Tn, self.w_minus, self.Linv = scale, R, row_norm, Tn, w_minus, Linv
+
+
+def _norm(x: np.ndarray) -> float:
+    """``float(np.linalg.norm(x))`` of a real vector (numpy computes it as sqrt(x . x))."""
+    return math.sqrt(float(x.dot(x)))
+
+
+def _row_norms(x: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(x, axis=1)`` of a real matrix (numpy's own expression for it)."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
+
+
+_ZEROS: dict[int, np.ndarray] = {}
+
+
+def _zeros(k: int) -> np.ndarray:
+    """A read-only zero vector of length k (shared)."""
+    z = _ZEROS.get(k)
+    if z is None:
+        z = _ZEROS[k] = np.zeros(k)
+        z.flags.writeable = False
+    return z
+
+
+#: (L, L^-1) per mass matrix (its bytes): an impact sequence of one body factors its mass matrix
+#: once. LAPACK's factorisation is deterministic, so a cached factor is the one a new call gives.
+_FACTORS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+_FACTORS_SIZE = 256
+
+
+def _factor(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(L, L^-1) with M = L L^T, after checking that M is symmetric positive definite."""
+    key = M.tobytes() + bytes(str(M.shape), "ascii")
+    cached = _FACTORS.get(key)
+    if cached is not None:
+        return cached
+    # np.allclose(M, M.T, rtol=1e-12, atol=...) for finite M, without its generic machinery
+    atol = 1e-15 * float(np.abs(M).max())
+    if not bool((np.abs(M - M.T) <= atol + 1e-12 * np.abs(M.T)).all()):
+        raise FormulationError(f"mass_matrix must be symmetric, got {M.tolist()}")
+    try:
+        L = np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        raise FormulationError(f"mass_matrix must be positive definite, got {M.tolist()}") from None
+    L.flags.writeable = False
+    Linv = np.linalg.inv(L)
+    Linv.flags.writeable = False
+    if len(_FACTORS) >= _FACTORS_SIZE:
+        _FACTORS.clear()
+    _FACTORS[key] = (L, Linv)
+    return L, Linv
 
 
 def _validate(mass_matrix: object, normal_rows: object, velocity: object, tangent_rows: object,
@@ -149,37 +201,37 @@ def _validate(mass_matrix: object, normal_rows: object, velocity: object, tangen
     n = M.shape[0]
     if M.shape != (n, n) or n == 0:
         raise FormulationError(f"mass_matrix must be square, got shape {M.shape}")
-    if not np.allclose(M, M.T, rtol=1e-12, atol=1e-15 * float(np.abs(M).max())):
-        raise FormulationError(f"mass_matrix must be symmetric, got {M.tolist()}")
-    try:
-        L = np.linalg.cholesky(M)
-    except np.linalg.LinAlgError:
-        raise FormulationError(f"mass_matrix must be positive definite, got {M.tolist()}") from None
+    L, Linv = _factor(M)
     J = _matrix("normal_rows", normal_rows, (None, n))
     k = J.shape[0]
     if k == 0:
         raise FormulationError("an impact needs at least one contact (normal_rows has no rows)")
     v = _matrix("velocity", velocity, (n,))
-    mus = _matrix("mu", np.broadcast_to(np.asarray(mu, dtype=float), (k,)) if np.ndim(mu) == 0 else mu, (k,))
-    if np.any(mus < 0):
+    if type(mu) is float and mu == 0.0 and math.copysign(1.0, mu) > 0:
+        mus = _zeros(k)                              # frictionless: nothing to check
+    elif isinstance(mu, (float, int)) and not isinstance(mu, bool):
+        mus = _matrix("mu", np.full(k, float(mu)), (k,))
+    else:
+        mus = _matrix("mu", np.broadcast_to(np.asarray(mu, dtype=float), (k,)) if np.ndim(mu) == 0 else mu, (k,))
+    if mus is not _ZEROS.get(k) and (mus < 0).any():
         raise FormulationError(f"mu must be >= 0, got {mus.tolist()}")
     T = None
     if tangent_rows is not None:
         T = _matrix("tangent_rows", tangent_rows, (k, n))
-    elif np.any(mus > 0):
+    elif mus is not _ZEROS.get(k) and (mus > 0).any():
         raise FormulationError(f"friction (mu = {mus.tolist()}) needs tangent_rows")
-    Linv_T = np.linalg.inv(L).T                      # L^-T
+    Linv_T = Linv.T                                  # L^-T
     Jh = J @ Linv_T
-    row_norm = np.linalg.norm(Jh, axis=1)
-    if np.any(row_norm <= 1e-14 * max(1.0, float(row_norm.max()))):
+    row_norm = _row_norms(Jh)
+    if (row_norm <= 1e-14 * max(1.0, float(row_norm.max()))).any():
         bad = int(np.argmin(row_norm))
         raise FormulationError(f"normal_rows[{bad}] is zero: {J[bad].tolist()}")
     u = L.T @ v
-    scale = float(np.linalg.norm(u))
+    scale = _norm(u)
     R = Jh / row_norm[:, None]
     Tn = (T @ Linv_T) / row_norm[:, None] if T is not None else None
     w = u / scale if scale > 0 else u
-    return _Data(M, J, T, v, mus, L, scale, R, row_norm, Tn, w)
+    return _Data(M, J, T, v, mus, L, scale, R, row_norm, Tn, w, Linv)
 
 
 def _kinetic(M: np.ndarray, v: np.ndarray) -> float:
@@ -203,31 +255,48 @@ def check_impact(mass_matrix: object, normal_rows: object, velocity: object, res
     >>> check_impact(np.eye(2), [[0.0, 1.0]], [1.0, -1.0], replace(r, velocity=np.array([1.0, -0.5]))).ok
     False
     """
-    d = _validate(mass_matrix, normal_rows, velocity, tangent_rows, mu)
-    if d.scale == 0.0:
-        worst = float(np.abs(result.velocity).max()) if result.velocity.size else 0.0
-        return Check(worst <= tolerance, worst, "at rest before the impact")
+    return _check(_validate(mass_matrix, normal_rows, velocity, tangent_rows, mu), result.velocity,
+                  result.normal_impulses, result.tangent_impulses, tolerance)
+
+
+def _residuals(d: _Data, velocity: np.ndarray, normal_impulses: np.ndarray, tangent_impulses: np.ndarray
+               ) -> tuple[float, float, float, float, float]:
+    """(momentum, impulse cone, velocity cone, complementarity, energy gain) residuals of an answer
+    on validated data with |v-|_M > 0 (see :func:`check_impact`)."""
     s = d.scale
-    v_plus, lam = np.asarray(result.velocity, float), np.asarray(result.normal_impulses, float)
-    lam_t = np.asarray(result.tangent_impulses, float)
-    Linv = np.linalg.inv(d.L)
+    v_plus, lam = np.asarray(velocity, float), np.asarray(normal_impulses, float)
+    lam_t = np.asarray(tangent_impulses, float)
     # in u-coordinates (u = L^T v), impulses contribute L^-1 J^T lam
-    momentum = d.L.T @ (v_plus - d.v_minus) - Linv @ (d.J.T @ lam + (d.T.T @ lam_t if d.T is not None else 0.0))
-    residual = float(np.linalg.norm(momentum)) / s
+    momentum = d.L.T @ (v_plus - d.v_minus) - d.Linv @ (d.J.T @ lam + (d.T.T @ lam_t if d.T is not None else 0.0))
+    residual = _norm(momentum) / s
     vn = d.J @ v_plus / d.row_norm / s                        # normal velocities per unit row, in |v-|_M
     vt = (d.T @ v_plus / d.row_norm / s) if d.T is not None else np.zeros_like(vn)
     pn = lam * d.row_norm / s                                  # impulses in the same units
     pt = lam_t * d.row_norm / s
     # distances to the cones (a cone edge's violation divided by its norm)
     edge = np.sqrt(1.0 + d.mu * d.mu)
-    cone = max(0.0, float(np.max(-pn)), float(np.max((np.abs(pt) - d.mu * pn) / edge)))
-    dual = max(0.0, float(np.max((d.mu * np.abs(vt) - vn) / edge)))
+    cone = max(0.0, float((-pn).max()), float(((np.abs(pt) - d.mu * pn) / edge).max()))
+    dual = max(0.0, float(((d.mu * np.abs(vt) - vn) / edge).max()))
     complementarity = abs(float(pn @ vn + pt @ vt))
     energy = max(0.0, (_kinetic(d.M, v_plus) - _kinetic(d.M, d.v_minus)) / (s * s))
-    worst = max(residual, cone, dual, complementarity, energy)
-    return Check(bool(worst <= tolerance), worst,
-                 f"momentum {residual:.3g}, impulse cone {cone:.3g}, velocity cone {dual:.3g}, "
-                 f"complementarity {complementarity:.3g}, energy gain {energy:.3g}")
+    return residual, cone, dual, complementarity, energy
+
+
+def _detail(residuals: tuple[float, float, float, float, float]) -> str:
+    residual, cone, dual, complementarity, energy = residuals
+    return (f"momentum {residual:.3g}, impulse cone {cone:.3g}, velocity cone {dual:.3g}, "
+            f"complementarity {complementarity:.3g}, energy gain {energy:.3g}")
+
+
+def _check(d: _Data, velocity: np.ndarray, normal_impulses: np.ndarray, tangent_impulses: np.ndarray,
+           tolerance: float) -> Check:
+    """:func:`check_impact` on validated data."""
+    if d.scale == 0.0:
+        worst = float(np.abs(velocity).max()) if velocity.size else 0.0
+        return Check(worst <= tolerance, worst, "at rest before the impact")
+    residuals = _residuals(d, velocity, normal_impulses, tangent_impulses)
+    worst = max(residuals)
+    return Check(bool(worst <= tolerance), worst, _detail(residuals))
 
 
 # --- the programs ----------------------------------------------------------------------------
@@ -240,18 +309,30 @@ def moreau_program(R: np.ndarray, w_minus: np.ndarray) -> ConeProgram:
     (('nonneg', 1), ('soc', 4))
     """
     k, n = R.shape
-    rows, cols, vals = [], [], []
-    for i in range(k):                       # slack R_i w >= 0  ->  A = -R
-        for j in range(n):
-            rows.append(i); cols.append(j); vals.append(-R[i, j])
-    # |w - w-|^2 <= s  as  (s + 1, s - 1, 2 (w - w-)) in SOC_{n+2}
-    rows += [k, k + 1]; cols += [n, n]; vals += [-1.0, -1.0]
-    for j in range(n):
-        rows.append(k + 2 + j); cols.append(j); vals.append(-2.0)
+    rows, cols, tail, q, cones = _moreau_structure(k, n)
+    # slack R_i w >= 0 -> A = -R (row-major), then |w - w-|^2 <= s as (s + 1, s - 1, 2 (w - w-)) in SOC_{n+2}
+    values = np.concatenate([-R.ravel(), tail])
     h = np.concatenate([np.zeros(k), [1.0, -1.0], -2.0 * w_minus])
-    q = np.zeros(n + 1); q[n] = 1.0
-    return ConeProgram(("impact-moreau", n, k), q, np.array(rows), np.array(cols), np.array(vals, dtype=float), h,
-                       (("nonneg", k), ("soc", n + 2)), {"n": n, "k": k})
+    return ConeProgram(("impact-moreau", n, k), q, rows, cols, values, h, cones, {"n": n, "k": k})
+
+
+_MOREAU: dict[tuple[int, int], tuple] = {}
+
+
+def _moreau_structure(k: int, n: int) -> tuple:
+    """The entries of :func:`moreau_program` that depend only on (k, n): rows, cols, the constant
+    values after -R, q and the cones (read-only arrays, shared by every program of that size)."""
+    cached = _MOREAU.get((k, n))
+    if cached is None:
+        rows = [i for i in range(k) for _ in range(n)] + [k, k + 1] + [k + 2 + j for j in range(n)]
+        cols = [j for _ in range(k) for j in range(n)] + [n, n] + list(range(n))
+        q = np.zeros(n + 1)
+        q[n] = 1.0
+        arrays = [np.array(rows), np.array(cols), np.array([-1.0, -1.0] + [-2.0] * n), q]
+        for a in arrays:
+            a.flags.writeable = False
+        cached = _MOREAU[(k, n)] = (*arrays, (("nonneg", k), ("soc", n + 2)))
+    return cached
 
 
 def friction_program(R: np.ndarray, Tn: np.ndarray, mu: np.ndarray, w_minus: np.ndarray) -> ConeProgram:
@@ -299,7 +380,7 @@ def friction_program(R: np.ndarray, Tn: np.ndarray, mu: np.ndarray, w_minus: np.
 def _solve_clarabel(d: _Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, int | None, str]:
     """(w+, pn, pt) in scaled coordinates, outcome, iterations, raw status."""
     k, n = d.R.shape
-    if not np.any(d.mu > 0):
+    if not (d.mu > 0).any():
         program = moreau_program(d.R, d.w_minus)
         raw = clarabel_backend.solve(program)
         if raw.outcome != "solved":
@@ -375,9 +456,10 @@ def _projection(d: _Data, active: list[int] | np.ndarray) -> tuple[np.ndarray, n
     k = d.R.shape[0]
     p = np.zeros(k)
     if len(active):
-        RA = d.R[list(active)]
+        index = active if isinstance(active, np.ndarray) else list(active)
+        RA = d.R[index]
         sol, *_ = np.linalg.lstsq(RA @ RA.T, -RA @ d.w_minus, rcond=None)
-        p[list(active)] = sol
+        p[index] = sol
     return d.w_minus + d.R.T @ p, p
 
 
@@ -385,9 +467,9 @@ def _polish(d: _Data, closed: np.ndarray) -> tuple[np.ndarray, np.ndarray] | Non
     """The exact frictionless optimum on the contacts the solver left closed, if it satisfies the
     KKT conditions (impulses >= 0, no contact approaching), else None."""
     w, p = _projection(d, closed)
-    if np.any(d.R @ w < -KKT_SLACK):
+    if (d.R @ w < -KKT_SLACK).any():
         return None
-    if np.any(p < -KKT_SLACK) and len(closed):
+    if (p < -KKT_SLACK).any() and len(closed):
         # more closed contacts than degrees of freedom: the impulses are not unique, w is; look for
         # non-negative ones that produce the same change of velocity
         q, residual = nnls(d.R[closed].T, w - d.w_minus)
@@ -395,7 +477,7 @@ def _polish(d: _Data, closed: np.ndarray) -> tuple[np.ndarray, np.ndarray] | Non
             return None
         p = np.zeros_like(p)
         p[closed] = q
-    if np.any(p < -KKT_SLACK):
+    if (p < -KKT_SLACK).any():
         return None
     return w, np.maximum(p, 0.0)
 
@@ -466,7 +548,7 @@ def inelastic_impact(mass_matrix: object, normal_rows: object, velocity: object,
     k = d.R.shape[0]
     before = _kinetic(d.M, d.v_minus)
     built = time.perf_counter()
-    if d.scale == 0.0 or float(np.min(d.R @ d.w_minus)) >= -APPROACH_TOLERANCE:
+    if d.scale == 0.0 or float((d.R @ d.w_minus).min()) >= -APPROACH_TOLERANCE:
         # no contact approaches: nothing happens
         vn = d.J @ d.v_minus
         return ImpactResult("feasible", d.v_minus.copy(), np.zeros(k), np.zeros(k), before, before, vn, backend,
@@ -479,15 +561,15 @@ def inelastic_impact(mass_matrix: object, normal_rows: object, velocity: object,
     v_plus = np.linalg.solve(d.L.T, w) * d.scale
     lam = pn * d.scale / d.row_norm
     lam_t = pt * d.scale / d.row_norm
-    provisional = ImpactResult("uncertain", v_plus, lam, lam_t, before, _kinetic(d.M, v_plus), d.J @ v_plus, backend,
-                               built - start, solved - built, iterations, False, raw_status)
+    after, normal_velocities = _kinetic(d.M, v_plus), d.J @ v_plus
     if outcome != "solved":
-        return replace(provisional, message=f"solver status {raw_status}")
-    check = check_impact(d.M, d.J, d.v_minus, provisional, d.T, d.mu)
-    status = "feasible" if check.ok else "uncertain"
-    return ImpactResult(status, v_plus, lam, lam_t, before, provisional.kinetic_energy_after, provisional.normal_velocities,
-                        backend, built - start, solved - built, iterations, check.ok,
-                        "" if check.ok else f"KKT check failed: {check.detail}")
+        return ImpactResult("uncertain", v_plus, lam, lam_t, before, after, normal_velocities, backend,
+                            built - start, solved - built, iterations, False, f"solver status {raw_status}")
+    residuals = _residuals(d, v_plus, lam, lam_t)          # check_impact on the data validated above
+    ok = bool(max(residuals) <= IMPACT_TOLERANCE)
+    return ImpactResult("feasible" if ok else "uncertain", v_plus, lam, lam_t, before, after, normal_velocities,
+                        backend, built - start, solved - built, iterations, ok,
+                        "" if ok else f"KKT check failed: {_detail(residuals)}")
 
 
 def planar_rows(points: object, normals: object, center_of_mass: object) -> tuple[np.ndarray, np.ndarray]:

@@ -49,20 +49,21 @@ The landing state is stable at mu = 0 by construction (a frictionless minimum).
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 
 import formulations as fm
+from formulations.friction import prepare_min_friction
 
-from .continuation import descend
 from .device import Device, Palm
-from .errors import MechanicsError
+from .errors import MechanicsError, PalmoptError
 from .formation import flush_formation, flush_formation_arrays
-from .impact import ImpactDescent, impact_descent, transition_impact
+from .impact import ImpactDescent, impact_descent, release_curve, release_descent, release_maxima, transition_impact
 from .part import Part
 from .potential import GRAVITY, PotentialCurve, wrap
-from .states import find_state, maxima, stable_states
+from .states import find_state, stable_states
 from .walk import walk
 
 RELEASE_SAMPLES = 4
@@ -188,7 +189,8 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
     formation held (clarabel 'feasible') at ``lo`` and not held at ``hi``.
 
     The bisection first runs on the vectorised closed form (:func:`held_margins`, 2**BISECTION_ROUND - 1
-    points per batch: every midpoint the next BISECTION_ROUND steps can visit). Clarabel has the
+    points per batch: every midpoint the next BISECTION_ROUND steps can visit; :func:`release_brackets`
+    runs many such bisections side by side). Clarabel has the
     final word: it must find the formation held at the bracket's ``lo`` and not held at its ``hi``
     (wherever the bisection evaluated them), first for the final bracket, else for a coarser one of
     the same bisection (CONFIRM_LEVELS), from which clarabel bisects on by itself. The midpoints are
@@ -202,14 +204,7 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
     True
     """
     x, b = np.asarray(x, dtype=float), np.asarray(b, dtype=float)
-    brackets = [(0.0, 1.0)]
-    while len(brackets) <= steps:
-        lo, hi = brackets[-1]
-        r = min(BISECTION_ROUND, steps + 1 - len(brackets))
-        n = 2 ** r
-        fractions = lo + (hi - lo) * np.arange(1, n) / n  # exact: lo and hi are dyadic
-        status, _ = held_margins(part, label, x[None, :] + fractions[:, None] * (b - x)[None, :], mu)
-        brackets += _bisect_statuses(lo, hi, r, dict(zip(fractions.tolist(), status.tolist())).__getitem__)
+    brackets = release_brackets(part, label, [(x, b)], mu, steps)[0]
     seen: dict[float, str] = {}
 
     def clarabel_status(t: float) -> str:
@@ -222,6 +217,66 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
         if (lo == 0.0 or clarabel_status(lo) == "feasible") and (hi == 1.0 or clarabel_status(hi) != "feasible"):
             return (_bisect_statuses(lo, hi, steps - level, clarabel_status)[-1] if level < steps else (lo, hi))[1]
     raise AssertionError("unreachable: level 0 is always confirmed")  # pragma: no cover
+
+
+#: Closed-form bisections kept (keyed on part, label, motion, mu and steps): the graph runs the
+#: bisections of all of a state's transitions at once, their certifications ask for them one by one.
+BRACKETS_KEPT = 256
+_BRACKETS: OrderedDict = OrderedDict()
+
+
+def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.ndarray]], mu: float,
+                     steps: int = BISECTION_STEPS) -> list[list[tuple[float, float]]]:
+    """The closed form's bisection of :func:`release_fraction` on each motion (x, b) (degrees): the
+    bracket [lo, hi] of [0, 1] before and after each of ``steps`` steps. The bisections run side by
+    side, each round judging the next midpoints of all motions in one :func:`held_margins` call
+    (row by row, so each bracket is the one a bisection of its own gives); fewer levels per round
+    when many motions share it, since the batch's cost then grows with its points.
+
+    >>> from palmopt.parts import default_part
+    >>> motions = [(np.array([60.0, 40.0]), np.array([80.0, 40.0])), (np.array([55.0, 45.0]), np.array([80.0, 45.0]))]
+    >>> both = release_brackets(default_part(), "L:1-2", motions, 0.3)
+    >>> both == [release_brackets(default_part(), "L:1-2", [m], 0.3)[0] for m in motions], len(both[0])
+    (True, 31)
+    """
+    out: list[list[tuple[float, float]] | None] = [None] * len(motions)
+    pending = []
+    for n, (x, b) in enumerate(motions):
+        x, b = np.asarray(x, dtype=float), np.asarray(b, dtype=float)
+        key = (id(part), label, float(x[0]), float(x[1]), float(b[0]), float(b[1]), float(mu), steps)
+        kept = _BRACKETS.get(key)
+        if kept is not None and kept[0] is part:
+            _BRACKETS.move_to_end(key)
+            out[n] = kept[1]
+        else:
+            pending.append((n, key, x, b, [(0.0, 1.0)]))
+    levels = BISECTION_ROUND if len(pending) <= 1 else (3 if len(pending) <= 4 else 2)
+    while pending:
+        rounds, points = [], []
+        for n, key, x, b, brackets in pending:
+            lo, hi = brackets[-1]
+            r = min(levels, steps + 1 - len(brackets))
+            count = 2 ** r
+            fractions = lo + (hi - lo) * np.arange(1, count) / count  # exact: lo and hi are dyadic
+            rounds.append((r, fractions))
+            points.append(x[None, :] + fractions[:, None] * (b - x)[None, :])
+        status, _ = held_margins(part, label, np.concatenate(points) if len(points) > 1 else points[0], mu)
+        status = status.tolist()
+        start, still = 0, []
+        for (n, key, x, b, brackets), (r, fractions) in zip(pending, rounds):
+            lo, hi = brackets[-1]
+            at = dict(zip(fractions.tolist(), status[start:start + len(fractions)]))
+            start += len(fractions)
+            brackets += _bisect_statuses(lo, hi, r, at.__getitem__)
+            if len(brackets) <= steps:
+                still.append((n, key, x, b, brackets))
+            else:
+                out[n] = brackets
+                _BRACKETS[key] = (part, brackets)
+                if len(_BRACKETS) > BRACKETS_KEPT:
+                    _BRACKETS.popitem(last=False)
+        pending = still
+    return out  # type: ignore[return-value]
 
 
 def _held_closed_form(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> str:
@@ -302,20 +357,41 @@ def release_landing(part: Part, device: Device, label: str, expected: str, q: np
     when, carried to ``b``, both end in the same state (a formation change on the way)."""
     palm, edge = _palm_edge(label)
     config = device.configuration(float(q[0]), float(q[1]))
-    curve = PotentialCurve(part, config)
+    curve = release_curve(part, config)
     theta = next(bp.theta for bp in curve.breakpoints if bp.edge_on(palm) == edge)
     still = find_state(curve, device, frozenset({label}))
     if still is not None and still.on_palms:
         return None, "", curve, theta  # the region map's crossing is within its 0.01-degree tolerance: not past it yet
-    target, kind, _ = descend(curve, device, theta)
+    target, kind, _ = release_descent(curve, device, theta)
     if target is not None and region_map is not None and expected not in target.identities:
-        ahead = walk(region_map, target.label, (float(q[0]), float(q[1])), (float(b[0]), float(b[1])))
-        nominal = walk(region_map, expected, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
-        if ahead.final_label is not None and ahead.final_label == nominal.final_label:
+        ahead = _walk_end(region_map, target.label, (float(q[0]), float(q[1])), (float(b[0]), float(b[1])))
+        nominal = _walk_end(region_map, expected, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
+        if ahead is not None and ahead == nominal:
             return target, "", curve, theta
     if target is None or expected not in target.identities:
         return target, f"released at {tuple(np.round(q, 3))} {label} ends in {target.label if target else kind}, not {expected}", curve, theta
     return target, "", curve, theta
+
+
+#: Walks kept (their final labels): a certification walks the same nominal motion for every
+#: release sample that lands under another label.
+WALKS_KEPT = 64
+_WALKS: OrderedDict = OrderedDict()
+
+
+def _walk_end(region_map: dict, label: str, start: tuple[float, float], end: tuple[float, float]) -> str | None:
+    """``walk(region_map, label, start, end).final_label``, once per region map, label and motion
+    among the last ``WALKS_KEPT`` (a walk is a pure function of them)."""
+    key = (id(region_map), label, start, end)
+    kept = _WALKS.get(key)
+    if kept is not None and kept[0] is region_map:
+        _WALKS.move_to_end(key)
+        return kept[1]
+    final = walk(region_map, label, start, end).final_label
+    _WALKS[key] = (region_map, final)
+    if len(_WALKS) > WALKS_KEPT:
+        _WALKS.popitem(last=False)
+    return final
 
 
 def is_modelled_motion(mode: tuple[str, ...], labels: tuple[str, ...], support: set[str]) -> bool:
@@ -348,8 +424,9 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
     x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
     palm, edge = _palm_edge(label)
     cert = TransitionCertificate(False, end_deg=(float(b[0]), float(b[1])))
-    # 1. must move by the end of the move
-    at_end = formation_held(part, device, label, b, mu_max)
+    # 1. must move by the end of the move (formation_held's program; the same formation gives mu_min)
+    end_formation = end_formation_of(part, device, label, b, mu_max)
+    at_end = fm.equilibrium(end_formation)
     cert.must_move_status = at_end.status
     if at_end.status != "infeasible" or not at_end.certificate_ok:
         cert.reason = (f"friction up to mu_max = {mu_max:g} can hold {label} at {tuple(b.round(3))}" if at_end.status == "feasible"
@@ -357,8 +434,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         return cert
     if at_end.certificate is not None and at_end.certificate.wrench is not None:
         cert.farkas_wrench = [float(v) for v in at_end.certificate.wrench]
-    f_end = flush_formation(part, device.configuration(*map(float, b)), palm, edge)
-    mu_min = fm.min_friction(f_end.contact_formation(part, mu_max))
+    mu_min = fm.min_friction(end_formation)
     if mu_min.status == "feasible" and mu_min.value is not None and math.isfinite(mu_min.value):
         cert.friction_margin = float(mu_min.value) - mu_max
     # 2. the release stretch [X, X_mu]
@@ -385,9 +461,9 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
             continue
         if expected not in target.identities:
             # released later, it landed where the expected state continues under another label
-            nominal = walk(region_map, expected, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
+            nominal = _walk_end(region_map, expected, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
             target = next((s for s in stable_states(part, device, device.configuration(*map(float, b)))
-                           if s.label == nominal.final_label), target)
+                           if s.label == nominal), target)
             expected = target.label
         if cert.landing is None:
             cert.landing = target.label
@@ -433,6 +509,45 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
     return cert
 
 
+#: End formations kept (keyed on part, device, label, end and mu_max): the graph builds those of
+#: all of a state's transitions at once (:func:`prepare_ends`), their certifications use them.
+END_FORMATIONS_KEPT = 256
+_END_FORMATIONS: OrderedDict = OrderedDict()
+
+
+def end_formation_of(part: Part, device: Device, label: str, end: np.ndarray, mu_max: float) -> fm.ContactFormation:
+    """The contact formation (friction ``mu_max``) of flush state ``label`` at configuration ``end``
+    (degrees): :func:`formation_held`'s program, and the formation whose least friction the
+    certificate reports; the same object for the same arguments while it is kept."""
+    e0, e1 = float(end[0]), float(end[1])
+    key = (id(part), device, label, e0, e1, float(mu_max))
+    kept = _END_FORMATIONS.get(key)
+    if kept is not None and kept[0] is part:
+        _END_FORMATIONS.move_to_end(key)
+        return kept[1]
+    palm, edge = _palm_edge(label)
+    formation = flush_formation(part, device.configuration(e0, e1), palm, edge).contact_formation(part, mu_max)
+    _END_FORMATIONS[key] = (part, formation)
+    if len(_END_FORMATIONS) > END_FORMATIONS_KEPT:
+        _END_FORMATIONS.popitem(last=False)
+    return formation
+
+
+def prepare_ends(part: Part, device: Device, label: str, ends: list[np.ndarray], mu_max: float) -> None:
+    """Build the end formations of state ``label``'s transitions ending at ``ends`` and their
+    minimum friction's closed-form parts (:func:`formulations.friction.prepare_min_friction`) in
+    one batch, for the certifications that follow. An end without a formation (an error) is left
+    to its certification, which meets the error itself."""
+    formations = []
+    for end in ends:
+        try:
+            formations.append(end_formation_of(part, device, label, end, mu_max))
+        except PalmoptError:
+            continue
+    if formations:
+        prepare_min_friction(formations)
+
+
 def _impact_at(part: Part, device: Device, config, label: str) -> ImpactDescent | None:
     try:
         return impact_descent(part, device, config, label)
@@ -460,7 +575,7 @@ def _keep_least_impact_margin(cert: TransitionCertificate, descent: ImpactDescen
 def _barrier(curve: PotentialCurve, landing_theta: float, from_theta: float, part: Part) -> float:
     """Height (J) of the next barrier beyond the landing state, in the direction the part arrives."""
     direction = 1.0 if wrap(landing_theta - from_theta) < math.pi else -1.0
-    tops = maxima(curve)
+    tops = release_maxima(curve)
     if not tops:
         return math.inf
     ahead = min(tops, key=lambda m: wrap(direction * (m.theta - landing_theta)))

@@ -26,8 +26,10 @@ from shapely.geometry import Point
 
 from formulations.closed_form import DEFAULT_BAND
 
-from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins
+from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins, prepare_ends, release_brackets
 from .device import Device
+from .errors import PalmoptError
+from .impact import release_points
 from .part import Part
 from .regions import Region, regions
 
@@ -92,6 +94,25 @@ def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[
     return _release_points(part, device, mu, label, [(at, normal)], step)[0]
 
 
+def _prepare(part: Part, device: Device, mu: float, label: str, motions: list[tuple[np.ndarray, np.ndarray]]) -> None:
+    """Build the end formations of ``label``'s transitions (with their minimum friction's closed-form
+    parts) and run the bisections their certifications will ask for side by side, so that each
+    finds its answer kept (:func:`palmopt.certify.release_brackets` with friction,
+    :func:`palmopt.impact.release_points` without: at mu 0 most transitions reach the impact
+    check, with friction few). The answers are those of one bisection at a time; a motion the
+    batch cannot judge (an error) is left to its certification, which meets the error itself."""
+    if not motions:
+        return
+    prepare_ends(part, device, label, [b for _, b in motions], mu)
+    try:
+        if mu > 0:
+            release_brackets(part, label, motions, mu)
+        else:
+            release_points(part, device, label, [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in motions])
+    except PalmoptError:
+        pass
+
+
 def transition_graph(part: Part, device: Device | None = None, mu_max: float | None = None,
                      region_map: dict[str, Region] | None = None, probe_deg: float = 2.0,
                      calibration_deg: float = 0.0) -> nx.DiGraph:
@@ -126,6 +147,8 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
                 attrs.update(usable=False, reason="the probe beyond the piece leaves the device", certificate=None)
             edges.append((target, attrs))
         ends = dict(zip(probes, _release_points(part, device, mu, label, list(probes.values()), probe_deg)))
+        _prepare(part, device, mu, label, [(np.asarray(probes[t][0], dtype=float), np.asarray(ends[t], dtype=float))
+                                           for t in probes if ends.get(t) is not None])
         for target, attrs in edges:
             if ends.get(target) is not None:
                 cert = certify_transition(part, device, mu, label, target, probes[target][0], ends[target],

@@ -38,6 +38,7 @@ impact would lift a contact the model keeps closed (``lift_off``; conservative f
 from __future__ import annotations
 
 import math
+import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Callable, Literal
@@ -124,54 +125,94 @@ class ImpactDescent:
 
 def _tangent(part: Part, config: Configuration, piece: Piece, theta: float) -> np.ndarray:
     """(d com/d theta, 1) on ``piece`` at ``theta``: the wedged pose with the piece's support vertices."""
-    normals = np.array([config.palm_normal("L"), config.palm_normal("R")])
     rot = rotation(theta)
+    return _tangent_at(part, _palm_normals(config), rot, _perp2(rot @ part.center_of_mass), piece)
+
+
+def _palm_normals(config: Configuration) -> np.ndarray:
+    """The palm normals as rows (L, R)."""
+    return np.array([config.palm_normal("L"), config.palm_normal("R")])
+
+
+def _perp2(v: np.ndarray) -> np.ndarray:
+    """:func:`palmopt.geometry.perp` of one 2-vector (the same numbers, without its generic stacking)."""
+    return np.array((-v[1], v[0]))
+
+
+def _tangent_at(part: Part, normals: np.ndarray, rot: np.ndarray, com_turn: np.ndarray, piece: Piece) -> np.ndarray:
+    """:func:`_tangent` with the palm normals (rows), ``rotation(theta)`` and ``perp(rot @ com)`` given."""
     va, vb = part.vertices[piece.support[0]], part.vertices[piece.support[1]]
     # n_P . (t + R v_P) = 0 on both palms  =>  dt/dtheta = -N^-1 (n_P . J R v_P)
-    dt = -np.linalg.solve(normals, np.array([normals[0] @ perp(rot @ va), normals[1] @ perp(rot @ vb)]))
-    dcom = dt + perp(rot @ part.center_of_mass)
+    dt = -np.linalg.solve(normals, np.array([normals[0] @ _perp2(rot @ va), normals[1] @ _perp2(rot @ vb)]))
+    dcom = dt + com_turn
     return np.array([dcom[0], dcom[1], 1.0])
 
 
 def _touching(curve: PotentialCurve, k: int) -> tuple[np.ndarray, np.ndarray, str]:
     """World points, inward normals and the formation of every vertex on a palm at breakpoint k."""
+    theta = curve.breakpoints[k].theta
+    t, _ = curve.pose(theta)
+    return _touching_at(curve, k, t, rotation(theta), (curve.config.palm_normal("L"), curve.config.palm_normal("R")))
+
+
+def _touching_at(curve: PotentialCurve, k: int, t: np.ndarray, rot: np.ndarray,
+                 palm_normals: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, str]:
+    """:func:`_touching` with the pose's translation ``t``, ``rotation(theta)`` and the palm normals given."""
     b, piece = curve.breakpoints[k], curve.pieces[k]
-    t, _ = curve.pose(b.theta)
-    rot = rotation(b.theta)
+    vertices_of = curve.part.vertices
     points, normals, sides = [], [], []
     for n_palm, palm in enumerate(PALMS):
         edge = b.edge_on(palm)
         vertices = edge if edge is not None else (piece.support[n_palm],)
         for v in vertices:
-            points.append(t + rot @ curve.part.vertices[v])
-            normals.append(curve.config.palm_normal(palm))
+            points.append(t + rot @ vertices_of[v])
+            normals.append(palm_normals[n_palm])
         sides.append(f"{palm}:{edge[0]}-{edge[1]}" if edge is not None else f"{palm}:{vertices[0]}")
     return np.array(points), np.array(normals), "|".join(sides)
+
+
+class _Impacts:
+    """What the impacts of one descent share: the curve, the mass matrix and the palm normals."""
+
+    __slots__ = ("curve", "part", "mass", "normals", "palm_normals")
+
+    def __init__(self, curve: PotentialCurve) -> None:
+        self.curve, self.part = curve, curve.part
+        self.mass = fm.planar_mass_matrix(curve.part.mass, curve.part.inertia)
+        self.palm_normals = (curve.config.palm_normal("L"), curve.config.palm_normal("R"))
+        self.normals = np.array(self.palm_normals)
+
+    def impact(self, k: int, arriving: Piece, leaving: Piece, direction: float, kinetic: float,
+               kind: ImpactKind) -> ImpactEvent:
+        """:func:`_impact` (the same numbers: each computed once per impact, in the same operations)."""
+        curve, part, mass = self.curve, self.part, self.mass
+        theta = curve.breakpoints[k].theta
+        t, com = curve.pose(theta)
+        rot = rotation(theta)
+        points, normals, formation = _touching_at(curve, k, t, rot, self.palm_normals)
+        rows, _ = fm.planar_rows(points, normals, com)
+        com_turn = _perp2(rot @ part.center_of_mass)
+        tangent = _tangent_at(part, self.normals, rot, com_turn, arriving)
+        if kinetic <= 0.0:
+            return ImpactEvent(kind, math.degrees(theta), formation, 0.0, 0.0, False)
+        speed = direction * math.sqrt(2.0 * kinetic / float(tangent @ mass @ tangent))
+        result = fm.inelastic_impact(mass, rows, speed * tangent)
+        if result.status != "feasible":
+            raise MechanicsError(f"the impact at theta {math.degrees(theta):.6f} deg ({formation}) is uncertain: {result.message}")
+        v = result.velocity
+        ahead = _tangent_at(part, self.normals, rot, com_turn, leaving)
+        along = float(ahead @ mass @ v) / float(ahead @ mass @ ahead)
+        off = v - along * ahead
+        norm = math.sqrt(max(float(v @ mass @ v), 0.0))
+        lift = norm > 0 and math.sqrt(max(float(off @ mass @ off), 0.0)) > LIFT_OFF_TOLERANCE * norm
+        return ImpactEvent(kind, math.degrees(theta), formation, float(result.kinetic_energy_before),
+                           float(result.kinetic_energy_after), bool(lift))
 
 
 def _impact(curve: PotentialCurve, k: int, arriving: Piece, leaving: Piece, direction: float,
             kinetic: float, kind: ImpactKind) -> ImpactEvent:
     """The impact at breakpoint k of the part arriving on ``arriving`` with ``kinetic`` joules."""
-    part, theta = curve.part, curve.breakpoints[k].theta
-    mass = fm.planar_mass_matrix(part.mass, part.inertia)
-    points, normals, formation = _touching(curve, k)
-    _, com = curve.pose(theta)
-    rows, _ = fm.planar_rows(points, normals, com)
-    tangent = _tangent(part, curve.config, arriving, theta)
-    if kinetic <= 0.0:
-        return ImpactEvent(kind, math.degrees(theta), formation, 0.0, 0.0, False)
-    speed = direction * math.sqrt(2.0 * kinetic / float(tangent @ mass @ tangent))
-    result = fm.inelastic_impact(mass, rows, speed * tangent)
-    if result.status != "feasible":
-        raise MechanicsError(f"the impact at theta {math.degrees(theta):.6f} deg ({formation}) is uncertain: {result.message}")
-    v = result.velocity
-    ahead = _tangent(part, curve.config, leaving, theta)
-    along = float(ahead @ mass @ v) / float(ahead @ mass @ ahead)
-    off = v - along * ahead
-    norm = math.sqrt(max(float(v @ mass @ v), 0.0))
-    lift = norm > 0 and math.sqrt(max(float(off @ mass @ off), 0.0)) > LIFT_OFF_TOLERANCE * norm
-    return ImpactEvent(kind, math.degrees(theta), formation, float(result.kinetic_energy_before),
-                       float(result.kinetic_energy_after), bool(lift))
+    return _Impacts(curve).impact(k, arriving, leaving, direction, kinetic, kind)
 
 
 def _pieces_at(curve: PotentialCurve, k: int, direction: float) -> tuple[Piece, Piece]:
@@ -194,14 +235,60 @@ def _breakpoint_at(curve: PotentialCurve, theta: float) -> int:
     return min(range(len(curve.breakpoints)), key=lambda k: abs(wrap(curve.breakpoints[k].theta - theta + math.pi) - math.pi))
 
 
+#: Potential curves (with their descents) kept for the configurations released at last: a
+#: transition's certification releases its state at a configuration (release_landing) and the
+#: impact descent is computed there again (release_point usually ends on the same bits).
+RELEASE_CURVES = 16
+_RELEASES: OrderedDict = OrderedDict()
+
+
+def release_curve(part: Part, config: Configuration) -> PotentialCurve:
+    """``PotentialCurve(part, config)``, the same object for the same part and configuration while
+    it is among the last ``RELEASE_CURVES`` asked for (a curve is a pure function of the two)."""
+    key = (id(part), config.phi_left, config.phi_right)
+    entry = _RELEASES.get(key)
+    if entry is not None and entry[0] is part:
+        _RELEASES.move_to_end(key)
+        return entry[1]
+    curve = PotentialCurve(part, config)
+    _RELEASES[key] = (part, curve, {})
+    if len(_RELEASES) > RELEASE_CURVES:
+        _RELEASES.popitem(last=False)
+    return curve
+
+
+def release_descent(curve: PotentialCurve, device: Device, theta: float):
+    """``continuation.descend(curve, device, theta)``, once per curve of :func:`release_curve`,
+    device and theta (its result is read, never changed, by the callers)."""
+    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
+    if entry is None or entry[1] is not curve:
+        return descend(curve, device, theta)
+    key = (device, theta)
+    found = entry[2].get(key)
+    if found is None:
+        found = entry[2][key] = descend(curve, device, theta)
+    return found
+
+
+def release_maxima(curve: PotentialCurve) -> list:
+    """``states.maxima(curve)``, once per curve of :func:`release_curve` (read, never changed)."""
+    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
+    if entry is None or entry[1] is not curve:
+        return maxima(curve)
+    found = entry[2].get("maxima")
+    if found is None:
+        found = entry[2]["maxima"] = maxima(curve)
+    return found
+
+
 def _descent(part: Part, device: Device, config: Configuration, label: str) -> ImpactDescent | None:
     palm, edge = label.split(":")[0], tuple(int(v) for v in label.split(":")[1].split("-"))
-    curve = PotentialCurve(part, config)
+    curve = release_curve(part, config)
     start = next((k for k, b in enumerate(curve.breakpoints) if b.edge_on(palm) == edge), None)  # type: ignore[arg-type]
     if start is None:
         raise MechanicsError(f"{label!r} names no hull edge of the part")
     theta0 = curve.breakpoints[start].theta
-    target, _, _ = descend(curve, device, theta0)
+    target, _, _ = release_descent(curve, device, theta0)
     if target is None:
         return None
     tol = 1e-12 * part.diameter
@@ -210,16 +297,17 @@ def _descent(part: Part, device: Device, config: Configuration, label: str) -> I
     landing = _breakpoint_at(curve, target.theta)
     weight = part.mass * GRAVITY
     events: list[ImpactEvent] = []
+    impacts = _Impacts(curve)
     kinetic, theta, height = 0.0, theta0, curve.height(theta0)
     for k in _breakpoints_between(curve, theta0, target.theta, direction) + [landing]:
         h = curve.breakpoints[k].theta
         kinetic += weight * (height - curve.height(h))
         arriving, leaving = _pieces_at(curve, k, direction)
-        event = _impact(curve, k, arriving, leaving, direction, kinetic, "landing" if k == landing else "switch")
+        event = impacts.impact(k, arriving, leaving, direction, kinetic, "landing" if k == landing else "switch")
         events.append(event)
         kinetic, theta, height = event.kinetic_energy_after_j, h, curve.height(h)
     # the barrier ahead and the impacts on the climb
-    tops = maxima(curve)
+    tops = release_maxima(curve)
     if not tops:
         return ImpactDescent(label, target.label, float(weight * curve.height(theta0) - target.potential), math.inf,
                              kinetic, math.inf, None, tuple(events))
@@ -231,7 +319,7 @@ def _descent(part: Part, device: Device, config: Configuration, label: str) -> I
         h = curve.breakpoints[k].theta
         rises.append(weight * (curve.height(h) - last))
         arriving, leaving = _pieces_at(curve, k, direction)
-        event = _impact(curve, k, arriving, leaving, direction, 1.0, "climb")  # the ratio does not depend on speed
+        event = impacts.impact(k, arriving, leaving, direction, 1.0, "climb")  # the ratio does not depend on speed
         events.append(event)
         ratios.append(event.ratio)
         last = curve.height(h)
@@ -268,7 +356,8 @@ class _ExistenceJudge:
 
     A label that names no hull edge flush on a palm is left to find_state everywhere (it finds
     no state), as are the points of a part with hull edges within ``_NEAR_BREAKPOINT_RAD`` of
-    parallel.
+    parallel. What depends only on the part, device and label (the rule, the other edges' angle
+    offsets) is computed once per part and kept while the part lives.
 
     >>> from palmopt.parts import default_part
     >>> judge = _ExistenceJudge(default_part(), Device(), "L:2-3", np.array([17.297, 24.69]),
@@ -284,20 +373,10 @@ class _ExistenceJudge:
         self.tol = SLOPE_TOLERANCE * part.diameter
         self.slack = 1e-9 * part.diameter
         self.scale = _CLOSE_CALL * (part.diameter + device.palm_length)
-        flush = _flush_label(label, part)
         self.rule: FlushRule | None = None
-        if flush is None:
-            return
-        palm, edge = flush
-        self.sign = -1.0 if palm == "L" else 1.0
-        outward = {}  # each hull edge's outward normal angle, as PotentialCurve computes it
-        for i, j in part.hull_edges():
-            d = part.vertices[j] - part.vertices[i]
-            outward[(i, j)] = math.atan2(-d[0], d[1])
-        #: the other palm's breakpoint of hull edge e meets the state's where sign (phi_L + phi_R) = offset_e (mod 2 pi)
-        self.offsets = np.array([outward[edge] - o for o in outward.values()])
-        if not any(0.0 < abs(wrap_signed(o)) < _NEAR_BREAKPOINT_RAD for o in self.offsets):
-            self.rule = FlushRule(part, palm, edge)  # type: ignore[arg-type]
+        constants = _judge_constants(part, label)
+        if constants is not None:
+            self.sign, self.offsets, self.rule = constants
 
     def holds(self, s: float) -> bool:
         """find_state's answer at ``s`` (the scalar reference)."""
@@ -309,15 +388,17 @@ class _ExistenceJudge:
     def batch(self, s: list[float]) -> Callable[[int], bool]:
         """A function ``verdict(n)``: find_state's answer at ``s[n]``, from one vectorised call
         (find_state is called for a close call when its verdict is asked for)."""
-        values = np.asarray(s, dtype=float)
-        answers: dict[int, bool] = {}
-        if self.rule is None:
-            def scalar(n: int) -> bool:
-                if n not in answers:
-                    answers[n] = self.holds(float(values[n]))
-                return answers[n]
-            return scalar
-        q = self.x[None, :] + values[:, None] * (self.b - self.x)[None, :]
+        return _batch_many([self], [s])[0]
+
+    def points(self, values: np.ndarray) -> np.ndarray:
+        """The configurations ``x + s (b - x)`` (degrees, (N, 2)) of the motion at ``values``."""
+        return self.x[None, :] + values[:, None] * (self.b - self.x)[None, :]
+
+    def classify(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the rule's verdict, whether it is clear of every threshold) at configurations ``q``
+        ((N, 2) degrees); elementwise and row by row, so a point's answer does not depend on the
+        other points of the array."""
+        assert self.rule is not None
         left, right = q[:, 0], q[:, 1]
         m = self.rule(left, right)
         length, tol, slack = self.device.palm_length, self.tol, self.slack
@@ -332,15 +413,7 @@ class _ExistenceJudge:
         gap = np.abs(np.remainder(self.sign * rad[:, None] - self.offsets[None, :] + math.pi, 2 * math.pi) - math.pi)
         clear = (m.valid & (near_threshold >= margin) & (gap.min(axis=1) >= _NEAR_BREAKPOINT_RAD)
                  & (opening > 1e-6) & (opening < 180.0 - 1e-6) & self._in_limits(left, right))
-
-        def verdict(n: int) -> bool:
-            if clear[n]:
-                return bool(exists[n])
-            if n not in answers:
-                answers[n] = self.holds(float(values[n]))
-            return answers[n]
-
-        return verdict
+        return exists, clear
 
     def _in_limits(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         ok = np.isfinite(left) & np.isfinite(right)
@@ -348,6 +421,68 @@ class _ExistenceJudge:
             lo, hi = self.device.limits_deg(palm)  # type: ignore[arg-type]
             ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
         return ok
+
+
+def _verdicts(judge: _ExistenceJudge, values: np.ndarray, exists: np.ndarray | None,
+              clear: np.ndarray | None) -> Callable[[int], bool]:
+    """``verdict(n)``: the rule's answer where it is clear, else find_state's (asked once, when needed)."""
+    answers: dict[int, bool] = {}
+
+    def verdict(n: int) -> bool:
+        if clear is not None and clear[n]:
+            return bool(exists[n])  # type: ignore[index]
+        if n not in answers:
+            answers[n] = judge.holds(float(values[n]))
+        return answers[n]
+
+    return verdict
+
+
+def _batch_many(judges: list[_ExistenceJudge], s_lists: list[list[float]]) -> list[Callable[[int], bool]]:
+    """:meth:`_ExistenceJudge.batch` of each judge (one label, one part and device) at its ``s``, in
+    one vectorised call of the rule for all of them (the same answers: the rule works point by point)."""
+    values = [np.asarray(s, dtype=float) for s in s_lists]
+    if judges[0].rule is None:
+        return [_verdicts(j, v, None, None) for j, v in zip(judges, values)]
+    q = np.concatenate([j.points(v) for j, v in zip(judges, values)]) if len(judges) > 1 else judges[0].points(values[0])
+    exists, clear = judges[0].classify(q)
+    out, start = [], 0
+    for judge, v in zip(judges, values):
+        out.append(_verdicts(judge, v, exists[start:start + len(v)], clear[start:start + len(v)]))
+        start += len(v)
+    return out
+
+
+_JUDGE_CONSTANTS: "weakref.WeakKeyDictionary[Part, dict]" = weakref.WeakKeyDictionary()
+
+
+def _judge_constants(part: Part, label: str) -> tuple[float, np.ndarray, FlushRule | None] | None:
+    """(sign, the other hull edges' breakpoint offsets, the FlushRule or None) of flush label
+    ``label``, once per part; None if the label names no hull edge flush on a palm."""
+    table = _JUDGE_CONSTANTS.get(part)
+    if table is None:
+        table = _JUDGE_CONSTANTS[part] = {}
+    if label not in table:
+        table[label] = _compute_judge_constants(part, label)
+    return table[label]
+
+
+def _compute_judge_constants(part: Part, label: str) -> tuple[float, np.ndarray, FlushRule | None] | None:
+    flush = _flush_label(label, part)
+    if flush is None:
+        return None
+    palm, edge = flush
+    sign = -1.0 if palm == "L" else 1.0
+    outward = {}  # each hull edge's outward normal angle, as PotentialCurve computes it
+    for i, j in part.hull_edges():
+        d = part.vertices[j] - part.vertices[i]
+        outward[(i, j)] = math.atan2(-d[0], d[1])
+    #: the other palm's breakpoint of hull edge e meets the state's where sign (phi_L + phi_R) = offset_e (mod 2 pi)
+    offsets = np.array([outward[edge] - o for o in outward.values()])
+    rule = None
+    if not any(0.0 < abs(wrap_signed(o)) < _NEAR_BREAKPOINT_RAD for o in offsets):
+        rule = FlushRule(part, palm, edge)  # type: ignore[arg-type]
+    return sign, offsets, rule
 
 
 def _flush_label(label: str, part: Part) -> tuple[str, tuple[int, int]] | None:
@@ -358,6 +493,40 @@ def _flush_label(label: str, part: Part) -> tuple[str, tuple[int, int]] | None:
         return None
     edge = (int(ends[0]), int(ends[1]))
     return (palm, edge) if edge in part.hull_edges() else None
+
+
+def _release_search(judge: _ExistenceJudge, x: np.ndarray, b: np.ndarray, step: float,
+                    levels: int = RELEASE_LEVELS_PER_CALL, first_levels: int = RELEASE_LEVELS_PER_CALL):
+    """The bisection of :func:`release_point` as a generator: it yields the ``s`` it wants judged
+    (one list per vectorised call: the ends and the midpoints of the first ``first_levels``
+    halvings, then those of the next ``levels`` at a time), is sent their verdict function, and
+    returns the release point. The points it visits, and so its answer, do not depend on the
+    levels per call."""
+    first = min(step, 1.0)
+    lo, hi = step, 1.0
+    tree = midpoint_tree(lo, hi, first_levels)
+    verdict = yield [first, 1.0] + tree
+    if not verdict(0):
+        q = x + first * (b - x)
+        return float(q[0]), float(q[1])
+    if verdict(1):
+        return None
+    offset, depth = 2, first_levels  # where the tree starts in the batch, and its levels
+    while hi - lo > 1e-3 * step:
+        node = 0  # the tree in heap order: node n has children 2n + 1 (towards lo) and 2n + 2 (towards hi)
+        for _ in range(depth):
+            if not hi - lo > 1e-3 * step:
+                break
+            mid = tree[node]  # = 0.5 * (lo + hi), computed in that bracket
+            if verdict(offset + node):
+                lo, node = mid, 2 * node + 2
+            else:
+                hi, node = mid, 2 * node + 1
+        if hi - lo > 1e-3 * step:
+            tree = midpoint_tree(lo, hi, levels)
+            verdict, offset, depth = (yield tree), 0, levels
+    q = x + min(hi + step, 1.0) * (b - x)
+    return float(q[0]), float(q[1])
 
 
 def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[float, float],
@@ -373,6 +542,7 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     ``RELEASE_LEVELS_PER_CALL`` halvings may visit is judged by one vectorised call of the same
     rule (:class:`_ExistenceJudge`, find_state itself for the close calls), so it visits the same
     points and returns the same release point as one find_state per midpoint.
+    :func:`release_points` finds many at once; the last ``RELEASE_POINTS_KEPT`` answers are kept.
 
     >>> from palmopt.parts import default_part
     >>> from palmopt.device import Device
@@ -380,37 +550,62 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     >>> [round(v, 6) for v in q]      # already past at the rounded crossing: a millionth of a degree on
     [15.944, 20.924999]
     """
-    x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
-    length = float(np.hypot(*(b - x)))
-    if length <= 0.0:
-        return None
-    step = 1e-6 / length
-    judge = _ExistenceJudge(part, device, label, x, b)
-    first = min(step, 1.0)
-    lo, hi = step, 1.0
-    tree = midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
-    verdict = judge.batch([first, 1.0] + tree)
-    if not verdict(0):
-        q = x + first * (b - x)
-        return float(q[0]), float(q[1])
-    if verdict(1):
-        return None
-    offset = 2  # where the tree starts in the batch
-    while hi - lo > 1e-3 * step:
-        node = 0  # the tree in heap order: node n has children 2n + 1 (towards lo) and 2n + 2 (towards hi)
-        for _ in range(RELEASE_LEVELS_PER_CALL):
-            if not hi - lo > 1e-3 * step:
-                break
-            mid = tree[node]  # = 0.5 * (lo + hi), computed in that bracket
-            if verdict(offset + node):
-                lo, node = mid, 2 * node + 2
-            else:
-                hi, node = mid, 2 * node + 1
-        if hi - lo > 1e-3 * step:
-            tree = midpoint_tree(lo, hi, RELEASE_LEVELS_PER_CALL)
-            verdict, offset = judge.batch(tree), 0
-    q = x + min(hi + step, 1.0) * (b - x)
-    return float(q[0]), float(q[1])
+    return release_points(part, device, label, [(crossing_deg, end_deg)])[0]
+
+
+#: Release points kept (keyed on part, device, label and motion): the graph finds the release
+#: points of all of a state's transitions at once, their certifications ask for them one by one.
+RELEASE_POINTS_KEPT = 256
+_RELEASE_POINTS: OrderedDict = OrderedDict()
+
+
+def release_points(part: Part, device: Device, label: str,
+                   motions: list[tuple[tuple[float, float], tuple[float, float]]]) -> list[tuple[float, float] | None]:
+    """:func:`release_point` of flush state ``label`` on each motion (crossing, end), the
+    bisections run side by side: each round judges every motion's next midpoints in one
+    vectorised call (each answer the one a call of its own gives).
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> motions = [((15.944, 20.925), (14.591, 17.16)), ((17.297, 24.69), (14.591, 17.16))]
+    >>> release_points(default_part(), Device(), "L:2-3", motions) == [release_point(default_part(), Device(), "L:2-3", *m) for m in motions]
+    True
+    """
+    out: list[tuple[float, float] | None] = [None] * len(motions)
+    searches: dict[int, tuple] = {}  # motion index -> (key, judge, generator, s it asks for)
+    for n, (crossing, end) in enumerate(motions):
+        x, b = np.asarray(crossing, dtype=float), np.asarray(end, dtype=float)
+        key = (id(part), device, label, float(x[0]), float(x[1]), float(b[0]), float(b[1]))
+        kept = _RELEASE_POINTS.get(key)
+        if kept is not None and kept[0] is part:
+            _RELEASE_POINTS.move_to_end(key)
+            out[n] = kept[1]
+            continue
+        length = float(np.hypot(*(b - x)))
+        if length <= 0.0:
+            continue
+        searches[n] = (key, _ExistenceJudge(part, device, label, x, b), x, b, length)
+    # alone: six levels per call, the first with the ends; side by side the batch's cost grows with
+    # its points, so fewer levels per call, and the ends first (most motions end there)
+    levels, first_levels = ((RELEASE_LEVELS_PER_CALL, RELEASE_LEVELS_PER_CALL) if len(searches) <= 1
+                            else (4 if len(searches) <= 4 else 3, 0))
+    for n, (key, judge, x, b, length) in list(searches.items()):
+        search = _release_search(judge, x, b, 1e-6 / length, levels, first_levels)
+        searches[n] = (key, judge, search, next(search))
+    while searches:
+        active = list(searches)
+        verdicts = _batch_many([searches[n][1] for n in active], [searches[n][3] for n in active])
+        for n, verdict in zip(active, verdicts):
+            key, judge, search, _ = searches[n]
+            try:
+                searches[n] = (key, judge, search, search.send(verdict))
+            except StopIteration as done:
+                del searches[n]
+                out[n] = done.value
+                _RELEASE_POINTS[key] = (part, done.value)
+                if len(_RELEASE_POINTS) > RELEASE_POINTS_KEPT:
+                    _RELEASE_POINTS.popitem(last=False)
+    return out
 
 
 def transition_impact(part: Part, device: Device, label: str, crossing_deg: tuple[float, float],
