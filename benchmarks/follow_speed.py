@@ -12,7 +12,10 @@ The calls compared:
   ``pipeline.polygon_30()``, with the default palms and short ones (6 cm, so states leave the palms),
   a few step sizes, and a few start labels that do not exist (the error path);
 * **descend**: ``descend(PotentialCurve(part, q), device, theta)`` at random configurations and
-  orientations on the same parts, palm lengths 0.3, 0.06 and 0.03 m.
+  orientations on the same parts, palm lengths 0.3, 0.06 and 0.03 m;
+* **graph descend**: every ``descend`` call of ``transition_graph`` of the 30-gon at mu 0 (with its
+  region map; recorded in this tree by wrapping the modules' ``descend``), replayed on a
+  ``PotentialCurve`` of the same configuration (``--no-graph`` leaves it out).
 
 Each side runs in its own subprocess with ``PYTHONPATH`` at its tree, on parts rebuilt from the same
 vertex lists. Same results means: the outcome, start and final state, every event's kind,
@@ -112,8 +115,9 @@ def _worker(spec_path: str, out_path: str, mode: str) -> None:
     spec = json.loads(Path(spec_path).read_text())
     parts = [Part.from_vertices(p["vertices"], p["center_of_mass"], p["mass"], p["mu_max"], name=p["name"]) for p in spec["parts"]]
     report: dict = {"palmopt": palmopt.__file__, "revision": _revision(Path(palmopt.__file__).resolve().parents[1])}
-    for name, runner in (("planner", _run_follow), ("random", _run_follow), ("descend", _run_descend)):
-        calls = spec[name]
+    for name, runner in (("planner", _run_follow), ("random", _run_follow), ("descend", _run_descend),
+                         ("graph", _run_descend)):
+        calls = spec.get(name, [])
         t0 = time.process_time()
         results = [runner(parts, c) for c in calls]
         report[name + "_s"] = time.process_time() - t0
@@ -158,6 +162,39 @@ def _record_planner_calls(parts: list) -> tuple[list[dict], dict[str, float]]:
             seconds[name] = time.process_time() - t0
     finally:
         planner.follow = original
+    return calls, seconds
+
+
+def _record_graph_descends(parts: list) -> tuple[list[dict], float]:
+    """Every descend call of the 30-gon's transition graph at mu 0, and the graph's CPU time."""
+    import palmopt.held_start
+    import palmopt.impact
+    import palmopt.regions
+    from palmopt.device import Device
+    from palmopt.graph import transition_graph
+    from palmopt.regions import regions
+
+    k = next(k for k, p in enumerate(parts) if p.name == "30-gon")
+    device = Device()
+    region_map = regions(parts[k], device)
+    calls: list[dict] = []
+    modules = (palmopt.regions, palmopt.impact, palmopt.held_start)
+    originals = [m.descend for m in modules]
+
+    def recording(curve, device, theta):
+        calls.append({"part": k, "config": (curve.config.phi_left, curve.config.phi_right), "theta": float(theta),
+                      "palm_length": device.palm_length})
+        return originals[0](curve, device, theta)
+
+    for m in modules:
+        m.descend = recording
+    try:
+        t0 = time.process_time()
+        transition_graph(parts[k], device, 0.0, region_map)
+        seconds = time.process_time() - t0
+    finally:
+        for m, original in zip(modules, originals):
+            m.descend = original
     return calls, seconds
 
 
@@ -224,6 +261,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="alternating before/after timing rounds (the median is kept)")
     parser.add_argument("--random", type=int, default=2400, help="random follow calls (spread over the parts)")
     parser.add_argument("--descends", type=int, default=4000, help="random descend calls (spread over the parts)")
+    parser.add_argument("--no-graph", action="store_true", help="leave out the 30-gon's transition graph descends")
     parser.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -243,8 +281,9 @@ def main() -> None:
     planner_calls, plan_seconds = _record_planner_calls(parts)
     random_follows = _random_follows(parts, args.random, 1)
     descends = _random_descends(parts, args.descends, 2)
+    graph_calls, graph_seconds = ([], 0.0) if args.no_graph else _record_graph_descends(parts)
     spec_data = {"parts": [_part_entry(p) for p in parts], "planner": planner_calls, "random": random_follows,
-                 "descend": descends}
+                 "descend": descends, "graph": graph_calls}
     with tempfile.TemporaryDirectory(prefix="follow_speed_") as tmp_name:
         tmp = Path(tmp_name)
         spec = tmp / "calls.json"
@@ -270,8 +309,11 @@ def main() -> None:
              "| --- | ---: | ---: | ---: | ---: | ---: |"]
     differences = []
     for name, what in (("planner", "follow, the planner's (mu 0 plans of " + ", ".join(PLANNED) + ")"),
-                       ("random", "follow, random paths"), ("descend", "descend, random")):
+                       ("random", "follow, random paths"), ("descend", "descend, random"),
+                       ("graph", "descend, the 30-gon's transition graph (mu 0)")):
         b, a = results["before"][name], results["after"][name]
+        if not b:
+            continue
         same = sum(x == y for x, y in zip(b, a))
         differences += [(name, k) for k, (x, y) in enumerate(zip(b, a)) if x != y][:5]
         per = {side: statistics.median(r[name + "_s"] for r in rounds[side]) / max(1, len(b)) for side in rounds}
@@ -279,7 +321,8 @@ def main() -> None:
                      f"{per['before'] / per['after']:.1f}x |")
     per_part = {name: sum(1 for c in planner_calls if parts[c["part"]].name == name) for name in PLANNED}  # examples only
     lines += ["", "Follow calls per plan: " + ", ".join(f"{n} {per_part[n]}" for n in PLANNED)
-              + "; the plans (this tree, recording) took " + ", ".join(f"{n} {plan_seconds[n]:.1f} s" for n in PLANNED) + " CPU.",
+              + "; the plans (this tree, recording) took " + ", ".join(f"{n} {plan_seconds[n]:.1f} s" for n in PLANNED) + " CPU"
+              + ("" if args.no_graph else f"; the 30-gon's graph {graph_seconds:.1f} s") + ".",
               f"Times: the median over {args.rounds} alternating rounds, each side in a fresh process per round. "
               f"Identical: every float of the results equal bit for bit (float.hex)."]
     if differences:

@@ -92,21 +92,22 @@ def _interpolate(a: Configuration, b: Configuration, s: float) -> Configuration:
 
 class _Memo:
     """What :func:`follow` found for one part, kept across calls (the planner follows every start
-    state along the same moves, nominally and shifted): per configuration the curve, the answers
-    of :func:`palmopt.states.probe_held` and the states found; per segment the existence scans and
+    state along the same moves, nominally and shifted): per configuration the answers of
+    :func:`palmopt.states.probe_held` and the states found; per segment the existence scans and
     the events resolved. Every entry is a pure function of its key (the part is immutable; of the
     device only the palm length counts; of a tracked state what :func:`_resolve` reads), so a hit
     returns what the computation would; states are kept as templates and handed out as fresh
-    copies (:func:`_fresh`), never shared between results. Configurations with a zero palm angle
-    are not kept (0.0 and -0.0 are equal keys but not the same input). A full table is emptied."""
+    copies (:func:`_fresh`), never shared between results. Nothing kept refers to the part (curves
+    and existence rules do, so they are not kept), so the memo goes with the part. Configurations
+    with a zero palm angle are not kept (0.0 and -0.0 are equal keys but not the same input). A
+    full table is emptied."""
 
-    #: entries per table (a curve of a 30-gon takes some 50 kB, a state some 2 kB, a probe's answer little)
-    LIMITS = {"curves": 1_000, "held": 100_000, "scans": 20_000, "states": 20_000, "events": 20_000}
+    #: entries per table (a state takes some 2 kB, a probe's answer or a scan little)
+    LIMITS = {"held": 100_000, "scans": 20_000, "states": 20_000, "events": 20_000}
 
-    __slots__ = ("curves", "held", "scans", "states", "events")
+    __slots__ = ("held", "scans", "states", "events")
 
     def __init__(self) -> None:
-        self.curves: dict[tuple[float, float], PotentialCurve] = {}
         self.held: dict[tuple, frozenset[str] | None] = {}
         self.scans: dict[tuple, tuple[int, np.ndarray]] = {}
         self.states: dict[tuple, State] = {}
@@ -155,27 +156,24 @@ def _memo(part) -> _Memo:
 
 
 class _Segment:
-    """One straight segment of the path; curves, probes and scans are kept in the part's memo."""
+    """One straight segment of the path: its curves (per parameter value, for this call) and the part's memo."""
 
     def __init__(self, part, device: Device, a: Configuration, b: Configuration) -> None:
         self.part, self.device, self.a, self.b = part, device, a, b
         self.memo = _memo(part)
         self.geo = _geometry(part)
+        self._curves: dict[float, PotentialCurve] = {}
         self._keep = all((a.phi_left, a.phi_right, b.phi_left, b.phi_right))  # no zero angle (see _Memo)
 
     def config(self, s: float) -> Configuration:
         return _interpolate(self.a, self.b, s)
 
     def curve(self, s: float) -> PotentialCurve:
-        q = self.config(s)
-        key = (q.phi_left, q.phi_right)
-        curves = self.memo.curves
-        curve = curves.get(key) if key[0] and key[1] else None
-        if curve is None:
-            curve = PotentialCurve(self.part, q)
-            if key[0] and key[1]:
-                self.memo.put("curves", key, curve)
-        return curve
+        try:
+            return self._curves[s]
+        except KeyError:
+            curve = self._curves[s] = PotentialCurve(self.part, self.config(s))
+            return curve
 
     def first_failure(self, identities: frozenset[str], k: int, steps: int) -> int:
         """The first step index >= k at which the scan finds none of the tracked state's flush
@@ -224,12 +222,14 @@ class _Segment:
         :func:`palmopt.states.probe_held` without building the curve (with ``structure``, valid
         at ``s``, by :func:`palmopt.states.probe_held_with`). Also the curve structure at ``s``
         where the probe computed it (else None)."""
-        q = self.config(s)
-        key = (self.device.palm_length, q.phi_left, q.phi_right, identities)
-        keep = q.phi_left and q.phi_right
+        a, b = self.a, self.b
+        phi_l, phi_r = a.phi_left + s * (b.phi_left - a.phi_left), a.phi_right + s * (b.phi_right - a.phi_right)  # config(s)
+        key = (self.device.palm_length, phi_l, phi_r, identities)
+        keep = phi_l and phi_r
         table = self.memo.held
         if keep and key in table:
             return table[key], None
+        q = Configuration(phi_l, phi_r)
         computed = None
         if structure is None:
             found, computed = probe_held_structure(self.part, self.device, q, identities)
@@ -333,22 +333,22 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
         seg = _Segment(part, device, a, b)
         span = max(abs(b.phi_left_deg - a.phi_left_deg), abs(b.phi_right_deg - a.phi_right_deg))
         steps = max(1, math.ceil(span / step_deg))
-        s_prev = 0.0
+        s_prev, at_prev = 0.0, None  # at_prev: the curve structure at s_prev where known
         k = 1
         while k <= steps:
             skip_to = seg.first_failure(identities, k, steps)  # a vectorised scan skips the steps that hold
             if skip_to > k:
-                k, s_prev = skip_to, (skip_to - 1) / steps
+                k, s_prev, at_prev = skip_to, (skip_to - 1) / steps, None
             s = k / steps
             nxt, at_s = seg.held(s, identities)
             if nxt is not None:
-                found, identities, s_prev, k = (seg, s, identities), nxt, s, k + 1
+                found, identities, s_prev, at_prev, k = (seg, s, identities), nxt, s, at_s, k + 1
                 continue
             lo, hi = s_prev, s
             # Where the curve structure (breakpoint order, supports) is provably the same all over
             # [lo, hi], the probes in between reuse it (same_structure_between); until then each
             # probe's own structure replaces the one at the end it moves.
-            at_lo, at_hi = seg.structure(lo), at_s or seg.structure(hi)
+            at_lo, at_hi = at_prev or seg.structure(lo), at_s or seg.structure(hi)
             same = at_lo if at_lo is not None and at_hi is not None and same_structure_between(at_lo, at_hi, seg.geo) else None
             while hi - lo > BISECTION_TOLERANCE:
                 mid = 0.5 * (lo + hi)
@@ -369,7 +369,7 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 result.final = None
                 return result
             assert event.after is not None
-            tracked, s_prev = event.after, hi
+            tracked, s_prev, at_prev = event.after, hi, at_hi
             identities = tracked.identities
     result.final = _current(tracked, found)
     return result

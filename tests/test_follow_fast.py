@@ -356,3 +356,39 @@ def test_the_descend_shortcut_never_skips_a_failing_check(monkeypatch):
                     full += 1
                     left += fast[1] == "left the palms"
     assert shortcut_taken > 300 and full > 100 and left > 10
+
+
+def test_the_memo_goes_with_its_part():
+    import gc
+
+    part = Part.from_vertices([[0, 0], [0.03, 0], [0.035, 0.02], [0.01, 0.025]], name="quad")
+    path = [DEVICE.configuration(20.0, 30.0), DEVICE.configuration(60.0, 10.0)]
+    for state in stable_states(part, DEVICE, path[0]):
+        follow(part, DEVICE, state.label, path)
+    assert part in continuation._MEMO and continuation._memo(part).held
+    count = len(continuation._MEMO)
+    del part, state
+    gc.collect()
+    assert len(continuation._MEMO) == count - 1  # nothing kept refers to the part
+
+
+def test_a_scan_kept_from_an_earlier_step_answers_as_a_fresh_scan():
+    """first_failure keeps a segment's existence scan from the lowest step asked: a step's verdict
+    must not depend on the other steps in its array (elementwise numpy, row-wise reductions)."""
+    rng = np.random.default_rng(31)
+    for part in (HOUSE, KITE, L_BRACKET):
+        labels = _labels(part)
+        for _ in range(8):
+            a, b = rng.uniform(0.0, 90.0, 2), rng.uniform(0.0, 90.0, 2)
+            qa, qb = DEVICE.configuration(*a), DEVICE.configuration(*b)
+            steps = int(rng.integers(20, 400))
+            palm, edge = rng.choice(labels).split(":")
+            edge = tuple(int(x) for x in edge.split("-"))
+            verdicts = {}
+            for k in (1, int(rng.integers(2, steps)), steps - 1):
+                ks = np.arange(k, steps + 1)
+                phi_l = np.degrees(qa.phi_left + ks / steps * (qb.phi_left - qa.phi_left))
+                phi_r = np.degrees(qa.phi_right + ks / steps * (qb.phi_right - qa.phi_right))
+                ok = flush_state_exists(part, DEVICE, palm, edge, phi_l, phi_r)
+                for step, verdict in zip(ks.tolist(), ok.tolist()):
+                    assert verdicts.setdefault(step, verdict) == verdict
