@@ -21,9 +21,10 @@ Each side runs in its own subprocess with ``PYTHONPATH`` at its tree, on parts r
 vertex lists. Same results means: the outcome, start and final state, every event's kind,
 configuration, states before and after, released energy and reason (descend: the state, kind and
 reason), with every float compared by its bits (``float.hex``) and every array element too. Times are
-CPU seconds (``time.process_time``) per call; each timing round is a fresh process per side (so the
-planner replay starts as cold as a plan does), rounds alternate before/after, and the median over
-rounds is reported. Appends a section to benchmarks/results/follow_speed.md.
+CPU seconds (``time.process_time``) per call (for descend the call alone: its curve is built
+beforehand, untimed); each timing round is a fresh process per side (so the planner replay starts
+as cold as a plan does), rounds alternate before/after, and the median over rounds is reported.
+Appends a section to benchmarks/results/follow_speed.md.
 
     python benchmarks/follow_speed.py [--before-tree DIR] [--rounds N] [--random N] [--descends N]
 """
@@ -86,13 +87,29 @@ def _run_follow(parts: list, call: dict) -> object:
     return (run.outcome, run.start, run.final, events)
 
 
-def _run_descend(parts: list, call: dict) -> object:
+def _run_descends(parts: list, calls: list[dict]) -> tuple[list, float]:
+    """descend per call and the CPU seconds of the descend calls alone (the curves and devices are
+    built first, untimed, 200 at a time)."""
     from palmopt.continuation import descend
     from palmopt.device import Configuration, Device
     from palmopt.potential import PotentialCurve
 
-    curve = PotentialCurve(parts[call["part"]], Configuration(*call["config"]))
-    return descend(curve, Device(call["palm_length"]), call["theta"])
+    results, seconds = [], 0.0
+    for start in range(0, len(calls), 200):
+        chunk = calls[start:start + 200]
+        inputs = [(PotentialCurve(parts[c["part"]], Configuration(*c["config"])), Device(c["palm_length"]), c["theta"]) for c in chunk]
+        t0 = time.process_time()
+        out = [descend(curve, device, theta) for curve, device, theta in inputs]
+        seconds += time.process_time() - t0
+        results += out
+    return results, seconds
+
+
+def _run_follows(parts: list, calls: list[dict]) -> tuple[list, float]:
+    """follow per call and the CPU seconds of all of them."""
+    t0 = time.process_time()
+    results = [_run_follow(parts, c) for c in calls]
+    return results, time.process_time() - t0
 
 
 # worker: runs inside the tree under test ---------------------------------------------------------
@@ -115,12 +132,10 @@ def _worker(spec_path: str, out_path: str, mode: str) -> None:
     spec = json.loads(Path(spec_path).read_text())
     parts = [Part.from_vertices(p["vertices"], p["center_of_mass"], p["mass"], p["mu_max"], name=p["name"]) for p in spec["parts"]]
     report: dict = {"palmopt": palmopt.__file__, "revision": _revision(Path(palmopt.__file__).resolve().parents[1])}
-    for name, runner in (("planner", _run_follow), ("random", _run_follow), ("descend", _run_descend),
-                         ("graph", _run_descend)):
+    for name, runner in (("planner", _run_follows), ("random", _run_follows), ("descend", _run_descends),
+                         ("graph", _run_descends)):
         calls = spec.get(name, [])
-        t0 = time.process_time()
-        results = [runner(parts, c) for c in calls]
-        report[name + "_s"] = time.process_time() - t0
+        results, report[name + "_s"] = runner(parts, calls)
         report[name + "_calls"] = len(calls)
         if mode == "results":
             report[name] = [_dump(r) for r in results]
@@ -167,9 +182,7 @@ def _record_planner_calls(parts: list) -> tuple[list[dict], dict[str, float]]:
 
 def _record_graph_descends(parts: list) -> tuple[list[dict], float]:
     """Every descend call of the 30-gon's transition graph at mu 0, and the graph's CPU time."""
-    import palmopt.held_start
-    import palmopt.impact
-    import palmopt.regions
+    from palmopt.continuation import descend
     from palmopt.device import Device
     from palmopt.graph import transition_graph
     from palmopt.regions import regions
@@ -178,13 +191,14 @@ def _record_graph_descends(parts: list) -> tuple[list[dict], float]:
     device = Device()
     region_map = regions(parts[k], device)
     calls: list[dict] = []
-    modules = (palmopt.regions, palmopt.impact, palmopt.held_start)
+    # every palmopt module that imported descend (palmopt.impact is also a function's name: sys.modules)
+    modules = [m for name, m in sorted(sys.modules.items()) if name.startswith("palmopt.") and getattr(m, "descend", None) is descend]
     originals = [m.descend for m in modules]
 
     def recording(curve, device, theta):
         calls.append({"part": k, "config": (curve.config.phi_left, curve.config.phi_right), "theta": float(theta),
                       "palm_length": device.palm_length})
-        return originals[0](curve, device, theta)
+        return descend(curve, device, theta)
 
     for m in modules:
         m.descend = recording

@@ -277,17 +277,23 @@ def same_structure_between(a: CurveStructure, b: CurveStructure, geo) -> bool:
     the same curve structure as ``a`` (breakpoint order, no double flush, the same supports, not
     degenerate), so that :func:`probe_held_with` may use ``a`` there.
 
-    Each entry's theta is, exactly, an affine function of the segment parameter modulo 2 pi (the
-    palm angle minus a constant), and each computed theta is within ``_THETA_ERROR`` of it. With
-    the same order of entries at both ends no entry wraps through 0 in between (it would move from
-    last to first), so every gap between consecutive entries (and the gap across 2 pi) is affine
-    too and at least the smaller of its two end values there, less rounding. Both curves must be
-    plain (one entry per breakpoint, not degenerate) with every gap above the degenerate threshold
-    by a margin; then no gap in between comes within the merge distance or the short-piece limits.
+    Each entry's theta is, exactly, an affine function of the segment parameter modulo 2 pi (its
+    palm's angle, or minus it, plus a constant), and each computed theta is within
+    ``_THETA_ERROR`` of it. An entry moves by at most the larger change of a palm angle between the
+    ends, so where the lowest theta and 2 pi minus the highest exceed that at an end, no entry wraps
+    through 0 in between; then every gap between consecutive entries (and the gap across 2 pi) is
+    affine on the segment, so at least the smaller of its two end values, less rounding. Both
+    curves must be plain (one entry per breakpoint, not degenerate), in the same order, with every
+    gap above the degenerate threshold by a margin; then no gap in between changes sign or comes
+    within the merge distance or the short-piece limits: the order, the breakpoints and the
+    supports are those of ``a``.
     """
     if not (a.plain and b.plain) or a.degenerate or b.degenerate:
         return False
     if a.groups != b.groups:
+        return False
+    shift = max(abs(b.phi_left - a.phi_left), abs(b.phi_right - a.phi_right)) + 4 * _THETA_ERROR
+    if not (a.thetas[0] > shift and TWO_PI - a.thetas[-1] > shift):
         return False
     limit = max(_SHORT_PIECE_RAD, _SHORT_PIECE_EDGE * geo.diameter / geo.min_edge) * (1.0 + 1e-9) + 8 * _THETA_ERROR
     return min(a.shortest, b.shortest) > limit

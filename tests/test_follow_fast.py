@@ -28,7 +28,7 @@ from palmopt.device import Configuration, Device
 from palmopt.flush import flush_state_exists
 from palmopt.part import Part
 from palmopt.part_io import load_part
-from palmopt.potential import PotentialCurve, _geometry, breakpoint_entries, wedged_hulls, wrap
+from palmopt.potential import TWO_PI, PotentialCurve, _geometry, breakpoint_entries, wedged_hulls, wrap
 from palmopt.states import (UNDECIDED, CurveStructure, find_state, is_kink_minimum, kink_state, minima, probe_held,
                             probe_held_with, same_structure_between, stable_states)
 
@@ -392,3 +392,23 @@ def test_a_scan_kept_from_an_earlier_step_answers_as_a_fresh_scan():
                 ok = flush_state_exists(part, DEVICE, palm, edge, phi_l, phi_r)
                 for step, verdict in zip(ks.tolist(), ok.tolist()):
                     assert verdicts.setdefault(step, verdict) == verdict
+
+
+def test_a_structure_is_not_reused_across_a_wrap_through_zero():
+    """Long steps (a large step_deg) can carry an entry's theta through 0: refused where an entry is
+    within the palms' move of 0 or 2 pi; where accepted, every point between has the structure."""
+    geo = _geometry(HOUSE)
+    refused = accepted = 0
+    for a_deg in np.arange(0.0, 50.0, 0.5):
+        qa, qb = DEVICE.configuration(a_deg, 30.0), DEVICE.configuration(a_deg + 40.0, 30.0)
+        a, b = (CurveStructure(geo, q.phi_left, q.phi_right) for q in (qa, qb))
+        if a.plain and not a.degenerate and (a.thetas[0] <= 0.7 or TWO_PI - a.thetas[-1] <= 0.7):  # 40 deg = 0.698 rad
+            assert not same_structure_between(a, b, geo)
+            refused += 1
+        if same_structure_between(a, b, geo):
+            accepted += 1
+            for s in np.linspace(0.0, 1.0, 41):
+                q = _at(qa, qb, float(s))
+                here = CurveStructure(geo, q.phi_left, q.phi_right)
+                assert here.groups == a.groups and here.supports == a.supports
+    assert refused > 0
