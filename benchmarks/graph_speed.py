@@ -39,7 +39,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-REFERENCE_COMMIT = "5e62f78"  # the revision the graph-labelling speed work (helper h2) started from
+REFERENCE_COMMIT = "eb732d5"  # the parent of the graph-labelling speed work (helper h2; begun at 5e62f78, rebased on eb732d5)
 MUS = (0.0, 0.3)
 #: the files the change is in (copied into a reference worktree by --isolate)
 OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "formulations/impact.py",
@@ -76,10 +76,10 @@ def _memoized_modes(formations: list) -> tuple[float, float, bool]:
             cache[key] = blocked(formation, mode, env)
         return cache[key]
 
-    def ex(formation, mode, mu, env, backend, band):
+    def ex(formation, mode, mu, env, backend, band, *blocked):  # blocked: the mode's kinematic verdict, if known
         key = ("ex", id(formation), tuple(mode), float(mu), env.tobytes(), backend, band)
         if key not in cache:
-            cache[key] = exact(formation, mode, mu, env, backend, band)
+            cache[key] = exact(formation, mode, mu, env, backend, band, *blocked)
         return cache[key]
 
     fmm.kinematically_blocked, fmm._exact = kb, ex

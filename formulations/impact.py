@@ -150,8 +150,8 @@ def _norm(x: np.ndarray) -> float:
 
 
 def _row_norms(x: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(x, axis=1)`` of a real matrix (numpy's own expression for it)."""
-    return np.sqrt(np.add.reduce(x * x, axis=1))
+    """``np.linalg.norm(x, axis=-1)`` of a real matrix or stack of them (numpy's own expression for it)."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1))
 
 
 _ZEROS: dict[int, np.ndarray] = {}
@@ -381,21 +381,8 @@ def _solve_clarabel(d: _Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, 
     """(w+, pn, pt) in scaled coordinates, outcome, iterations, raw status."""
     k, n = d.R.shape
     if not (d.mu > 0).any():
-        program = moreau_program(d.R, d.w_minus)
-        raw = clarabel_backend.solve(program)
-        if raw.outcome != "solved":
-            return d.w_minus, np.zeros(k), np.zeros(k), "unclear", raw.iterations, raw.raw_status
-        x, z = np.asarray(raw.x), np.asarray(raw.z)
-        # stationarity: the SOC dual's head is 1 (q_s = 1) and R^T z_n = 2 (w - w-) ... scaled by 2
-        # through the cone's factor 2, so the impulses are lam = z_n / 2 (see docs/formulations.md)
-        pn = np.maximum(0.5 * z[:k], 0.0)
-        w = x[:n]
-        polished = _polish(d, np.flatnonzero((d.R @ w < POLISH_CLOSED) | (pn > POLISH_CLOSED)))
-        if polished is None:
-            polished = _polish(d, np.flatnonzero(d.R @ w < POLISH_CLOSED))
-        if polished is not None:
-            w, pn = polished
-        return w, pn, np.zeros(k), "solved", raw.iterations, raw.raw_status
+        raw, w, pn, closed = _moreau_solve(d)
+        return _moreau_finish(d, raw, w, pn, _polish(d, closed) if raw.outcome == "solved" else None)
     assert d.Tn is not None
     program = friction_program(d.R, d.Tn, d.mu, d.w_minus)
     raw = clarabel_backend.solve(program)
@@ -410,6 +397,35 @@ def _solve_clarabel(d: _Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, 
     if polished is not None:
         return (*polished, "solved", raw.iterations, raw.raw_status)
     return w, pn, pt, "solved", raw.iterations, raw.raw_status
+
+
+def _moreau_solve(d: _Data):
+    """Clarabel on the frictionless program: (raw answer, w, impulses, the contacts it leaves closed
+    for the polish); w, impulses and contacts None without a clean answer."""
+    k, n = d.R.shape
+    raw = clarabel_backend.solve(moreau_program(d.R, d.w_minus))
+    if raw.outcome != "solved":
+        return raw, None, None, None
+    x, z = np.asarray(raw.x), np.asarray(raw.z)
+    # stationarity: the SOC dual's head is 1 (q_s = 1) and R^T z_n = 2 (w - w-) ... scaled by 2
+    # through the cone's factor 2, so the impulses are lam = z_n / 2 (see docs/formulations.md)
+    pn = np.maximum(0.5 * z[:k], 0.0)
+    w = x[:n]
+    return raw, w, pn, np.flatnonzero((d.R @ w < POLISH_CLOSED) | (pn > POLISH_CLOSED))
+
+
+def _moreau_finish(d: _Data, raw, w, pn, polished) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, int | None, str]:
+    """:func:`_solve_clarabel`'s frictionless answer from :func:`_moreau_solve`'s and the polish on
+    the contacts it left closed (``polished``; another polish on the contacts with no normal
+    velocity if that one fails, the solver's own answer if both do)."""
+    k = d.R.shape[0]
+    if raw.outcome != "solved":
+        return d.w_minus, np.zeros(k), np.zeros(k), "unclear", raw.iterations, raw.raw_status
+    if polished is None:
+        polished = _polish(d, np.flatnonzero(d.R @ w < POLISH_CLOSED))
+    if polished is not None:
+        w, pn = polished
+    return w, pn, np.zeros(k), "solved", raw.iterations, raw.raw_status
 
 
 def _polish_friction(d: _Data, w: np.ndarray, pn: np.ndarray, pt: np.ndarray
@@ -480,6 +496,53 @@ def _polish(d: _Data, closed: np.ndarray) -> tuple[np.ndarray, np.ndarray] | Non
     if (p < -KKT_SLACK).any():
         return None
     return w, np.maximum(p, 0.0)
+
+
+try:  # the gufunc behind np.linalg.lstsq, which solves stacks of systems (the wrapper takes one)
+    from numpy.linalg import _umath_linalg as _LINALG
+    _STACKED_LSTSQ = _LINALG.lstsq
+except (ImportError, AttributeError):  # pragma: no cover - another numpy
+    _STACKED_LSTSQ = None
+
+
+def _polish_many(data: list[_Data], closed: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
+    """:func:`_polish` of each (data, closed contacts), the projections of the same number of
+    closed contacts solved as one stack (np.linalg.lstsq's own LAPACK routine, item by item, on
+    stacked matrix products that compute each item as :func:`_projection` does); the same results.
+    An item the stacked path does not cover (no closed contact, or one needing non-negative
+    impulses by nnls) is polished on its own."""
+    out: list = [None] * len(data)
+    groups: dict[tuple[int, int, int], list[int]] = {}
+    for i, (d, c) in enumerate(zip(data, closed)):
+        if _STACKED_LSTSQ is None or not len(c):
+            out[i] = _polish(d, c)
+        else:
+            groups.setdefault((d.R.shape[0], d.R.shape[1], len(c)), []).append(i)
+    for (k, n, a), items in groups.items():
+        RA = np.stack([data[i].R[closed[i]] for i in items])                    # (N, a, n)
+        w_minus = np.stack([data[i].w_minus for i in items])
+        R = np.stack([data[i].R for i in items])
+        with np.errstate(call=_lstsq_failed, invalid="call", over="ignore", divide="ignore", under="ignore"):
+            sol = _STACKED_LSTSQ(RA @ np.swapaxes(RA, 1, 2), (-RA @ w_minus[:, :, None]), np.finfo(float).eps * a,
+                                 signature="ddd->ddid")[0][..., 0]
+        P = np.zeros((len(items), k))
+        for m, i in enumerate(items):
+            P[m, closed[i]] = sol[m]
+        W = w_minus + (np.swapaxes(R, 1, 2) @ P[:, :, None])[..., 0]
+        approaching = ((R @ W[:, :, None])[..., 0] < -KKT_SLACK).any(axis=1)
+        pulling = (P < -KKT_SLACK).any(axis=1)
+        for m, i in enumerate(items):
+            if approaching[m]:
+                out[i] = None
+            elif pulling[m]:             # the nnls branch (or a refusal): exactly as alone
+                out[i] = _polish(data[i], closed[i])
+            else:
+                out[i] = (W[m], np.maximum(P[m], 0.0))
+    return out
+
+
+def _lstsq_failed(err, flag):  # pragma: no cover - LAPACK's SVD did not converge
+    raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
 
 
 def _solve_kkt(d: _Data) -> tuple[np.ndarray, np.ndarray, np.ndarray, str, int | None, str]:
@@ -570,6 +633,134 @@ def inelastic_impact(mass_matrix: object, normal_rows: object, velocity: object,
     return ImpactResult("feasible" if ok else "uncertain", v_plus, lam, lam_t, before, after, normal_velocities,
                         backend, built - start, solved - built, iterations, ok,
                         "" if ok else f"KKT check failed: {_detail(residuals)}")
+
+
+def inelastic_impacts(mass_matrix: object, normal_rows: list, velocities: list, backend: str = "clarabel") -> list[ImpactResult]:
+    """:func:`inelastic_impact` (frictionless) of one body at many contacts and velocities:
+    ``inelastic_impact(mass_matrix, normal_rows[i], velocities[i], backend=backend)`` for each i,
+    the same results to the bit. The solver runs once per impact, in order; the work around it
+    (validation, scaling, the velocity after, the optimality check) is done for all impacts of a
+    contact count at once, with stacked numpy operations that compute each impact as its own call
+    does (the check recomputes an impact singly where its residual is not far below the tolerance).
+
+    Parameters
+    ----------
+    mass_matrix : (n, n) array
+    normal_rows : list of (k_i, n) arrays
+    velocities : list of (n,) arrays
+    backend : {"clarabel", "kkt"}
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rows, vs = [np.array([[0.0, 1.0]]), np.array([[0.0, 1.0]])], [np.array([1.0, -1.0]), np.array([1.0, 2.0])]
+    >>> [r.velocity.round(9).tolist() for r in inelastic_impacts(np.eye(2), rows, vs)]   # an impact, and none
+    [[1.0, 0.0], [1.0, 2.0]]
+    """
+    if len(normal_rows) != len(velocities):
+        raise FormulationError(f"normal_rows and velocities must be as many, got {len(normal_rows)} and {len(velocities)}")
+    out: list[ImpactResult | None] = [None] * len(normal_rows)
+    M = _matrix("mass_matrix", mass_matrix, (None, None))
+    n = M.shape[0]
+    by_count: dict[int, list[int]] = {}
+    plain = backend == "clarabel" and M.shape == (n, n) and n > 0
+    for i, (J, v) in enumerate(zip(normal_rows, velocities)):
+        if plain and all(type(a) is np.ndarray and a.dtype == np.float64 for a in (J, v)) and J.ndim == 2 \
+                and J.shape[0] > 0 and J.shape[1] == n and v.shape == (n,):
+            by_count.setdefault(J.shape[0], []).append(i)
+        else:
+            plain = False
+    if not plain:  # anything unusual: one call each (which also raises what a call raises, in order)
+        return [inelastic_impact(M, J, v, backend=backend) for J, v in zip(normal_rows, velocities)]
+    for indices in by_count.values():
+        results = _impacts_frictionless(M, np.stack([normal_rows[i] for i in indices]), np.stack([velocities[i] for i in indices]))
+        if results is None:
+            return [inelastic_impact(M, J, v, backend=backend) for J, v in zip(normal_rows, velocities)]
+        for i, r in zip(indices, results):
+            out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def _impacts_frictionless(M: np.ndarray, J: np.ndarray, V: np.ndarray) -> list[ImpactResult] | None:
+    """:func:`inelastic_impacts` for N impacts with k contacts each (J (N, k, n), V (N, n)); None
+    if some input is one a single call refuses (the caller then makes the calls, which raise)."""
+    start = time.perf_counter()
+    if not (np.isfinite(J).all() and np.isfinite(V).all() and np.isfinite(M).all()):
+        return None
+    L, Linv = _factor(M)
+    count, k, n = J.shape
+    Jh = J @ Linv.T                                            # each as _validate: J L^-T, |rows|, L^T v, |L^T v|
+    row_norm = _row_norms(Jh)
+    if (row_norm <= 1e-14 * np.maximum(1.0, row_norm.max(axis=1))[:, None]).any():
+        return None
+    U = (L.T @ V[:, :, None])[..., 0]
+    scale = np.sqrt((U[:, None, :] @ U[:, :, None])[:, 0, 0])
+    R = Jh / row_norm[..., None]
+    W = np.where(scale[:, None] > 0, U / np.where(scale > 0, scale, 1.0)[:, None], U)
+    before = 0.5 * ((V[:, None, :] @ M) @ V[:, :, None])[:, 0, 0]
+    approach = (R @ W[:, :, None])[..., 0].min(axis=1)
+    built = time.perf_counter()
+    zeros = _zeros(k)
+    data = [_Data(M, J[i], None, V[i], zeros, L, float(scale[i]), R[i], row_norm[i], None, W[i], Linv) for i in range(count)]
+    out: list[ImpactResult | None] = [None] * count
+    hit, answers = [], []
+    for i, d in enumerate(data):
+        if d.scale == 0.0 or float(approach[i]) >= -APPROACH_TOLERANCE:  # no contact approaches: nothing happens
+            out[i] = ImpactResult("feasible", d.v_minus.copy(), np.zeros(k), np.zeros(k), float(before[i]), float(before[i]),
+                                  d.J @ d.v_minus, "clarabel", built - start, 0.0, 0, True, "no contact approaches: no impact")
+            continue
+        hit.append(i)
+        answers.append(_moreau_solve(d))        # the solver, impact by impact, in order
+    if not hit:
+        return out  # type: ignore[return-value]
+    clean = [m for m, answer in enumerate(answers) if answer[0].outcome == "solved"]
+    polished = dict(zip(clean, _polish_many([data[hit[m]] for m in clean], [answers[m][3] for m in clean])))
+    solved_w, solved_p, info = [], [], []
+    for m, (raw, w, pn, _) in enumerate(answers):
+        w, pn, _, outcome, iterations, raw_status = _moreau_finish(data[hit[m]], raw, w, pn, polished.get(m))
+        solved_w.append(w)
+        solved_p.append(pn)
+        info.append((outcome, iterations, raw_status))
+    solved = time.perf_counter()
+    rows = np.array(hit)
+    scales = scale[rows]
+    V_plus = np.linalg.solve(np.broadcast_to(L.T, (len(hit), n, n)), np.stack(solved_w)[:, :, None])[..., 0] * scales[:, None]
+    lam = np.stack(solved_p) * scales[:, None] / row_norm[rows]
+    lam_t = np.zeros((len(hit), k)) * scales[:, None] / row_norm[rows]
+    after = 0.5 * ((V_plus[:, None, :] @ M) @ V_plus[:, :, None])[:, 0, 0]
+    velocities = (J[rows] @ V_plus[:, :, None])[..., 0]
+    worst = _worst_residuals(M, L, Linv, J[rows], V[rows], V_plus, lam, row_norm[rows], scales, before[rows], after)
+    per_impact = (built - start) / len(hit)
+    for m, i in enumerate(hit):
+        outcome, iterations, raw_status = info[m]
+        v_plus, after_m = V_plus[m], float(after[m])
+        if outcome != "solved":
+            out[i] = ImpactResult("uncertain", v_plus, lam[m], lam_t[m], float(before[i]), after_m, velocities[m], "clarabel",
+                                  per_impact, solved - built, iterations, False, f"solver status {raw_status}")
+            continue
+        if worst[m] <= 0.5 * IMPACT_TOLERANCE:   # far below it: a single call's check passes too
+            ok, message = True, ""
+        else:                                      # near or above: the single call's check itself
+            residuals = _residuals(data[i], v_plus, lam[m], lam_t[m])
+            ok = bool(max(residuals) <= IMPACT_TOLERANCE)
+            message = "" if ok else f"KKT check failed: {_detail(residuals)}"
+        out[i] = ImpactResult("feasible" if ok else "uncertain", v_plus, lam[m], lam_t[m], float(before[i]), after_m,
+                              velocities[m], "clarabel", per_impact, solved - built, iterations, ok, message)
+    return out  # type: ignore[return-value]
+
+
+def _worst_residuals(M, L, Linv, J, V, V_plus, lam, row_norm, scale, before, after) -> np.ndarray:
+    """:func:`_residuals`' largest (frictionless), for N impacts at once, to rounding (the decision
+    near the tolerance is the single check's: see :func:`_impacts_frictionless`)."""
+    momentum = (L.T @ (V_plus - V)[:, :, None])[..., 0] - (Linv @ (np.swapaxes(J, 1, 2) @ lam[:, :, None]))[..., 0]
+    residual = np.sqrt((momentum * momentum).sum(axis=1)) / scale
+    vn = (J @ V_plus[:, :, None])[..., 0] / row_norm / scale[:, None]
+    pn = lam * row_norm / scale[:, None]
+    cone = np.maximum(0.0, (-pn).max(axis=1))
+    dual = np.maximum(0.0, (-vn).max(axis=1))
+    complementarity = np.abs((pn * vn).sum(axis=1))
+    energy = np.maximum(0.0, (after - before) / (scale * scale))
+    return np.maximum.reduce([residual, cone, dual, complementarity, energy])
 
 
 def planar_rows(points: object, normals: object, center_of_mass: object) -> tuple[np.ndarray, np.ndarray]:

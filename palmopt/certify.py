@@ -425,8 +425,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
     palm, edge = _palm_edge(label)
     cert = TransitionCertificate(False, end_deg=(float(b[0]), float(b[1])))
     # 1. must move by the end of the move (formation_held's program; the same formation gives mu_min)
-    end_formation = end_formation_of(part, device, label, b, mu_max)
-    at_end = fm.equilibrium(end_formation)
+    end_formation, at_end = end_hold(part, device, label, b, mu_max)
     cert.must_move_status = at_end.status
     if at_end.status != "infeasible" or not at_end.certificate_ok:
         cert.reason = (f"friction up to mu_max = {mu_max:g} can hold {label} at {tuple(b.round(3))}" if at_end.status == "feasible"
@@ -509,43 +508,54 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
     return cert
 
 
-#: End formations kept (keyed on part, device, label, end and mu_max): the graph builds those of
-#: all of a state's transitions at once (:func:`prepare_ends`), their certifications use them.
+#: End formations kept (keyed on part, device, label, end and mu_max), with clarabel's answer
+#: whether mu_max holds them: the graph prepares those of all of a state's transitions at once
+#: (:func:`prepare_ends`), their certifications use them.
 END_FORMATIONS_KEPT = 256
 _END_FORMATIONS: OrderedDict = OrderedDict()
 
 
-def end_formation_of(part: Part, device: Device, label: str, end: np.ndarray, mu_max: float) -> fm.ContactFormation:
+def end_hold(part: Part, device: Device, label: str, end: np.ndarray, mu_max: float) -> tuple[fm.ContactFormation, fm.Result]:
     """The contact formation (friction ``mu_max``) of flush state ``label`` at configuration ``end``
-    (degrees): :func:`formation_held`'s program, and the formation whose least friction the
-    certificate reports; the same object for the same arguments while it is kept."""
+    (degrees), whose least friction the certificate reports, and clarabel's answer whether mu_max
+    holds it (:func:`formation_held`'s program); the same objects for the same arguments while kept."""
     e0, e1 = float(end[0]), float(end[1])
     key = (id(part), device, label, e0, e1, float(mu_max))
     kept = _END_FORMATIONS.get(key)
     if kept is not None and kept[0] is part:
         _END_FORMATIONS.move_to_end(key)
-        return kept[1]
+        return kept[1], kept[2]
     palm, edge = _palm_edge(label)
     formation = flush_formation(part, device.configuration(e0, e1), palm, edge).contact_formation(part, mu_max)
-    _END_FORMATIONS[key] = (part, formation)
+    held = fm.equilibrium(formation)
+    _END_FORMATIONS[key] = (part, formation, held)
     if len(_END_FORMATIONS) > END_FORMATIONS_KEPT:
         _END_FORMATIONS.popitem(last=False)
-    return formation
+    return formation, held
 
 
-def prepare_ends(part: Part, device: Device, label: str, ends: list[np.ndarray], mu_max: float) -> None:
-    """Build the end formations of state ``label``'s transitions ending at ``ends`` and their
-    minimum friction's closed-form parts (:func:`formulations.friction.prepare_min_friction`) in
-    one batch, for the certifications that follow. An end without a formation (an error) is left
-    to its certification, which meets the error itself."""
-    formations = []
+def prepare_ends(part: Part, device: Device, label: str, ends: list[np.ndarray], mu_max: float) -> list[bool]:
+    """Prepare the certifications of state ``label``'s transitions ending at ``ends``: their end
+    formations and clarabel's must-move answers (:func:`end_hold`), and for those the part must
+    leave, their minimum friction's closed-form parts (:func:`formulations.friction.prepare_min_friction`)
+    in one batch. Returns per end whether the certification goes on past the must-move check. An
+    end without a formation (an error) is left to its certification, which meets the error itself."""
+    moving, formations = [], []
     for end in ends:
         try:
-            formations.append(end_formation_of(part, device, label, end, mu_max))
+            formation, held = end_hold(part, device, label, end, mu_max)
         except PalmoptError:
+            moving.append(False)
             continue
+        moving.append(held.status == "infeasible" and held.certificate_ok)
+        if moving[-1]:
+            formations.append(formation)
     if formations:
-        prepare_min_friction(formations)
+        try:
+            prepare_min_friction(formations)
+        except Exception:  # noqa: BLE001 - only a head start: min_friction computes (and meets) it itself
+            pass
+    return moving
 
 
 def _impact_at(part: Part, device: Device, config, label: str) -> ImpactDescent | None:

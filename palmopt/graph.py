@@ -28,8 +28,7 @@ from formulations.closed_form import DEFAULT_BAND
 
 from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins, prepare_ends, release_brackets
 from .device import Device
-from .errors import PalmoptError
-from .impact import release_points
+from .impact import impact_descents, release_points
 from .part import Part
 from .regions import Region, regions
 
@@ -52,13 +51,20 @@ def _probe(region: Region, piece, beyond: float) -> tuple[tuple[float, float], n
     return (float(m[0]), float(m[1])), normal
 
 
+#: How many more steps of every probe still scanning each screening batch takes (None: all the
+#: rest), without friction and with: without, nearly every transition lets go at its first step;
+#: with, most probes run to the device's end, so one batch takes them all.
+SCREEN_ROUNDS = {False: (1, 3, None), True: (None,)}
+
+
 def _release_points(part: Part, device: Device, mu: float, label: str,
                     probes: list[tuple[tuple[float, float], np.ndarray]], step: float) -> list[tuple[float, float] | None]:
     """For each probe (crossing point, outward unit normal) of state ``label``: the first point along
     the normal, in steps of ``step`` degrees, where mu cannot hold the old formation (clarabel says
     'infeasible'; one more step beyond it), or None if the device ends first.
 
-    The steps of all probes are screened in one vectorised closed-form batch: a step whose
+    The steps are screened in vectorised closed-form batches (the next ``SCREEN_ROUNDS`` steps of
+    every probe still scanning; a step's margin does not depend on its batch): a step whose
     closed-form margin lies more than DECISIVE_MARGIN above the decision band is held, so clarabel
     cannot call it infeasible, and is passed over; clarabel decides every other step, in order.
     """
@@ -71,20 +77,32 @@ def _release_points(part: Part, device: Device, mu: float, label: str,
                 break
             steps.append(q)
         scans.append(steps)
-    flat = [q for steps in scans for q in steps]
-    margins = iter(held_margins(part, label, np.array(flat), mu)[1] if flat else [])
-    ends: list[tuple[float, float] | None] = []
-    for (_, normal), steps in zip(probes, scans):
-        end = None
-        screened = [next(margins) for _ in steps]
-        for q, margin in zip(steps, screened):
-            if margin > DEFAULT_BAND + DECISIVE_MARGIN:
-                continue
-            if formation_held(part, device, label, q, mu).status == "infeasible":
-                q = q + step * normal
-                end = (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
-                break
-        ends.append(end)
+    ends: list[tuple[float, float] | None] = [None] * len(probes)
+    done = [0] * len(probes)                 # steps of each probe judged so far
+    active = [n for n, steps in enumerate(scans) if steps]
+    for size in SCREEN_ROUNDS[mu > 0]:
+        if not active:
+            break
+        chunks = {n: scans[n][done[n]:None if size is None else done[n] + size] for n in active}
+        flat = [q for n in active for q in chunks[n]]
+        margins = iter(held_margins(part, label, np.array(flat), mu)[1].tolist())
+        still = []
+        for n in active:
+            normal = probes[n][1]
+            screened = [next(margins) for _ in chunks[n]]
+            released = False
+            for q, margin in zip(chunks[n], screened):
+                done[n] += 1
+                if margin > DEFAULT_BAND + DECISIVE_MARGIN:
+                    continue
+                if formation_held(part, device, label, q, mu).status == "infeasible":
+                    q = q + step * normal
+                    ends[n] = (float(q[0]), float(q[1])) if device.contains(float(q[0]), float(q[1])) else None
+                    released = True
+                    break
+            if not released and done[n] < len(scans[n]):
+                still.append(n)
+        active = still
     return ends
 
 
@@ -95,21 +113,28 @@ def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[
 
 
 def _prepare(part: Part, device: Device, mu: float, label: str, motions: list[tuple[np.ndarray, np.ndarray]]) -> None:
-    """Build the end formations of ``label``'s transitions (with their minimum friction's closed-form
-    parts) and run the bisections their certifications will ask for side by side, so that each
-    finds its answer kept (:func:`palmopt.certify.release_brackets` with friction,
-    :func:`palmopt.impact.release_points` without: at mu 0 most transitions reach the impact
-    check, with friction few). The answers are those of one bisection at a time; a motion the
-    batch cannot judge (an error) is left to its certification, which meets the error itself."""
+    """Prepare the certifications of ``label``'s transitions together, so that each finds its
+    answers kept: the end formations with clarabel's must-move answers and their minimum
+    friction's closed-form parts (:func:`palmopt.certify.prepare_ends`); for the transitions the
+    part must leave, with friction the release bisections (:func:`palmopt.certify.release_brackets`),
+    without the release points and their impact descents (:func:`palmopt.impact.release_points`,
+    :func:`palmopt.impact.impact_descents`: at mu 0 nearly every such transition reaches the impact
+    check, with friction few), each run side by side with the others. The answers are those of one
+    computation at a time; what the batch cannot judge (an error) is left to its certification,
+    which meets the error itself."""
     if not motions:
         return
-    prepare_ends(part, device, label, [b for _, b in motions], mu)
+    moving = prepare_ends(part, device, label, [b for _, b in motions], mu)
+    motions = [m for m, go in zip(motions, moving) if go]
+    if not motions:
+        return
     try:
         if mu > 0:
             release_brackets(part, label, motions, mu)
-        else:
-            release_points(part, device, label, [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in motions])
-    except PalmoptError:
+            return
+        releases = release_points(part, device, label, [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in motions])
+        impact_descents(part, device, [(device.configuration(*q), label) for q in releases if q is not None])
+    except Exception:  # noqa: BLE001 - only a head start: the certifications compute (and meet) it themselves
         pass
 
 

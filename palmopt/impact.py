@@ -46,6 +46,7 @@ from typing import Callable, Literal
 import numpy as np
 
 import formulations as fm
+from formulations.impact import inelastic_impacts
 
 from .continuation import descend
 from .device import PALMS, Configuration, Device
@@ -125,94 +126,147 @@ class ImpactDescent:
 
 def _tangent(part: Part, config: Configuration, piece: Piece, theta: float) -> np.ndarray:
     """(d com/d theta, 1) on ``piece`` at ``theta``: the wedged pose with the piece's support vertices."""
+    normals = np.array([config.palm_normal("L"), config.palm_normal("R")])
     rot = rotation(theta)
-    return _tangent_at(part, _palm_normals(config), rot, _perp2(rot @ part.center_of_mass), piece)
-
-
-def _palm_normals(config: Configuration) -> np.ndarray:
-    """The palm normals as rows (L, R)."""
-    return np.array([config.palm_normal("L"), config.palm_normal("R")])
-
-
-def _perp2(v: np.ndarray) -> np.ndarray:
-    """:func:`palmopt.geometry.perp` of one 2-vector (the same numbers, without its generic stacking)."""
-    return np.array((-v[1], v[0]))
-
-
-def _tangent_at(part: Part, normals: np.ndarray, rot: np.ndarray, com_turn: np.ndarray, piece: Piece) -> np.ndarray:
-    """:func:`_tangent` with the palm normals (rows), ``rotation(theta)`` and ``perp(rot @ com)`` given."""
     va, vb = part.vertices[piece.support[0]], part.vertices[piece.support[1]]
     # n_P . (t + R v_P) = 0 on both palms  =>  dt/dtheta = -N^-1 (n_P . J R v_P)
-    dt = -np.linalg.solve(normals, np.array([normals[0] @ _perp2(rot @ va), normals[1] @ _perp2(rot @ vb)]))
-    dcom = dt + com_turn
+    dt = -np.linalg.solve(normals, np.array([normals[0] @ perp(rot @ va), normals[1] @ perp(rot @ vb)]))
+    dcom = dt + perp(rot @ part.center_of_mass)
     return np.array([dcom[0], dcom[1], 1.0])
 
 
 def _touching(curve: PotentialCurve, k: int) -> tuple[np.ndarray, np.ndarray, str]:
     """World points, inward normals and the formation of every vertex on a palm at breakpoint k."""
-    theta = curve.breakpoints[k].theta
-    t, _ = curve.pose(theta)
-    return _touching_at(curve, k, t, rotation(theta), (curve.config.palm_normal("L"), curve.config.palm_normal("R")))
-
-
-def _touching_at(curve: PotentialCurve, k: int, t: np.ndarray, rot: np.ndarray,
-                 palm_normals: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, str]:
-    """:func:`_touching` with the pose's translation ``t``, ``rotation(theta)`` and the palm normals given."""
     b, piece = curve.breakpoints[k], curve.pieces[k]
-    vertices_of = curve.part.vertices
+    t, _ = curve.pose(b.theta)
+    rot = rotation(b.theta)
     points, normals, sides = [], [], []
     for n_palm, palm in enumerate(PALMS):
         edge = b.edge_on(palm)
         vertices = edge if edge is not None else (piece.support[n_palm],)
         for v in vertices:
-            points.append(t + rot @ vertices_of[v])
-            normals.append(palm_normals[n_palm])
+            points.append(t + rot @ curve.part.vertices[v])
+            normals.append(curve.config.palm_normal(palm))
         sides.append(f"{palm}:{edge[0]}-{edge[1]}" if edge is not None else f"{palm}:{vertices[0]}")
     return np.array(points), np.array(normals), "|".join(sides)
 
 
-class _Impacts:
-    """What the impacts of one descent share: the curve, the mass matrix and the palm normals."""
+#: One impact to compute: (curve, breakpoint k, arriving piece, leaving piece, direction, kinetic
+#: energy before (J), kind).
+ImpactRequest = tuple
 
-    __slots__ = ("curve", "part", "mass", "normals", "palm_normals")
 
-    def __init__(self, curve: PotentialCurve) -> None:
-        self.curve, self.part = curve, curve.part
-        self.mass = fm.planar_mass_matrix(curve.part.mass, curve.part.inertia)
-        self.palm_normals = (curve.config.palm_normal("L"), curve.config.palm_normal("R"))
-        self.normals = np.array(self.palm_normals)
-
-    def impact(self, k: int, arriving: Piece, leaving: Piece, direction: float, kinetic: float,
-               kind: ImpactKind) -> ImpactEvent:
-        """:func:`_impact` (the same numbers: each computed once per impact, in the same operations)."""
-        curve, part, mass = self.curve, self.part, self.mass
+def _impact_events(part: Part, requests: list[ImpactRequest]) -> list[ImpactEvent | MechanicsError]:
+    """:func:`_impact` of each request (curves of one part), the same numbers to the bit: the poses
+    come from each curve, the rest (contact rows, tangents, speeds, the impacts' numpy work) is
+    computed for all requests at once in stacked numpy operations that compute each request as
+    :func:`_impact` does (stacked matrix products and solves run the same kernels per item).
+    An impact the solver cannot answer gives its MechanicsError in place of the event."""
+    count = len(requests)
+    if not count:
+        return []
+    mass = fm.planar_mass_matrix(part.mass, part.inertia)
+    vertices = part.vertices
+    thetas, formations, rots, ts, coms = [], [], [], [], []
+    pair_request, pair_vertex, pair_normal, counts = [], [], [], []
+    normals_of, support_a, support_b = [], [], []
+    for n, (curve, k, arriving, leaving, _, _, _) in enumerate(requests):
         theta = curve.breakpoints[k].theta
         t, com = curve.pose(theta)
-        rot = rotation(theta)
-        points, normals, formation = _touching_at(curve, k, t, rot, self.palm_normals)
-        rows, _ = fm.planar_rows(points, normals, com)
-        com_turn = _perp2(rot @ part.center_of_mass)
-        tangent = _tangent_at(part, self.normals, rot, com_turn, arriving)
+        thetas.append(theta)
+        rots.append(rotation(theta))
+        ts.append(t)
+        coms.append(com)
+        palm_normals = (curve.config.palm_normal("L"), curve.config.palm_normal("R"))
+        normals_of.append(palm_normals)
+        b, piece = curve.breakpoints[k], curve.pieces[k]
+        sides, before = [], len(pair_request)
+        for n_palm, palm in enumerate(PALMS):  # as _touching: each vertex on a palm at the breakpoint
+            edge = b.edge_on(palm)
+            touching = edge if edge is not None else (piece.support[n_palm],)
+            for v in touching:
+                pair_request.append(n)
+                pair_vertex.append(vertices[v])
+                pair_normal.append(palm_normals[n_palm])
+            sides.append(f"{palm}:{edge[0]}-{edge[1]}" if edge is not None else f"{palm}:{touching[0]}")
+        counts.append(len(pair_request) - before)
+        formations.append("|".join(sides))
+        support_a.append((vertices[arriving.support[0]], vertices[arriving.support[1]]))
+        support_b.append((vertices[leaving.support[0]], vertices[leaving.support[1]]))
+    rot, t_all, com_all = np.array(rots), np.array(ts), np.array(coms)
+    pr = np.array(pair_request)
+    # the touching points t + R v and their normal rows (n, (p - com) x n), as _touching and planar_rows
+    points = t_all[pr] + (rot[pr] @ np.array(pair_vertex)[:, :, None])[..., 0]
+    normals = np.array(pair_normal)
+    r = points - com_all[pr]
+    cross_n = r[:, 0] * normals[:, 1] - r[:, 1] * normals[:, 0]
+    rows_all = np.concatenate([normals, cross_n[:, None]], axis=1)
+    # tangents (d com / d theta, 1) on the arriving and the leaving piece, as _tangent
+    palm_normals = np.array([np.array(p) for p in normals_of])                 # (N, 2 palms, 2)
+    com_turn = _perp_rows((rot @ np.broadcast_to(part.center_of_mass, (count, 2))[:, :, None])[..., 0])
+    tangent = _tangents(rot, palm_normals, com_turn, np.array(support_a))
+    ahead = _tangents(rot, palm_normals, com_turn, np.array(support_b))
+    quad = ((tangent[:, None, :] @ mass) @ tangent[:, :, None])[:, 0, 0]
+    events: list[ImpactEvent | MechanicsError | None] = [None] * count
+    hits, velocities, rows = [], [], []
+    start = 0
+    for n, (_, _, _, _, direction, kinetic, kind) in enumerate(requests):
+        rows_n = rows_all[start:start + counts[n]]
+        start += counts[n]
         if kinetic <= 0.0:
-            return ImpactEvent(kind, math.degrees(theta), formation, 0.0, 0.0, False)
-        speed = direction * math.sqrt(2.0 * kinetic / float(tangent @ mass @ tangent))
-        result = fm.inelastic_impact(mass, rows, speed * tangent)
+            events[n] = ImpactEvent(kind, math.degrees(thetas[n]), formations[n], 0.0, 0.0, False)
+            continue
+        speed = direction * math.sqrt(2.0 * kinetic / float(quad[n]))
+        hits.append(n)
+        velocities.append(speed * tangent[n])
+        rows.append(rows_n)
+    results = inelastic_impacts(mass, rows, velocities)
+    if hits:
+        h = np.array(hits)
+        V = np.array([res.velocity for res in results])
+        A = ahead[h]
+        along = ((A[:, None, :] @ mass) @ V[:, :, None])[:, 0, 0] / ((A[:, None, :] @ mass) @ A[:, :, None])[:, 0, 0]
+        off = V - along[:, None] * A
+        v_norm = ((V[:, None, :] @ mass) @ V[:, :, None])[:, 0, 0]
+        off_norm = ((off[:, None, :] @ mass) @ off[:, :, None])[:, 0, 0]
+    for m, (n, result) in enumerate(zip(hits, results)):
+        kind = requests[n][6]
         if result.status != "feasible":
-            raise MechanicsError(f"the impact at theta {math.degrees(theta):.6f} deg ({formation}) is uncertain: {result.message}")
-        v = result.velocity
-        ahead = _tangent_at(part, self.normals, rot, com_turn, leaving)
-        along = float(ahead @ mass @ v) / float(ahead @ mass @ ahead)
-        off = v - along * ahead
-        norm = math.sqrt(max(float(v @ mass @ v), 0.0))
-        lift = norm > 0 and math.sqrt(max(float(off @ mass @ off), 0.0)) > LIFT_OFF_TOLERANCE * norm
-        return ImpactEvent(kind, math.degrees(theta), formation, float(result.kinetic_energy_before),
-                           float(result.kinetic_energy_after), bool(lift))
+            events[n] = MechanicsError(f"the impact at theta {math.degrees(thetas[n]):.6f} deg ({formations[n]}) is uncertain: "
+                                       f"{result.message}")
+            continue
+        norm = math.sqrt(max(float(v_norm[m]), 0.0))
+        lift = norm > 0 and math.sqrt(max(float(off_norm[m]), 0.0)) > LIFT_OFF_TOLERANCE * norm
+        events[n] = ImpactEvent(kind, math.degrees(thetas[n]), formations[n], float(result.kinetic_energy_before),
+                                float(result.kinetic_energy_after), bool(lift))
+    return events  # type: ignore[return-value]
+
+
+def _perp_rows(v: np.ndarray) -> np.ndarray:
+    """:func:`palmopt.geometry.perp` of each row of ``v`` (N, 2), as it computes it."""
+    return np.stack([-v[:, 1], v[:, 0]], axis=1)
+
+
+def _tangents(rot: np.ndarray, palm_normals: np.ndarray, com_turn: np.ndarray, supports: np.ndarray) -> np.ndarray:
+    """:func:`_tangent` for N requests: rotations (N, 2, 2), palm normals (N, 2, 2) as rows,
+    perp(R com) (N, 2) and the support vertices (N, 2 palms, 2)."""
+    turned_a = _perp_rows((rot @ supports[:, 0, :, None])[..., 0])
+    turned_b = _perp_rows((rot @ supports[:, 1, :, None])[..., 0])
+    rhs = np.stack([(palm_normals[:, 0, None, :] @ turned_a[:, :, None])[:, 0, 0],
+                    (palm_normals[:, 1, None, :] @ turned_b[:, :, None])[:, 0, 0]], axis=1)
+    dt = -np.linalg.solve(palm_normals, rhs[:, :, None])[..., 0]
+    dcom = dt + com_turn
+    return np.concatenate([dcom, np.ones((len(dcom), 1))], axis=1)
 
 
 def _impact(curve: PotentialCurve, k: int, arriving: Piece, leaving: Piece, direction: float,
             kinetic: float, kind: ImpactKind) -> ImpactEvent:
-    """The impact at breakpoint k of the part arriving on ``arriving`` with ``kinetic`` joules."""
-    return _Impacts(curve).impact(k, arriving, leaving, direction, kinetic, kind)
+    """The impact at breakpoint k of the part arriving on ``arriving`` with ``kinetic`` joules (the
+    pre-impact velocity along the arriving piece's :func:`_tangent`, the contacts of :func:`_touching`)."""
+    event = _impact_events(curve.part, [(curve, k, arriving, leaving, direction, kinetic, kind)])[0]
+    if isinstance(event, MechanicsError):
+        raise event
+    return event
 
 
 def _pieces_at(curve: PotentialCurve, k: int, direction: float) -> tuple[Piece, Piece]:
@@ -282,6 +336,55 @@ def release_maxima(curve: PotentialCurve) -> list:
 
 
 def _descent(part: Part, device: Device, config: Configuration, label: str) -> ImpactDescent | None:
+    result = _run_descents(part, [_descent_steps(part, device, config, label)])[0]
+    if isinstance(result, MechanicsError):
+        raise result
+    return result
+
+
+def _run_descents(part: Part, searches: list) -> list:
+    """Run :func:`_descent_steps` generators side by side: each round computes the impacts all of
+    them ask for in one :func:`_impact_events` call. Returns each one's ImpactDescent (or None),
+    or the MechanicsError it raised."""
+    out: list = [None] * len(searches)
+    pending: dict[int, list] = {}
+    for n, search in enumerate(searches):
+        try:
+            pending[n] = next(search)
+        except StopIteration as done:
+            out[n] = done.value
+        except MechanicsError as error:
+            out[n] = error
+    while pending:
+        order = list(pending)
+        events = _impact_events(part, [request for n in order for request in pending[n]])
+        start = 0
+        for n in order:
+            mine, start = events[start:start + len(pending[n])], start + len(pending[n])
+            try:
+                pending[n] = searches[n].send(mine)
+            except StopIteration as done:
+                del pending[n]
+                out[n] = done.value
+            except MechanicsError as error:
+                del pending[n]
+                out[n] = error
+    return out
+
+
+def _checked(events: list) -> list[ImpactEvent]:
+    """The events, raising the first impact the solver could not answer (as the impacts in turn would)."""
+    for event in events:
+        if isinstance(event, MechanicsError):
+            raise event
+    return events
+
+
+def _descent_steps(part: Part, device: Device, config: Configuration, label: str):
+    """The descent of ``label`` released at ``config`` (module docstring) as a generator: it yields
+    the impacts it needs next (the ones on the way down one by one, since each starts with the
+    kinetic energy the last one left; those on the climb together), is sent their events, and
+    returns the ImpactDescent or None."""
     palm, edge = label.split(":")[0], tuple(int(v) for v in label.split(":")[1].split("-"))
     curve = release_curve(part, config)
     start = next((k for k, b in enumerate(curve.breakpoints) if b.edge_on(palm) == edge), None)  # type: ignore[arg-type]
@@ -297,13 +400,12 @@ def _descent(part: Part, device: Device, config: Configuration, label: str) -> I
     landing = _breakpoint_at(curve, target.theta)
     weight = part.mass * GRAVITY
     events: list[ImpactEvent] = []
-    impacts = _Impacts(curve)
     kinetic, theta, height = 0.0, theta0, curve.height(theta0)
     for k in _breakpoints_between(curve, theta0, target.theta, direction) + [landing]:
         h = curve.breakpoints[k].theta
         kinetic += weight * (height - curve.height(h))
         arriving, leaving = _pieces_at(curve, k, direction)
-        event = impacts.impact(k, arriving, leaving, direction, kinetic, "landing" if k == landing else "switch")
+        event, = _checked((yield [(curve, k, arriving, leaving, direction, kinetic, "landing" if k == landing else "switch")]))
         events.append(event)
         kinetic, theta, height = event.kinetic_energy_after_j, h, curve.height(h)
     # the barrier ahead and the impacts on the climb
@@ -314,15 +416,16 @@ def _descent(part: Part, device: Device, config: Configuration, label: str) -> I
     top = min(tops, key=lambda m: wrap(direction * (m.theta - target.theta)))
     barrier = weight * (top.height - curve.height(target.theta))
     climb = _breakpoints_between(curve, target.theta, top.theta, direction)
-    ratios, rises, last = [], [], curve.height(target.theta)
+    requests, rises, last = [], [], curve.height(target.theta)
     for k in climb:
         h = curve.breakpoints[k].theta
         rises.append(weight * (curve.height(h) - last))
         arriving, leaving = _pieces_at(curve, k, direction)
-        event = impacts.impact(k, arriving, leaving, direction, 1.0, "climb")  # the ratio does not depend on speed
-        events.append(event)
-        ratios.append(event.ratio)
+        requests.append((curve, k, arriving, leaving, direction, 1.0, "climb"))  # the ratio does not depend on speed
         last = curve.height(h)
+    climbed = _checked((yield requests)) if requests else []
+    events += climbed
+    ratios = [event.ratio for event in climbed]
     need = weight * (top.height - last)                 # from the last impact on the climb to the top
     for rise, ratio in zip(reversed(rises), reversed(ratios)):
         need = rise + (need / ratio if ratio > 0 else math.inf)
@@ -631,6 +734,40 @@ _CACHE: OrderedDict = OrderedDict()
 
 def _part_key(part: Part) -> tuple:
     return (part.name, part.vertices.tobytes(), part.center_of_mass.tobytes(), part.mass, part.inertia)
+
+
+def impact_descents(part: Part, device: Device, releases: list[tuple[Configuration, str]]) -> list[ImpactDescent | None]:
+    """:func:`impact_descent` of each (configuration, label), the descents run side by side (each
+    round computes the next impacts of all of them at once: :func:`_impact_events`), with the same
+    results; kept in the same cache. A release whose impact the solver cannot answer is not kept:
+    :func:`impact_descent` raises its MechanicsError when asked for it.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> releases = [(Device().configuration(15.944, 20.925), "L:2-3"), (Device().configuration(15.944, 20.924999), "L:2-3")]
+    >>> impact_descents(default_part(), Device(), releases) == [impact_descent(default_part(), Device(), *r) for r in releases]
+    True
+    """
+    out: list[ImpactDescent | None] = [None] * len(releases)
+    keys, searches, where = [], [], []
+    for n, (config, label) in enumerate(releases):
+        key = (_part_key(part), device.palm_length, config.phi_left, config.phi_right, label)
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            out[n] = _CACHE[key]
+            continue
+        keys.append(key)
+        searches.append(_descent_steps(part, device, config, label))
+        where.append(n)
+    results = _run_descents(part, searches)
+    for key, n, result in zip(keys, where, results):
+        if isinstance(result, MechanicsError):
+            continue
+        out[n] = result
+        _CACHE[key] = result
+        if len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return out
 
 
 def impact_descent(part: Part, device: Device, config: Configuration, label: str) -> ImpactDescent | None:

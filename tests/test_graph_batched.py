@@ -16,6 +16,7 @@ import pytest
 
 import formulations as fm
 import formulations.friction as friction
+import formulations.impact as formulations_impact
 import palmopt.certify as certify
 import palmopt.graph as graph
 import palmopt.impact as impact
@@ -176,3 +177,40 @@ def test_the_frictionless_impact_fast_path_is_the_general_one():
         assert fm.check_impact(mass, rows, v, fast).ok == fast.certificate_ok
         impacts += fast.iterations > 0
     assert impacts > 20
+
+
+def test_impacts_side_by_side_are_each_impact_of_its_own():
+    rng = np.random.default_rng(4)
+    mass = fm.planar_mass_matrix(0.05, 2e-6)
+    rows, velocities = [], []
+    for n in range(60):
+        k = 1 + n % 4                                  # one to four contacts, mixed in one batch
+        r = rng.normal(size=(k, 3))
+        rows.append(r)
+        # mostly approaching the first contact; every seventh leaves it (no impact)
+        velocities.append(-r[0] * rng.uniform(0.1, 2.0) + 0.05 * rng.normal(size=3) if n % 7 else 2.0 * r[0])
+    together = formulations_impact.inelastic_impacts(mass, rows, velocities)
+    alone = [fm.inelastic_impact(mass, r, v) for r, v in zip(rows, velocities)]
+    for a, b in zip(together, alone):
+        assert (a.status, a.message, a.certificate_ok, a.iterations) == (b.status, b.message, b.certificate_ok, b.iterations)
+        assert (a.kinetic_energy_before, a.kinetic_energy_after) == (b.kinetic_energy_before, b.kinetic_energy_after)
+        for x, y in ((a.velocity, b.velocity), (a.normal_impulses, b.normal_impulses), (a.normal_velocities, b.normal_velocities)):
+            assert np.array_equal(x, y)
+    assert sum(r.iterations > 0 for r in alone) > 30 and any(r.iterations == 0 for r in alone)   # impacts, and none
+    assert all(r.kinetic_energy_after <= r.kinetic_energy_before * (1 + 1e-12) for r in alone)
+
+
+def test_descents_side_by_side_are_each_descent_of_its_own(house_map):
+    releases = []
+    for label, motions in _house_motions(house_map, 0.0).items():
+        for x, b in motions:
+            q = impact.release_point(HOUSE, DEVICE, label, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
+            if q is not None:
+                releases.append((DEVICE.configuration(*q), label))
+    impact._CACHE.clear()
+    alone = [impact._descent(HOUSE, DEVICE, *r) for r in releases]
+    impact._CACHE.clear()
+    together = impact.impact_descents(HOUSE, DEVICE, releases)
+    assert together == alone                                     # every event, energy and label
+    assert sum(d is not None and len(d.events) >= 2 for d in alone) > 10
+    assert all(d is None or d.kinetic_energy_j <= d.released_energy_j * (1 + 1e-12) for d in alone)  # impacts dissipate
