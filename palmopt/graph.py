@@ -8,7 +8,8 @@ to one ``probe_deg`` step beyond the first step where mu_max can no longer hold 
 outcome appear as edges to the pseudo-nodes ``"left the palms"``, ``"joint limit"`` and
 ``"uncertain"``, marked ``usable = False`` with the reason. The planner itself certifies every
 transition it uses at the exact crossing of its moves (:mod:`palmopt.planner`); the graph is the
-map and the report.
+map and the report. The graph's own attributes say what it was built for: ``part`` (name),
+``mu_max`` and ``calibration_deg`` (:func:`palmopt.planner.plan` checks them when given a graph).
 
 Example (a few seconds, so not run as a doctest)::
 
@@ -145,7 +146,7 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
     device = device or Device()
     mu = part.mu_max if mu_max is None else float(mu_max)
     region_map = region_map if region_map is not None else regions(part, device)
-    g = nx.DiGraph(part=part.name, mu_max=mu)
+    g = nx.DiGraph(part=part.name, mu_max=mu, calibration_deg=float(calibration_deg))
     for label, region in region_map.items():
         g.add_node(label, region=region, area_deg2=float(region.geometry.area))
     for node in PSEUDO_NODES:

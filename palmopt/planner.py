@@ -645,12 +645,13 @@ def candidate_waypoints(device: Device, calibration: float, step: float,
 
 
 def _forcing_waypoints(part: Part, device: Device, mu: float, region_map: dict[str, Region], calibration: float,
-                       grid: list[tuple[float, float]]) -> list[tuple[float, float]]:
+                       grid: list[tuple[float, float]], graph=None) -> list[tuple[float, float]]:
     """Waypoints just past where friction must let go, one per certified edge of the transition
-    graph: with friction a fixed grid rarely lands far enough beyond a boundary."""
+    graph (``graph`` if given, else built): with friction a fixed grid rarely lands far enough
+    beyond a boundary."""
     from .graph import transition_graph
 
-    g = transition_graph(part, device, mu, region_map, calibration_deg=calibration)
+    g = graph if graph is not None else transition_graph(part, device, mu, region_map, calibration_deg=calibration)
     edge = calibration * math.sqrt(2.0)
     extra = []
     for _, _, data in g.edges(data=True):
@@ -713,7 +714,8 @@ def _robust_start(search: _Search, part: Part, device: Device, q: tuple[float, f
 def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: float | None = None,
          calibration_deg: float = DEFAULT_CALIBRATION_DEG, device: Device | None = None,
          start_deg: tuple[float, float] | None = None, speed_deg_s: float = DEFAULT_SPEED_DEG_S,
-         grid_step_deg: float = DEFAULT_GRID_STEP_DEG, region_map: dict[str, Region] | None = None) -> Plan:
+         grid_step_deg: float = DEFAULT_GRID_STEP_DEG, region_map: dict[str, Region] | None = None,
+         graph=None) -> Plan:
     """The shortest robust plan found from a known or an unknown start state to a goal state.
 
     Parameters
@@ -740,6 +742,9 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
         Spacing of the candidate waypoint grid.
     region_map
         Precomputed :func:`palmopt.regions.regions` of the part (recomputed if omitted).
+    graph
+        Precomputed :func:`palmopt.graph.transition_graph` of the part on ``region_map`` with the
+        same ``mu_max`` and ``calibration_deg`` (built when needed, with friction, if omitted).
 
     Raises
     ------
@@ -760,7 +765,15 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
     mu = checked_request(part, mu_max, calibration_deg)
     if not isinstance(speed_deg_s, (int, float)) or not 0.0 < speed_deg_s <= 180.0:
         raise PlanningError(f"speed_deg_s must be in (0, 180] deg/s, got {speed_deg_s!r}")
-    ctx = _setup(part, device, float(mu), float(calibration_deg), float(speed_deg_s), grid_step_deg, region_map, start_deg, start)
+    if graph is not None:
+        built = (graph.graph.get("part"), graph.graph.get("mu_max"), graph.graph.get("calibration_deg"))
+        if built != (part.name, float(mu), float(calibration_deg)):
+            raise PlanningError(f"graph was built for (part, mu_max, calibration_deg) = {built}, this plan asks for "
+                                f"{(part.name, float(mu), float(calibration_deg))}")
+        if region_map is None or any(graph.nodes.get(label, {}).get("region") is not r for label, r in region_map.items()):
+            raise PlanningError("graph must come with the region_map it was built on (pass both)")
+    ctx = _setup(part, device, float(mu), float(calibration_deg), float(speed_deg_s), grid_step_deg, region_map, start_deg, start,
+                 graph)
     if goal is not None and goal not in ctx.region_map:
         raise PlanningError(f"unknown goal state {goal!r}; the part's states are {', '.join(sorted(ctx.region_map))}")
     return _solve(ctx, goal)
@@ -784,13 +797,14 @@ class _Context:
 
 
 def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_deg_s: float, grid_step_deg: float,
-           region_map: dict[str, Region] | None, start_deg: tuple[float, float] | None, start: str | None) -> _Context:
+           region_map: dict[str, Region] | None, start_deg: tuple[float, float] | None, start: str | None,
+           graph=None) -> _Context:
     """The region map, candidate waypoints, start configuration and start belief of a request."""
     region_map = region_map if region_map is not None else regions(part, device)
     search = _Search(part, device, region_map, mu, calibration_deg)
     waypoints = candidate_waypoints(device, calibration_deg, grid_step_deg)
     if mu > 0:
-        waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints)
+        waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints, graph)
     search.waypoint_count = len(waypoints)
     search.waypoints, search.waypoint_set = waypoints, frozenset(waypoints)
     if not waypoints:

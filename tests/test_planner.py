@@ -13,7 +13,7 @@ from palmopt.device import Device
 from palmopt.errors import NoPlanError, PlanningError
 from palmopt.part import Part
 from palmopt.parts import default_part
-from palmopt.planner import plan, verify_quasistatic
+from palmopt.planner import DEFAULT_CALIBRATION_DEG, plan, verify_quasistatic
 from palmopt.regions import regions
 from palmopt.states import stable_states
 
@@ -157,3 +157,21 @@ def test_a_known_start_that_is_the_goal_needs_no_motion():
     p = plan(part, goal="L:0-1", start="L:0-1", mu_max=0.3, start_deg=(45.0, 50.0), region_map=region_map)
     assert p.waypoints == [] and p.goal == "L:0-1" and p.final.label == "L:0-1"
     assert verify_quasistatic(p) == []
+
+
+def test_a_plan_given_the_transition_graph_is_the_plan_that_builds_it():
+    """With friction the planner takes its forcing waypoints from the transition graph; a graph
+    passed in (as the pipeline does) gives the same plan, and one built for other settings is refused."""
+    from palmopt.graph import transition_graph
+
+    part, device = default_part(), Device()
+    region_map = regions(part, device)
+    kwargs = dict(goal="L:4-0", start="R:0-1", mu_max=0.3, start_deg=(45.0, 50.0), region_map=region_map)
+    graph = transition_graph(part, device, 0.3, region_map, calibration_deg=DEFAULT_CALIBRATION_DEG)
+    assert plan(part, graph=graph, **kwargs).to_json() == plan(part, **kwargs).to_json()
+    other = graph.copy()
+    other.graph["calibration_deg"] = 0.0  # as transition_graph(part, device, 0.3, region_map) says of itself
+    with pytest.raises(PlanningError, match=r"graph was built for .*'house', 0.3, 0.0.*this plan asks for .*'house', 0.3, 1.0"):
+        plan(part, graph=other, **kwargs)
+    with pytest.raises(PlanningError, match="graph must come with the region_map it was built on"):
+        plan(part, graph=graph, **{**kwargs, "region_map": regions(part, device)})
