@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 from palmopt import Device, Part, load_part, stable_states  # noqa: E402
 from palmopt.errors import NoPlanError  # noqa: E402
 from palmopt.graph import transition_graph  # noqa: E402
-from palmopt.planner import plan  # noqa: E402
+from palmopt.planner import DEFAULT_CALIBRATION_DEG, plan  # noqa: E402
 from palmopt.regions import regions  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -98,10 +98,10 @@ def run(part: Part, mu: float) -> dict:
     t1 = time.perf_counter()
     region_map = regions(part, device, workers=2)
     t2 = time.perf_counter()
-    graph = transition_graph(part, device, mu, region_map)
+    graph = transition_graph(part, device, mu, region_map, calibration_deg=DEFAULT_CALIBRATION_DEG)  # the plan's
     t3 = time.perf_counter()
     try:
-        p = plan(part, mu_max=mu, region_map=region_map)
+        p = plan(part, mu_max=mu, region_map=region_map, graph=graph)  # with friction it needs the graph
         outcome = f"plan to {p.goal}, {len(p.waypoints)} waypoints"
     except NoPlanError as exc:
         outcome = "no plan: " + str(exc).split(";")[0]
@@ -174,11 +174,13 @@ def main() -> None:
               "- Regions: the states are computed in groups (2 processes); every chord of every boundary ring is",
               "  labelled by its own crossing outcome, in numpy batches with the scalar rule near its thresholds",
               "  (benchmarks/results/regions_speed.md); shapely's validity repair and unions are most of the rest.",
-              "- The plan search carries every state of every belief from each candidate waypoint to every other",
-              "  (and four calibration-shifted copies of each motion) in batches of walks(): ~37,000 carries for",
-              "  the house, most of its plan time; the candidate plans are then certified through clarabel and",
-              "  re-run with the quasistatic model. With friction the closed-form checks of each transition",
-              "  (quick_reject) and the held start configurations add the rest.",
+              "- The graph is labelled once, with the plan's calibration (1 degree), and the plan reuses it (with",
+              "  friction it takes its forcing waypoints from it).",
+              "- The plan search carries every state of every belief from each candidate waypoint to every other,",
+              "  one walks_from() batch per search depth (benchmarks/results/plan_time.md counts the carries); the",
+              "  four calibration-shifted copies are walked only for the moves the search keeps. The candidate plans",
+              "  are then certified through clarabel and re-run with the quasistatic model. With friction the",
+              "  closed-form checks of each transition (quick_reject) and the held start configurations add the rest.",
               "- Timings move with the load of the shared 2-core machine."]
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
