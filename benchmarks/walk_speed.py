@@ -22,11 +22,20 @@
     every batch compared bit for bit with walk() as it was at ``--baseline`` (default 52f19e4, loaded
     from git), as is walk() over the whole segment set of (a).
 
-Writes benchmarks/results/walk_speed.md (``--quick``: a tenth of the segments, no plans, the report printed only).
+(d) Recorded batches (``--recorded``): the planner's own ``walks_from()`` calls, recorded during the
+    plans of RECORDED (house, kite, l-bracket and pseudotriangle at mu 0; the house at mu 0.3 from
+    a known start), replayed by walk.py at ``--reference`` (default 557d60f, loaded from git) and by
+    walks_from() now in one process: every walk compared bit for bit, CPU per motion by batch size
+    with the garbage collector on and off, and the plans with each serving the planner. Appended
+    to the results file as a section of its own (``--quick``: the house only, printed).
+
+Writes benchmarks/results/walk_speed.md (``--quick``: a tenth of the segments, no plans, the report printed only),
+keeping the sections ``--recorded`` appended.
 Times are CPU seconds of this process (``time.process_time``; the 2-core machine is shared, so
 wall-clock times swing with the load) and wall seconds beside them.
 
     python benchmarks/walk_speed.py [--quick] [--baseline REV]
+    python benchmarks/walk_speed.py --recorded [--reference REV] [--reps N] [--quick]
 """
 
 from __future__ import annotations
@@ -52,7 +61,7 @@ import palmopt.planner  # noqa: E402
 from palmopt.device import Device  # noqa: E402
 from palmopt.planner import candidate_waypoints  # noqa: E402
 from palmopt.regions import Region, regions  # noqa: E402
-from palmopt.walk import Walk, _walk_reference, walk, walks  # noqa: E402
+from palmopt.walk import Walk, _walk_reference, walk, walks, walks_from  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 PARTS = ["house", "kite", "l-bracket", "pseudotriangle", "20-gon"]
@@ -155,9 +164,9 @@ def compare(region_map: dict[str, Region], cases: Iterable[Segment]) -> tuple[in
     return count, same, problems
 
 
-def baseline_walk(rev: str):  # type: ignore[no-untyped-def]
-    """palmopt/walk.py as it was at git revision ``rev``, loaded as the module palmopt._walk_baseline
-    (it imports palmopt's other modules as they are now: the same region maps)."""
+def baseline_walk(rev: str, name: str = "palmopt._walk_baseline"):  # type: ignore[no-untyped-def]
+    """palmopt/walk.py as it was at git revision ``rev``, loaded as the module ``name`` (it imports
+    palmopt's other modules as they are now: the same region maps)."""
     import importlib.util
     import subprocess
     import tempfile
@@ -165,7 +174,7 @@ def baseline_walk(rev: str):  # type: ignore[no-untyped-def]
     text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:palmopt/walk.py"], check=True, capture_output=True, text=True).stdout
     path = Path(tempfile.mkdtemp()) / "walk_baseline.py"
     path.write_text(text)
-    spec = importlib.util.spec_from_file_location("palmopt._walk_baseline", path)
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
     sys.modules[spec.name] = module  # type: ignore[union-attr]
     spec.loader.exec_module(module)  # type: ignore[union-attr]
@@ -211,34 +220,166 @@ def timed(fn: Callable[[], object]) -> tuple[float, float, object]:
 
 
 def plans(name: str) -> dict:
-    """A frictionless plan of one part with the planner's walks() calls served by the reference walk
-    one motion at a time, by walk() one at a time, and by walks() itself (batched)."""
+    """A frictionless plan of one part with the planner's walks_from() calls served by the reference
+    walk one motion at a time, by walk() one at a time, and by walks_from() itself (batched)."""
     part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
     region_map = regions(part, Device())
     row: dict = {"part": name}
-    originals = palmopt.planner.walks, palmopt.certify.walk
+    originals = palmopt.planner.walks_from, palmopt.certify.walk
     calls = [0]
 
     def one_by_one(fn: Callable) -> Callable:
-        def call(region_map, label, motions):  # type: ignore[no-untyped-def]
+        def call(region_map, motions):  # type: ignore[no-untyped-def]
             calls[0] += len(motions)
-            return [fn(region_map, label, a, b) for a, b in motions]
+            return [fn(region_map, label, a, b) for label, a, b in motions]
         return call
 
-    def batched(region_map, label, motions):  # type: ignore[no-untyped-def]
+    def batched(region_map, motions):  # type: ignore[no-untyped-def]
         calls[0] += len(motions)
-        return walks(region_map, label, motions)
+        return walks_from(region_map, motions)
 
     try:
         for kind, fn, certify in (("reference", one_by_one(_walk_reference), _walk_reference), ("new", one_by_one(walk), walk),
                                   ("batched", batched, walk)):
             calls[0] = 0
-            palmopt.planner.walks, palmopt.certify.walk = fn, certify
+            palmopt.planner.walks_from, palmopt.certify.walk = fn, certify
             cpu, wall, p = timed(lambda: palmopt.plan(part, mu_max=0.0, region_map=region_map))
             row[kind] = (cpu, wall, calls[0], (p.start_deg, tuple(p.waypoints), p.goal))
     finally:
-        palmopt.planner.walks, palmopt.certify.walk = originals
+        palmopt.planner.walks_from, palmopt.certify.walk = originals
     return row
+
+
+#: The plans whose walks_from() batches --recorded replays: (part, plan() keywords).
+RECORDED = [("house", {"mu_max": 0.0}), ("kite", {"mu_max": 0.0}), ("l-bracket", {"mu_max": 0.0}),
+            ("pseudotriangle", {"mu_max": 0.0}),
+            ("house", {"mu_max": 0.3, "start": "R:0-1", "goal": "L:4-0", "start_deg": (45.0, 50.0)})]
+RECORDED_HEADING = "## Planner batches recorded"
+SIZES = ((0, 100, "< 100"), (100, 2000, "100 - 1999"), (2000, 10 ** 12, ">= 2000"))
+
+
+def _walk_bits(w: Walk) -> tuple:
+    """Everything a walk says, floats bit for bit (pieces by identity)."""
+    return (w.start_label, w.final_label, w.outcome, w.reason,
+            [(c.from_label, c.to_label, c.at, c.fraction, id(c.piece), c.piece_clearance_deg) for c in w.crossings])
+
+
+def record(name: str, keywords: dict, walks_from_fn: Callable) -> tuple[dict[str, Region], list[list], float, object]:
+    """The walks_from() batches of ``palmopt.plan(part, region_map=..., **keywords)``, served by
+    ``walks_from_fn``: (region map, batches, CPU seconds of those calls, the plan)."""
+    part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
+    region_map = regions(part, Device())
+    batches: list[list] = []
+    spent = [0.0]
+
+    def recording(region_map, motions):  # type: ignore[no-untyped-def]
+        batches.append(list(motions))
+        c0 = time.process_time()
+        out = walks_from_fn(region_map, motions)
+        spent[0] += time.process_time() - c0
+        return out
+
+    original = palmopt.planner.walks_from
+    palmopt.planner.walks_from = recording
+    try:
+        plan = palmopt.plan(part, region_map=region_map, **keywords)
+    finally:
+        palmopt.planner.walks_from = original
+    return region_map, batches, spent[0], plan
+
+
+def replay(region_map: dict[str, Region], batches: list[list], implementations: dict[str, Callable], reps: int,
+           collect: bool) -> dict[str, list[float]]:
+    """Per implementation, the CPU seconds of each size class of batches (SIZES): per batch the
+    least of ``reps`` calls (the implementations alternating call by call, so that both see the
+    same load), summed; with the garbage collector on or off."""
+    import gc
+
+    spent = {k: [0.0] * len(SIZES) for k in implementations}
+    enabled = gc.isenabled()
+    (gc.enable if collect else gc.disable)()
+    try:
+        for motions in batches:
+            k = next(n for n, (lo, hi, _) in enumerate(SIZES) if lo <= len(motions) < hi)
+            best = dict.fromkeys(implementations, math.inf)
+            for _ in range(reps):
+                for kind, fn in implementations.items():
+                    c0 = time.process_time()
+                    fn(region_map, motions)
+                    best[kind] = min(best[kind], time.process_time() - c0)
+            for kind in implementations:
+                spent[kind][k] += best[kind]
+    finally:
+        (gc.enable if enabled else gc.disable)()
+        gc.collect()
+    return spent
+
+
+def recorded(reference_rev: str, reps: int, quick: bool) -> tuple[list[str], bool]:
+    """The --recorded report: the planner's real walks_from() batches, recorded on RECORDED's plans
+    (served by the reference, walk.py at ``reference_rev``), replayed by the reference and by
+    walks_from() now in this one process: every walk compared bit for bit, CPU per motion; and the
+    plans themselves with each serving the planner. Returns (report lines, all identical)."""
+    ref = baseline_walk(reference_rev, "palmopt._walk_reference_rev")
+    implementations = {"reference": ref.walks_from, "now": walks_from}
+    load_start = os.getloadavg()
+    cases = RECORDED[:1] if quick else RECORDED
+    rows, plan_rows, identical_all = [], [], True
+    for name, keywords in cases:
+        region_map, batches, _, plan = record(name, keywords, ref.walks_from)
+        motions = sum(len(b) for b in batches)
+        same = 0
+        for b in batches:  # first walks of both: their region arrays are built here, outside the timing
+            same += sum(_walk_bits(x) == _walk_bits(y) for x, y in zip(walks_from(region_map, b), ref.walks_from(region_map, b)))
+        identical_all &= same == motions
+        sizes = [sum(len(b) for b in batches if lo <= len(b) < hi) for lo, hi, _ in SIZES]
+        on = replay(region_map, batches, implementations, reps, collect=True)
+        off = replay(region_map, batches, implementations, reps, collect=False)
+        rows.append((name, keywords, len(batches), motions, same, sizes, on, off))
+        # the plan again, its walks_from() served by each (fresh region maps: the arrays are built inside)
+        for kind, fn in implementations.items():
+            _, again, spent, p = record(name, keywords, fn)
+            plan_rows.append((name, keywords, kind, sum(len(b) for b in again), spent, (p.start_deg, tuple(p.waypoints), p.goal)))
+        print(name, keywords, f"{motions} motions in {len(batches)} batches, {same} identical", flush=True)
+    from pipeline import revision
+
+    m = machine()
+    load_end = os.getloadavg()
+    lines = [f"{RECORDED_HEADING} (at {revision()}, against walk.py at {reference_rev})", "",
+             f"Made by `python benchmarks/walk_speed.py --recorded --reference {reference_rev} --reps {reps}{' --quick' if quick else ''}`. "
+             f"Machine: {m['cpu']}, {m['cores']} cores, shared with other sessions (load average 1/5/15 min "
+             f"{', '.join(f'{x:.2f}' for x in load_start)} at the start, {', '.join(f'{x:.2f}' for x in load_end)} at the end); "
+             f"Python {m['python']}, numpy {m['numpy']}, shapely {m['shapely']} (GEOS {m['GEOS']}).", "",
+             "The motions of every `palmopt.planner.walks_from` call of each plan below were recorded (the planner served by the "
+             f"reference: palmopt/walk.py at {reference_rev}, loaded from git beside the palmopt of this run, so both walk the same "
+             "region maps) and replayed by the reference and by `walks_from` now, alternating call by call, "
+             f"{reps} times each; CPU microseconds per motion (`time.process_time`; per batch the least of its {reps} calls, summed), "
+             "per batch size and in all, "
+             "with the garbage collector on (as in the planner) and off; every walk compared bit for bit (labels, points, "
+             "fractions, pieces, clearances, outcome, reason, final state).", "",
+             "| plan | batches | motions | identical | batch size | motions there | reference, gc on | now, gc on | speed-up | "
+             "reference, gc off | now, gc off | speed-up |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, keywords, count, motions, same, sizes, on, off in rows:
+        title = f"{name} {keywords}"
+        for k, (_, _, label) in enumerate(list(SIZES) + [(0, 0, "all")]):
+            n = sizes[k] if k < len(SIZES) else motions
+            if not n:
+                continue
+            pick = (lambda v: v[k]) if k < len(SIZES) else sum  # noqa: E731
+            r_on, n_on, r_off, n_off = (pick(d[kind]) / n * 1e6 for d in (on, off) for kind in ("reference", "now"))
+            lines.append(f"| {title if k == 0 else ''} | {count if k == 0 else ''} | {motions if k == 0 else ''} | "
+                         f"{same if k == 0 else ''} | {label} | {n} | {r_on:.1f} | {n_on:.1f} | {r_on / n_on:.2f}x | "
+                         f"{r_off:.1f} | {n_off:.1f} | {r_off / n_off:.2f}x |")
+    lines += ["", "The plans, the planner's walks_from() served by each (region maps computed fresh, outside the timing; "
+              "the walks' CPU includes building their region arrays):", "",
+              "| plan | walk | motions | walks_from CPU s | CPU us per motion | start, waypoints, goal |", "| --- | --- | --- | --- | --- | --- |"]
+    for name, keywords, kind, motions, spent, result in plan_rows:
+        lines.append(f"| {name} {keywords} | {kind} | {motions} | {spent:.3f} | {spent / max(motions, 1) * 1e6:.1f} | {result} |")
+    same_plans = all(len({r[5] for r in plan_rows if (r[0], str(r[1])) == key}) == 1 for key in {(r[0], str(r[1])) for r in plan_rows})
+    lines += ["", "Every walk identical: " + ("yes" if identical_all else "NO") + "; the same plans with either: "
+              + ("yes" if same_plans else "NO") + "."]
+    return lines, identical_all and same_plans
 
 
 def machine() -> dict[str, str]:
@@ -254,7 +395,21 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="a tenth of the segments and no plans")
     ap.add_argument("--baseline", default="52f19e4", help="git revision whose walk() the new one must equal bit for bit")
+    ap.add_argument("--recorded", action="store_true",
+                    help="only the planner's recorded walks_from() batches against --reference (appended to the results)")
+    ap.add_argument("--reference", default="557d60f", help="git revision of walk.py the recorded batches are compared with")
+    ap.add_argument("--reps", type=int, default=5, help="calls per batch and implementation in the recorded replay (the least CPU is kept)")
     args = ap.parse_args(argv)
+    if args.recorded:
+        from pipeline import append_section
+
+        lines, ok = recorded(args.reference, args.reps, args.quick)
+        if args.quick:
+            print("\n".join(lines))
+        else:
+            append_section(RESULTS / "walk_speed.md", "# walk: the array implementation against the shapely reference\n\n", lines)
+            print(f"appended to {(RESULTS / 'walk_speed.md').relative_to(ROOT)}")
+        return 0 if ok else 1
     old = baseline_walk(args.baseline)
     scale = 0.1 if args.quick else 1.0
     rng = np.random.default_rng(2024)
@@ -309,7 +464,9 @@ def main(argv: list[str] | None = None) -> int:
         print(report)
     else:
         out = RESULTS / "walk_speed.md"
-        out.write_text(report)
+        kept = out.read_text() if out.exists() else ""
+        kept = kept[kept.index(RECORDED_HEADING):] if RECORDED_HEADING in kept else ""  # --recorded's sections stay
+        out.write_text(report + ("\n" + kept if kept else ""))
         print(f"wrote {out.relative_to(ROOT)}")
     plan_mismatch = any(len({v[3] for k, v in r.items() if k != "part"}) != 1 for r in plan_rows)
     return 1 if problems or plan_mismatch or total < (2000 if args.quick else 20000) else 0
@@ -350,8 +507,8 @@ def render(rows, families, timing, total, batch_rows, plan_rows, problems, load_
     if plan_rows:
         lines += ["## Plans", "",
                   "`palmopt.plan(part, mu_max=0.0, region_map=...)` (the region map computed once, outside the timing), "
-                  "with the planner's `walks()` calls served by the reference walk one motion at a time (and the reference in palmopt.certify), "
-                  "by `walk()` one at a time, and by `walks()` itself (batched); walk calls counts the planner's motions:", "",
+                  "with the planner's `walks_from()` calls served by the reference walk one motion at a time (and the reference in palmopt.certify), "
+                  "by `walk()` one at a time, and by `walks_from()` itself (batched); walk calls counts the planner's motions:", "",
                   "| part | walk | CPU s | wall s | walk calls | start, waypoints, goal |", "| --- | --- | --- | --- | --- | --- |"]
         for r in plan_rows:
             for kind in ("reference", "new", "batched"):

@@ -12,6 +12,17 @@ each chord end lies on), and the few chords it may meet are intersected exactly 
 it (the same orientation tests, the same endpoint rules, the intersection point rounded from
 exact arithmetic), so the answers are those of the shapely implementation kept as
 :func:`_walk_reference`, at a fraction of the cost (``benchmarks/walk_speed.py`` checks both).
+Where a chord runs along the motion or crosses it at an angle below 1e-6 rad, GEOS may snap
+vertices together, so that chord alone is left to GEOS (``shapely.intersection`` of the two, as
+the reference asks it).
+
+Many motions (:func:`walks_from`, 32 or more) are walked as arrays: all regions' boundaries
+stacked (:class:`_Stack`, with a tree of boxes of consecutive chords), every motion in every
+region stepped by the same vectorised calls, the same floating-point expressions elementwise;
+proper crossings are met at the exactly rounded intersection computed in long doubles where a
+rigorous error bound certifies the rounding (:func:`_meet_many`; the few it cannot certify in
+exact integer arithmetic). The collector is paused meanwhile (the results are many small objects).
+The results are those of one :func:`walk` per motion, bit for bit.
 
 >>> from palmopt.parts import default_part
 >>> from palmopt.device import Device
@@ -24,6 +35,7 @@ exact arithmetic), so the answers are those of the shapely implementation kept a
 
 from __future__ import annotations
 
+import gc
 import math
 import weakref
 from bisect import bisect_left, bisect_right
@@ -155,6 +167,70 @@ def _line_intersection(p1x: float, p1y: float, p2x: float, p2y: float,
     (0.5, 0.5)
     """
     return _meet(_homogeneous(p1x, p1y, p2x, p2y), _homogeneous(q1x, q1y, q2x, q2y))
+
+
+#: Unit roundoff of numpy's long double (2^-64 for x86's 80-bit format). :func:`_meet_many` uses it
+#: only where long doubles carry at least 11 bits more than doubles (:func:`_long_doubles_wide`).
+_LONG_U = 0.5 * float(np.finfo(np.longdouble).eps)
+_PROBE = np.array([1.0, 2.0 ** -62], dtype=np.longdouble)
+
+
+def _long_doubles_wide() -> bool:
+    """Whether long double arithmetic rounds to 64 bits now (the format has them, and the x87
+    precision control, which a library could lower, keeps them): 1 + 2^-62 - 1 is 2^-62."""
+    return bool(np.finfo(np.longdouble).nmant >= 63 and (_PROBE[:1] + _PROBE[1:] - _PROBE[:1])[0] == _PROBE[1])
+
+
+_LONG_OK = _long_doubles_wide()
+
+
+def _meet_many(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray,
+               px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_line_intersection` of the lines a b and p q elementwise, where it can be certified:
+    (x, y, certified); the uncertified elements (few: those within the error bound, some 2^-10 of
+    a double's spacing for lines not nearly parallel, of a midpoint between doubles; all where
+    long doubles are no wider than doubles) must be computed by :func:`_line_intersection`.
+
+    The intersection is evaluated in long doubles, with a rigorous bound on its error (first-order
+    bounds of each rounding, 3 % added for the second-order terms and the bound's own rounding);
+    where the interval it spans lies strictly inside the rounding interval of the nearest double
+    (so away from the midpoints between doubles), that double is the exactly rounded
+    intersection, i.e. :func:`_line_intersection`'s answer.
+
+    >>> x, y, ok = _meet_many(*(np.array([v]) for v in (0.0, 0.0, 3.0, 3.0, 0.0, 1.0, 1.0, 0.0)))
+    >>> (float(x[0]), float(y[0])) == _line_intersection(0.0, 0.0, 3.0, 3.0, 0.0, 1.0, 1.0, 0.0) or not _LONG_OK, bool(ok[0]) or not _LONG_OK
+    (True, True)
+    """
+    f64, L, u = np.float64, np.longdouble, _LONG_U
+    if not _long_doubles_wide():
+        nan = np.full(len(a0), math.nan)
+        return nan, nan.copy(), np.zeros(len(a0), dtype=bool)
+    A0, A1, P0, P1 = a0.astype(L), a1.astype(L), px.astype(L), py.astype(L)
+    dx, dy = b0.astype(L) - A0, b1.astype(L) - A1
+    ex, ey = qx.astype(L) - P0, qy.astype(L) - P1
+    wx, wy = P0 - A0, P1 - A1
+    p1, p2, n1, n2 = dx * ey, dy * ex, wx * ey, wy * ex
+    den, num = p1 - p2, n1 - n2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = num / den
+        tx, ty = t * dx, t * dy
+        X, Y = A0 + tx, A1 + ty
+        # error bounds (in doubles): each difference, product and quotient rounds with relative error <= u
+        ad, at = np.abs(den.astype(f64)), np.abs(t.astype(f64))
+        e_den = u * (3.0 * (np.abs(p1.astype(f64)) + np.abs(p2.astype(f64))) + ad)
+        e_num = u * (3.0 * (np.abs(n1.astype(f64)) + np.abs(n2.astype(f64))) + np.abs(num.astype(f64)))
+        e_t = u * at + (e_num + at * e_den) / ad
+        ok = 1000.0 * e_den < ad  # the second-order terms are below 0.3 % of the first-order ones
+        out = []
+        for V, d, td in ((X, dx, tx), (Y, dy, ty)):
+            r = V.astype(f64)
+            e = 1.03 * (e_t * np.abs(d.astype(f64)) + u * (2.0 * np.abs(td.astype(f64)) + np.abs(r)))
+            half_up = 0.5 * (np.nextafter(r, np.inf) - r) - e
+            half_down = 0.5 * (r - np.nextafter(r, -np.inf)) - e
+            delta = V - r.astype(L)  # exact (r is within a double's rounding of V)
+            ok &= (delta < half_up) & (-delta < half_down) & (r != 0.0)  # (0: Python's 0 / -w is -0.0)
+            out.append(r)
+    return out[0], out[1], ok
 
 
 def _point_distance(px: float, py: float, qx: float, qy: float) -> float:
@@ -323,24 +399,28 @@ def _measure(start: float, length: float, r: float) -> float:
 _CLEAR_DEG = 4.0 * STEP_PAST_DEG
 #: Start points whose containment each region remembers (the memo is emptied when it grows past this).
 _MEMO_POINTS = 20000
-#: Chords per block in :meth:`_Boundary.hits_many` (a motion is tested against blocks' boxes first).
-_BLOCK = 16
+#: Chords per block, blocks per group, groups per group of groups ... in :meth:`_Stack.hits_many`
+#: (a motion is tested against the boxes of its region's top groups, then of their members met, and
+#: so on down to the chords of the blocks met).
+_FANOUT = (8, 4, 4)
+#: Proper crossings in one step from which :func:`_meet_many` computes their points (fewer: :func:`_meet`).
+_MEET_MANY_MIN = 24
 #: Padding of a block's box for its side-of-the-line test, degrees (far more than its rounding error).
 _BLOCK_PAD_DEG = 1e-9
-#: Runs in one region from which :func:`_step` tests them all with arrays (:meth:`_Boundary.hits_many`).
-_VECTOR_MIN = 8
+#: Motions of a :func:`walks_from` call (and runs in one of its steps) from which they are stepped as
+#: arrays (:func:`_step_many`; fewer: one by one, :func:`_step`).
+_VECTOR_MIN = 32
 
 
 class _Hits:
-    """Where many runs meet a region's chords (:meth:`_Boundary.hits_many`): the runs' starts,
-    directions and lengths, the runs only GEOS can step (``bad``), and per point met its run,
-    fraction, chord, coordinates and whether it is a proper crossing."""
+    """Where many runs meet their regions' chords (:meth:`_Stack.hits_many`): the runs' starts,
+    directions and lengths, and per point met its run, fraction, chord, coordinates and whether
+    it is a proper crossing."""
 
-    __slots__ = ("a0", "a1", "d0", "d1", "length", "bad", "run", "f", "chord", "x", "y", "proper")
+    __slots__ = ("a0", "a1", "d0", "d1", "length", "run", "f", "chord", "x", "y", "proper")
 
     def __init__(self, a0: np.ndarray, a1: np.ndarray, d0: np.ndarray, d1: np.ndarray, length: np.ndarray) -> None:
         self.a0, self.a1, self.d0, self.d1, self.length = a0, a1, d0, d1, length
-        self.bad: list[int] = []
         self.run = self.chord = np.empty(0, dtype=np.intp)
         self.f = self.x = self.y = np.empty(0)
         self.proper = np.empty(0, dtype=bool)
@@ -396,6 +476,7 @@ class _Boundary:
         self.near_first = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
         self.near_index = np.array([c for j in range(len(piece)) for c in self.neighbours.get(j, ())], dtype=np.intp)
         self.prepared = region._prepared
+        self._geos: np.ndarray | None = None
         self.inside_at: dict[tuple[float, float], bool] = {}
         # per axis, the chords sorted by their low end on it, with their end sums and differences
         # [A + B, A - B]: a motion meets only chords whose low end lies in a window of that order
@@ -408,25 +489,12 @@ class _Boundary:
             width = float((high[:, axis] - low[:, axis]).max()) if len(valid) else 0.0
             sums_diffs = np.ascontiguousarray(np.concatenate([ends_a + ends_b, ends_a - ends_b], 1)[order])
             self.axes.append((low[order, axis].tolist(), width, sums_diffs, valid[order]))
-        # for many motions at once (:meth:`hits_many`): the chords in their own order as arrays, and
-        # blocks of _BLOCK consecutive chords (compact: consecutive along a piece) with their boxes
+        # for many motions at once (:meth:`_Stack.hits_many`): the chords in their own order as arrays
         self.rows = valid
         self.px, self.py = ends_a[:, 0].copy(), ends_a[:, 1].copy()
         self.qx, self.qy = ends_b[:, 0].copy(), ends_b[:, 1].copy()
         self.xlo, self.ylo = low[:, 0].copy(), low[:, 1].copy()
         self.xhi, self.yhi = high[:, 0].copy(), high[:, 1].copy()
-        first = np.arange(0, len(valid), _BLOCK)
-        self.block_first = first
-        self.block_count = np.minimum(_BLOCK, len(valid) - first)
-        if len(valid):
-            self.block_xlo, self.block_xhi = np.minimum.reduceat(self.xlo, first), np.maximum.reduceat(self.xhi, first)
-            self.block_ylo, self.block_yhi = np.minimum.reduceat(self.ylo, first), np.maximum.reduceat(self.yhi, first)
-        else:
-            self.block_xlo = self.block_xhi = self.block_ylo = self.block_yhi = np.empty(0)
-        # centre and half-size, the half-size padded by _BLOCK_PAD_DEG (more than their rounding)
-        self.block_cx, self.block_cy = 0.5 * (self.block_xlo + self.block_xhi), 0.5 * (self.block_ylo + self.block_yhi)
-        self.block_hw = 0.5 * (self.block_xhi - self.block_xlo) + _BLOCK_PAD_DEG
-        self.block_hh = 0.5 * (self.block_yhi - self.block_ylo) + _BLOCK_PAD_DEG
 
     def _neighbourhoods(self, region: Region, chords: list[int]) -> None:
         x, y = self.x, self.y
@@ -548,11 +616,13 @@ class _Boundary:
         found = window[rows].tolist()
         return [found[bounds[i]:bounds[i + 1]] for i in range(g)]
 
-    def hits(self, r: _Run, candidates: list[int]) -> list[tuple[float, int, float, float, bool]] | None:
+    def hits(self, region: Region, r: _Run, candidates: list[int]) -> list[tuple[float, int, float, float, bool]]:
         """(fraction, chord, x, y, proper) of each point after ``r.fraction`` where the motion meets a
-        chord (``proper``: a crossing inside both, away from their ends); None if the motion runs
+        chord (``proper``: a crossing inside both, away from their ends). Where the motion runs
         along a chord (both its ends within rounding of the motion's line) or crosses one at an
-        angle below 1e-6 rad: there GEOS may snap vertices together, and only GEOS gives its answer."""
+        angle below 1e-6 rad, GEOS may snap vertices together, and only GEOS gives its answer: the
+        points of ``shapely.intersection`` of the motion with the region's own boundary segment
+        (where ``shapely.intersects`` says they meet), as the reference asks it."""
         x, y = self.x, self.y
         a0, a1, b0, b1, d0, d1 = r.a0, r.a1, r.b0, r.b1, r.d0, r.d1
         after, tol, err, big = r.fraction, r.tol, r.err, r.big
@@ -561,6 +631,7 @@ class _Boundary:
         xmin, xmax = (a0, b0) if a0 <= b0 else (b0, a0)
         ymin, ymax = (a1, b1) if a1 <= b1 else (b1, a1)
         found: list[tuple[float, int, float, float, bool]] = []
+        geos: list[int] = []
         for j in candidates:
             px, qx, py, qy = x[j], x[j + 1], y[j], y[j + 1]
             if ((px < xmin and qx < xmin) or (px > xmax and qx > xmax)
@@ -573,7 +644,8 @@ class _Boundary:
             if (sp > tol and sq < -tol) or (sp < -tol and sq > tol):  # the chord's ends strictly straddle the motion's line
                 den = sp - sq
                 if abs(den) < 1e-6 * size * (abs(qx - px) + abs(qy - py)):
-                    return None  # nearly parallel
+                    geos.append(j)  # nearly parallel
+                    continue
                 u = sp / den
                 t = ((px + u * (qx - px) - a0) * d0 + (py + u * (qy - py) - a1) * d1) / length2
                 # bound on |t - the exact fraction| (and on the fraction computed from the rounded point)
@@ -594,165 +666,38 @@ class _Boundary:
                             found.append((f, j, ix, iy, True))
                         continue
             elif -tol <= sp <= tol and -tol <= sq <= tol:
-                return None  # along the motion's line
+                geos.append(j)  # along the motion's line
+                continue
             for ix, iy in _segment_points(a0, a1, b0, b1, px, py, qx, qy):
+                f = ((ix - a0) * d0 + (iy - a1) * d1) / length2
+                if f > after:
+                    found.append((f, j, ix, iy, False))
+        if geos:
+            seg = shapely.linestrings([(a0, a1), (b0, b1)])
+            theirs = self.geos_segments(region)[np.searchsorted(self.rows, geos)]
+            meet = shapely.intersects(seg, theirs)
+            coords, which = shapely.get_coordinates(shapely.intersection(seg, theirs[meet]), return_index=True)
+            for (ix, iy), j in zip(coords.tolist(), np.asarray(geos)[meet][which].tolist()):
                 f = ((ix - a0) * d0 + (iy - a1) * d1) / length2
                 if f > after:
                     found.append((f, j, ix, iy, False))
         return found
 
-    def hits_many(self, runs: list[_Run]) -> _Hits:
-        """:meth:`hits` of many runs at once, with arrays over runs x chords; only the exact
-        intersection points (and GEOS's rules at chord ends) are left to Python.
-
-        Each run is tested against the blocks' boxes first (the boxes overlap, and the block's box
-        reaches within 2 tol of the run's line), then against the chords of those blocks with
-        exactly the floating-point expressions of :meth:`hits`, elementwise (so the same
-        decisions, bit for bit): envelope, side of each end, straddle, near-parallel, the fraction
-        t and its slack.
-        """
-        g = len(runs)
-        a0, a1, b0, b1, length, after = np.array([(r.a0, r.a1, r.b0, r.b1, r.length, r.fraction) for r in runs]).reshape(g, 6).T
-        d0, d1 = b0 - a0, b1 - a1
-        found = _Hits(a0, a1, d0, d1, length)
-        if not len(self.rows):
-            return found
-        size = np.abs(d0) + np.abs(d1)
-        big = np.maximum(np.maximum(np.abs(a0), np.abs(a1)), max(self.scale, 1.0))
-        err = 4e-15 * big * size
-        tol = 250.0 * err
-        xmin, xmax = np.minimum(a0, b0), np.maximum(a0, b0)
-        ymin, ymax = np.minimum(a1, b1), np.maximum(a1, b1)
-        # runs x blocks: boxes overlap, and the block's box reaches the run's line
-        keep = ((self.block_xlo <= xmax[:, None]) & (self.block_xhi >= xmin[:, None])
-                & (self.block_ylo <= ymax[:, None]) & (self.block_yhi >= ymin[:, None]))
-        ri, bi = np.nonzero(keep)
-        sc = (self.block_cx[bi] - a0[ri]) * d1[ri] - (self.block_cy[bi] - a1[ri]) * d0[ri]
-        near = np.abs(sc) <= self.block_hw[bi] * np.abs(d1[ri]) + self.block_hh[bi] * np.abs(d0[ri]) + 2.0 * tol[ri]
-        ri, bi = ri[near], bi[near]
-        if not len(ri):
-            return found
-        # runs x the chords of their blocks
-        counts = self.block_count[bi]
-        pr = np.repeat(ri, counts)
-        pc = np.arange(len(pr)) + np.repeat(self.block_first[bi] - (np.cumsum(counts) - counts), counts)
-        env = (self.xhi[pc] >= xmin[pr]) & (self.xlo[pc] <= xmax[pr]) & (self.yhi[pc] >= ymin[pr]) & (self.ylo[pc] <= ymax[pr])
-        pr, pc = pr[env], pc[env]
-        px, py, qx, qy = self.px[pc], self.py[pc], self.qx[pc], self.qy[pc]
-        A0, A1, D0, D1, T = a0[pr], a1[pr], d0[pr], d1[pr], tol[pr]
-        sp = (px - A0) * D1 - (py - A1) * D0
-        sq = (qx - A0) * D1 - (qy - A1) * D0
-        side = ((sp <= T) | (sq <= T)) & ((sp >= -T) | (sq >= -T))
-        if not side.all():
-            pr, pc, px, py, qx, qy, A0, A1, D0, D1, T, sp, sq = (
-                v[side] for v in (pr, pc, px, py, qx, qy, A0, A1, D0, D1, T, sp, sq))
-        if not len(pr):
-            return found
-        straddle = ((sp > T) & (sq < -T)) | ((sp < -T) & (sq > T))
-        along = ~straddle & (np.abs(sp) <= T) & (np.abs(sq) <= T)
-        den = np.where(straddle, sp - sq, 1.0)
-        ext = np.abs(qx - px) + np.abs(qy - py)
-        S = size[pr]
-        parallel = straddle & (np.abs(den) < 1e-6 * S * ext)
-        found.bad = np.unique(pr[along | parallel]).tolist()  # GEOS's answer: along the line, or nearly parallel
-        u = sp / den
-        L2 = length[pr] * length[pr]
-        t = ((px + u * (qx - px) - A0) * D0 + (py + u * (qy - py) - A1) * D1) / L2
-        slack = 4.0 * ((err[pr] * ext / np.abs(den) + 1e-15 * big[pr]) * S) / L2 + 1e-15
-        off = (t + slack < 0.0) | (t - slack > 1.0) | (t + slack < after[pr])
-        proper = (slack < t) & (t < 1.0 - slack)
-        # 0: no point; 1: a proper crossing (exact point, GEOS's rules if it fails); 2: GEOS's rules
-        code = np.where(straddle, np.where(off, 0, np.where(proper, 1, 2)), 2)
-        if found.bad:
-            code[np.isin(pr, found.bad)] = 0
-        rows = self.rows[pc]
-        B0, B1, L2, F = b0[pr], b1[pr], L2, after[pr]
-        x, y, lines = self.x, self.y, self.lines
-        got: list[tuple[np.ndarray, ...]] = []  # (runs, fractions, chords, x, y, proper)
-        # 1: proper crossings, at the exact intersection point correctly rounded
-        one = np.nonzero(code == 1)[0]
-        if len(one):
-            points = []
-            for i, j in zip(pr[one].tolist(), rows[one].tolist()):
-                line = lines[j]
-                if line is None:
-                    line = lines[j] = _homogeneous(x[j], y[j], x[j + 1], y[j + 1])
-                r = runs[i]
-                if r.line is None:
-                    r.line = _homogeneous(r.a0, r.a1, r.b0, r.b1)
-                points.append(_meet(r.line, line) or (math.nan, math.nan))
-            ix, iy = np.array(points).reshape(-1, 2).T
-            lo0, hi0, lo1, hi1 = xmin[pr[one]], xmax[pr[one]], ymin[pr[one]], ymax[pr[one]]
-            cx0, cx1, cy0, cy1 = px[one], qx[one], py[one], qy[one]
-            inside = ((lo0 <= ix) & (ix <= hi0) & (lo1 <= iy) & (iy <= hi1)
-                      & (np.minimum(cx0, cx1) <= ix) & (ix <= np.maximum(cx0, cx1)) & (np.minimum(cy0, cy1) <= iy) & (iy <= np.maximum(cy0, cy1)))
-            f = ((ix - A0[one]) * D0[one] + (iy - A1[one]) * D1[one]) / L2[one]
-            k = inside & (f > F[one])
-            got.append((pr[one][k], f[k], rows[one][k], ix[k], iy[k], np.ones(int(k.sum()), dtype=bool)))
-            code[one[~inside]] = 2  # GEOS's rules decide
-        # 2: GEOS's rules (_segment_points): none, or an end of one on the other's line, vectorised;
-        # a crossing point near the ends, in Python
-        two = np.nonzero(code == 2)[0]
-        if len(two):
-            a0t, a1t, b0t, b1t = A0[two], A1[two], B0[two], B1[two]
-            p0, p1, q0, q1 = px[two], py[two], qx[two], qy[two]
-            pq1, pq2 = _orientations(a0t, a1t, b0t, b1t, p0, p1), _orientations(a0t, a1t, b0t, b1t, q0, q1)
-            qp1, qp2 = _orientations(p0, p1, q0, q1, a0t, a1t), _orientations(p0, p1, q0, q1, b0t, b1t)
-            apart = (pq1 * pq2 > 0) | (qp1 * qp2 > 0)
-            zero = (pq1 == 0) | (pq2 == 0) | (qp1 == 0) | (qp2 == 0)
-            collinear = (pq1 == 0) & (pq2 == 0) & (qp1 == 0) & (qp2 == 0)
-            touch = ~apart & zero & ~collinear
-            a_end = ((a0t == p0) & (a1t == p1)) | ((a0t == q0) & (a1t == q1))
-            b_end = ((b0t == p0) & (b1t == p1)) | ((b0t == q0) & (b1t == q1))
-            which = [a_end, b_end, pq1 == 0, pq2 == 0, qp1 == 0]
-            ix = np.select(which, [a0t, b0t, p0, q0, a0t], b0t)
-            iy = np.select(which, [a1t, b1t, p1, q1, a1t], b1t)
-            f = ((ix - a0t) * D0[two] + (iy - a1t) * D1[two]) / L2[two]
-            k = touch & (f > F[two])
-            got.append((pr[two][k], f[k], rows[two][k], ix[k], iy[k], np.zeros(int(k.sum()), dtype=bool)))
-            hi, hf, hj, hx, hy = [], [], [], [], []
-            for i, j in zip(pr[two][~apart & ~touch].tolist(), rows[two][~apart & ~touch].tolist()):
-                r = runs[i]
-                for sx, sy in _segment_points(r.a0, r.a1, r.b0, r.b1, x[j], y[j], x[j + 1], y[j + 1]):
-                    fs = ((sx - r.a0) * r.d0 + (sy - r.a1) * r.d1) / (r.length * r.length)
-                    if fs > r.fraction:
-                        hi.append(i), hf.append(fs), hj.append(j), hx.append(sx), hy.append(sy)
-            if hi:
-                got.append((np.array(hi, dtype=np.intp), np.array(hf), np.array(hj, dtype=np.intp), np.array(hx), np.array(hy),
-                            np.zeros(len(hi), dtype=bool)))
-        if got:
-            found.run, found.f, found.chord, found.x, found.y, found.proper = (np.concatenate(v) for v in zip(*got))
-        return found
-
-    def exits_many(self, region: Region, found: _Hits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Of the hits of many runs, each run's first exit (where the motion goes from inside to
-        outside): (runs, fractions, chords), as :func:`_step` decides them for one run (by the side
-        of the chord crossed where no other chord is near, else by shapely, all in one call)."""
-        i, f, j = found.run, found.f, found.chord
-        if not len(i):
-            return i, f, j
-        s = np.minimum(f + STEP_PAST_DEG / found.length[i], 1.0)
-        sx, sy = found.a0[i] + s * found.d0[i], found.a1[i] + s * found.d1[i]
-        x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
-        dx, dy = found.x - x0, found.y - y0
-        ex, ey = found.x - x1, found.y - y1
-        clear = found.proper & (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
-        side = np.zeros(len(i), dtype=np.intp)
-        if clear.any():
-            side[clear] = _orientations(x0[clear], y0[clear], x1[clear], y1[clear], sx[clear], sy[clear])
-        decided = side != 0
-        leaves = decided & (side < 0)
-        first = np.full(len(found.a0), math.inf)
-        np.minimum.at(first, i[leaves], f[leaves])
-        probe = ~decided & (f <= first[i])  # a later point cannot be the first exit
-        if probe.any():
-            leaves[probe] = ~shapely.contains_xy(region._prepared, sx[probe], sy[probe])
-        k = np.nonzero(leaves)[0]
-        k = k[np.lexsort((j[k], f[k], i[k]))]  # by run, then fraction, then chord: min((f, j)) per run
-        keep = np.ones(len(k), dtype=bool)
-        keep[1:] = i[k[1:]] != i[k[:-1]]
-        k = k[keep]
-        return i[k], f[k], j[k]
+    def geos_segments(self, region: Region) -> np.ndarray:
+        """Per chord (in the order of ``rows``), the region's own boundary segment with its ends
+        (``Region.segments``, which the reference walk intersects the motion with)."""
+        if self._geos is None:
+            lines, _ = region.segments
+            ends = shapely.get_coordinates(lines).reshape(-1, 4).tolist() if len(lines) else []
+            where: dict[tuple[float, ...], list[int]] = {}
+            for n, e in enumerate(ends):
+                where.setdefault(tuple(e), []).append(n)
+            order = []
+            for ax, ay, bx, by in zip(self.px.tolist(), self.py.tolist(), self.qx.tolist(), self.qy.tolist()):
+                same = where.get((ax, ay, bx, by)) or where[(bx, by, ax, ay)]
+                order.append(same.pop() if len(same) > 1 else same[0])
+            self._geos = lines[np.array(order, dtype=np.intp)] if order else np.empty(0, dtype=object)
+        return self._geos
 
     def inside(self, j: int, ix: float, iy: float, sx: float, sy: float) -> bool | None:
         """Whether s, within STEP_PAST_DEG of the crossing (ix, iy) of chord j, is inside the region,
@@ -774,59 +719,6 @@ class _Boundary:
             xs, ys = zip(*todo)
             known.update(zip(todo, shapely.contains_xy(self.prepared, xs, ys).tolist()))
         return [known[q] for q in points]
-
-    def pieces_and_clearances(self, j: np.ndarray, at0: np.ndarray, at1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`piece_and_clearance` of points on chords ``j``, elementwise (the same arithmetic);
-        piece -1 where none of the chords near ``j`` passes within 1e-7 degrees (ask that method).
-
-        >>> from palmopt.parts import default_part
-        >>> from palmopt.device import Device
-        >>> from palmopt.regions import regions
-        >>> b = _boundary(regions(default_part(), Device())["L:1-2"])
-        >>> j = b.rows[:3]; at0, at1 = b.xa[j], b.ya[j]   # at chord ends: the neighbours decide
-        >>> k, clearance = b.pieces_and_clearances(j, at0, at1)
-        >>> list(zip(k.tolist(), clearance.tolist())) == [b.piece_and_clearance(None, *v) for v in zip(j.tolist(), at0.tolist(), at1.tolist())]
-        True
-        """
-        if not len(j):
-            return j, np.empty(0)
-        x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
-        dx, dy, ex, ey = at0 - x0, at1 - y0, at0 - x1, at1 - y1
-        alone = (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
-        k = np.where(alone, self.piece_a[j], -1)
-        c = j.copy()  # the chord along which to measure
-        crowd = np.nonzero(~alone)[0]
-        if len(crowd):
-            # the chords near j: the nearest (its first piece, its first chord there) is the one
-            counts = self.near_first[j[crowd] + 1] - self.near_first[j[crowd]]
-            m = np.repeat(crowd, counts)
-            near = self.near_index[np.arange(len(m)) + np.repeat(self.near_first[j[crowd]] - (np.cumsum(counts) - counts), counts)]
-            dist = _segment_distances(at0[m], at1[m], self.xa[near], self.ya[near], self.xa[near + 1], self.ya[near + 1])
-            starts = np.cumsum(counts) - counts
-            best = np.minimum.reduceat(dist, starts)
-            ok = best < 0.1 * _NEIGHBOUR_DEG
-            on = dist == np.repeat(best, counts)
-            pieces = self.piece_a[near]
-            kk = np.minimum.reduceat(np.where(on, pieces, np.iinfo(np.intp).max), starts)
-            mine = np.nonzero(on & (pieces == np.repeat(kk, counts)))[0]
-            mine = mine[np.lexsort((near[mine], self.pos_a[near[mine]], m[mine]))]
-            first = np.ones(len(mine), dtype=bool)
-            first[1:] = m[mine[1:]] != m[mine[:-1]]
-            mine = mine[first]  # one per crowded crossing, in the order of crowd
-            k[crowd] = np.where(ok, kk, -1)
-            c[crowd] = near[mine]
-        # _projection_factor of the point on chord c, then _measure
-        cx0, cy0, cx1, cy1 = self.xa[c], self.ya[c], self.xa[c + 1], self.ya[c + 1]
-        ux, uy = cx1 - cx0, cy1 - cy0
-        len2 = ux * ux + uy * uy
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(len2 > 0.0, ((at0 - cx0) * ux + (at1 - cy0) * uy) / np.where(len2 > 0.0, len2, 1.0), math.nan)
-        r = np.where((at0 == cx0) & (at1 == cy0), 0.0, np.where((at0 == cx1) & (at1 == cy1), 1.0, r))
-        start, length = self.start_a[c], self.length_a[c]
-        s = np.where(r <= 0.0, start, np.where(r <= 1.0, start + r * length, start + length))
-        total = self.piece_lengths_a[np.maximum(k, 0)]
-        clearance = np.where(self.piece_rings_a[np.maximum(k, 0)], math.inf, np.minimum(s, total - s))
-        return k, clearance
 
     def piece_and_clearance(self, region: Region, j: int, at0: float, at1: float) -> tuple[int, float]:
         """The piece nearest to ``at`` (a point on chord ``j``; the first piece on a tie, as
@@ -876,6 +768,368 @@ def _boundary(region: Region) -> _Boundary:
     return built
 
 
+def _members(start: np.ndarray, count: np.ndarray, width: int, pad: int) -> np.ndarray:
+    """A table (width, rows + 1) of consecutive members: per range (start, count) of members, rows
+    of ``width`` (the last of a range filled with ``pad``), and a last row of ``pad``."""
+    first = np.concatenate([np.arange(a, a + n, width) for a, n in zip(start.tolist(), count.tolist())] + [np.empty(0)]).astype(np.intp)
+    ends = np.repeat(start + count, (count + width - 1) // width) if width else np.empty(0, dtype=np.intp)
+    slot = first[None, :] + np.arange(width)[:, None]
+    return np.concatenate([np.where(slot < ends[None, :], slot, pad), np.full((width, 1), pad)], 1).astype(np.intp)
+
+
+def _boxes(members: np.ndarray, lo_hi: np.ndarray) -> np.ndarray:
+    """The boxes of the columns of a table of members (indices into the members' boxes ``lo_hi``,
+    rows xlo, xhi, ylo, yhi; -1: none; a column of none gets NaN): rows xlo, xhi, ylo, yhi,
+    centre x, centre y, half width, half height (the half sizes padded by _BLOCK_PAD_DEG)."""
+    some = members >= 0
+    at = np.maximum(members, 0)
+    with np.errstate(invalid="ignore"):
+        values = lo_hi[:, at] if lo_hi.shape[1] else np.zeros((4,) + members.shape)
+        lo_x, lo_y = (np.where(some, values[k], np.inf).min(0) for k in (0, 2))
+        hi_x, hi_y = (np.where(some, values[k], -np.inf).max(0) for k in (1, 3))
+        empty = ~some.any(0)
+        lo_x, hi_x, lo_y, hi_y = (np.where(empty, np.nan, v) for v in (lo_x, hi_x, lo_y, hi_y))
+        return np.stack([lo_x, hi_x, lo_y, hi_y, 0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y),
+                         0.5 * (hi_x - lo_x) + _BLOCK_PAD_DEG, 0.5 * (hi_y - lo_y) + _BLOCK_PAD_DEG])
+
+
+class _Stack:
+    """The :class:`_Boundary` arrays of several regions stacked, so that motions in different
+    regions are stepped by the same vectorised calls (:func:`_step_many`).
+
+    Vertex rows, chords, pieces and blocks of region ``r`` follow those of the regions before it:
+    a chord ``j`` (a vertex row, as in :class:`_Boundary`) and a piece ``k`` are global indices
+    here, and every array is its region's array with those offsets, so elementwise the same
+    numbers. Per region the range of its blocks; per run its region, an index into ``regions``.
+    """
+
+    def __init__(self, regions: list[Region]) -> None:
+        self.bounds = bounds = [_boundary(r) for r in regions]
+        rows_at = np.cumsum([0] + [len(b.xa) for b in bounds])  # vertex rows before each region
+        chords_at = np.cumsum([0] + [len(b.rows) for b in bounds])
+        pieces_at = np.cumsum([0] + [len(r.pieces) for r in regions])
+        self.rows_at, self.pieces_at = rows_at, pieces_at
+
+        def stack(name: str, offsets: np.ndarray | None = None) -> np.ndarray:
+            parts = [getattr(b, name) for b in bounds]
+            if offsets is not None:
+                parts = [p + o for p, o in zip(parts, offsets)]
+            return np.concatenate(parts) if parts else np.empty(0)
+
+        self.xa, self.ya = stack("xa"), stack("ya")
+        self.x, self.y = self.xa.tolist(), self.ya.tolist()
+        self.lines: list[tuple[int, int, int, int] | None] = [None] * len(self.xa)
+        self.rows = stack("rows", rows_at).astype(np.intp)
+        self.px, self.py, self.qx, self.qy = stack("px"), stack("py"), stack("qx"), stack("qy")
+        self.xlo, self.xhi, self.ylo, self.yhi = stack("xlo"), stack("xhi"), stack("ylo"), stack("yhi")
+        self.chord_table = np.stack([self.px, self.py, self.qx, self.qy, self.xlo, self.xhi, self.ylo, self.yhi]).reshape(8, -1)
+        self.side_from_a, self.side_to_a = stack("side_from_a"), stack("side_to_a")
+        self.piece_a = np.concatenate([np.where(b.piece_a >= 0, b.piece_a + o, -1) for b, o in zip(bounds, pieces_at)]
+                                      ).astype(np.intp) if bounds else np.empty(0, dtype=np.intp)
+        self.start_a, self.length_a, self.pos_a = stack("start_a"), stack("length_a"), stack("pos_a").astype(np.intp)
+        near_sizes = np.concatenate([np.diff(b.near_first) for b in bounds]) if bounds else np.empty(0, dtype=np.intp)
+        self.near_first = np.concatenate([[0], np.cumsum(near_sizes)]).astype(np.intp)
+        self.near_index = np.concatenate([b.near_index + o for b, o in zip(bounds, rows_at)] + [np.empty(0, dtype=np.intp)]).astype(np.intp)
+        self.piece_lengths_a = np.array([v for b in bounds for v in b.piece_lengths] + [0.0])
+        self.piece_rings_a = np.array([v for b in bounds for v in b.piece_rings] + [False])
+        self.pieces = [p for r in regions for p in r.pieces]
+        self.piece_region = np.repeat(np.arange(len(regions)), np.diff(pieces_at)).astype(np.intp)
+        self.piece_moves = np.array([p.kind in ("transition", "formation change") for p in self.pieces], dtype=bool)
+        self.row_region = np.repeat(np.arange(len(regions)), np.diff(rows_at)).astype(np.intp)
+        # a tree of boxes per region: blocks of _FANOUT[0] consecutive chords of a region (compact:
+        # consecutive along a piece), groups of _FANOUT[1] consecutive blocks, and so on; per region
+        # its top groups. Every table is laid out with its members first, then its rows, so that one
+        # gather gives (member, row) arrays with contiguous rows; each pads with a last, empty row
+        # (a NaN box, which meets nothing).
+        start, count = chords_at[:-1].astype(np.intp), np.diff(chords_at).astype(np.intp)
+        members = self.block_chord = _members(start, count, _FANOUT[0], -1)
+        self.block_ends = np.where(members >= 0, np.stack([self.px, self.py, self.qx, self.qy])[:, np.maximum(members, 0)]
+                                   if len(self.px) else 0.0, np.nan)
+        box = _boxes(members, np.stack([self.xlo, self.xhi, self.ylo, self.yhi]))
+        self.levels: list[tuple[np.ndarray | None, np.ndarray]] = [(None, box)]  # (members, boxes), from the top down
+        for below, width in zip(_FANOUT[:-1], _FANOUT[1:]):
+            count = (count + below - 1) // below  # per region, its nodes of the level below
+            start = np.concatenate([[0], np.cumsum(count)])[:-1].astype(np.intp)
+            pad = box.shape[1] - 1
+            members = _members(start, count, width, pad)
+            box = _boxes(np.where(members < pad, members, -1), box[:4])
+            self.levels.insert(0, (members, box))
+        count = (count + _FANOUT[-1] - 1) // _FANOUT[-1]
+        start = np.concatenate([[0], np.cumsum(count)])[:-1].astype(np.intp)
+        self.region_top = _members(start, count, int(count.max()) if len(count) else 0, box.shape[1] - 1)[:, :-1]
+        # the boxes again in single precision (half the memory traffic), widened by far more than
+        # single-precision rounding of the tests can err, for motions within ``limit32`` of 0
+        extent = np.abs(self.chord_table[4:]) if self.chord_table.size else np.zeros((4, 1))
+        self.limit32 = 2.0 * float(extent.max()) + 1.0
+        pad = 2.0 ** -16 * self.limit32
+        widen = np.array([-pad, pad, -pad, pad, 0.0, 0.0, pad, pad])[:, None]
+        self.levels32 = [(members, (box + widen).astype(np.float32)) for members, box in self.levels]
+        self.scale = np.array([max(b.scale, 1.0) for b in bounds])
+        self.prepared = np.array([b.prepared for b in bounds] + [None], dtype=object)[:-1]
+        self._geos: np.ndarray | None = None
+
+    def hits_many(self, a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray, length: np.ndarray,
+                  after: np.ndarray, reg: np.ndarray, regions: list[Region]) -> _Hits:
+        """:meth:`_Boundary.hits` of many runs at once (their starts, ends, lengths, the fractions
+        they are at, their regions: indices into ``regions``, the regions stacked), with arrays
+        over runs x chords of their regions.
+
+        Each run is tested against its region's blocks' boxes first (the boxes overlap, and the
+        block's box reaches within 2 tol of the run's line), then against the chords of those
+        blocks with exactly the floating-point expressions of :meth:`_Boundary.hits`, elementwise
+        (so the same decisions, bit for bit): envelope, side of each end, straddle, near-parallel,
+        the fraction t and its slack. Proper crossings are met at the exactly rounded intersection
+        (:func:`_meet_many`, :func:`_meet` for the few it cannot certify); GEOS's rules at chord
+        ends are applied vectorised. Where :meth:`_Boundary.hits` gives up on a run (a chord along
+        the motion's line, or crossing it at an angle below 1e-6 rad), only those chords are left
+        to GEOS, as the reference asks it: ``shapely.intersection`` of the motion with the region's
+        own boundary segment, where ``shapely.intersects`` says they meet.
+        """
+        d0, d1 = b0 - a0, b1 - a1
+        found = _Hits(a0, a1, d0, d1, length)
+        size = np.abs(d0) + np.abs(d1)
+        big = np.maximum(np.maximum(np.abs(a0), np.abs(a1)), self.scale[reg])
+        err = 4e-15 * big * size
+        tol = 250.0 * err
+        xmin, xmax = np.minimum(a0, b0), np.maximum(a0, b0)
+        ymin, ymax = np.minimum(a1, b1), np.maximum(a1, b1)
+        # runs x the top groups of their regions, then x the members of the groups met, down to the
+        # blocks met: boxes overlap, and the box reaches within 2 tol of the run's line
+        # (the box's centre c is within hw |d1| + hh |d0| + 2 tol of the line, as (c - a) x d, here
+        # c x d - a x d: its rounding differs by far less than the boxes' padding)
+        run = np.stack([xmin, xmax, ymin, ymax, d1, d0, a0 * d1 - a1 * d0, np.abs(d1), np.abs(d0), 2.0 * tol])
+        levels = self.levels
+        if max(-float(xmin.min()), float(xmax.max()), -float(ymin.min()), float(ymax.max())) <= self.limit32:
+            # single precision: its rounding (below 2^-24 of the terms, some 1e-4 (|d0| + |d1|)
+            # degrees here) is far inside the boxes' widening (2^-16 limit32 (|d0| + |d1|))
+            run, levels = run.astype(np.float32), self.levels32
+        ri = np.arange(len(a0))
+        kids = self.region_top[:, reg]
+        for members, box in levels:
+            xlo, xhi, ylo, yhi, cx, cy, hw, hh = np.take(box, kids, axis=1)
+            X0, X1, Y0, Y1, D1, D0, C, AD1, AD0, T2 = np.take(run, ri, axis=1)
+            meet = ((xlo <= X1) & (xhi >= X0) & (ylo <= Y1) & (yhi >= Y0)
+                    & (np.abs(cx * D1 - cy * D0 - C) <= hw * AD1 + hh * AD0 + T2))
+            n, m = np.nonzero(meet)
+            ri, kids = ri[m], kids[n, m]
+            if members is not None:
+                kids = members[:, kids]
+        # per pair (run, block met) its chords, with the side of each end of the run's line
+        T, A0, A1, D0, D1 = tol[ri], a0[ri], a1[ri], d0[ri], d1[ri]
+        px, py, qx, qy = np.take(self.block_ends, kids, axis=2)
+        sp = (px - A0) * D1 - (py - A1) * D0  # (NaN for the empty places of blocks)
+        sq = (qx - A0) * D1 - (qy - A1) * D0
+        side = ((sp <= T) | (sq <= T)) & ((sp >= -T) | (sq >= -T))
+        n, m = np.nonzero(side)
+        pr, pc, sp, sq = ri[m], self.block_chord[n, kids[m]], sp[n, m], sq[n, m]
+        # per pair (run, chord) from here: the run's values and the chord's, gathered in one go each
+        runs = np.stack([a0, a1, b0, b1, d0, d1, tol, err, size, big, length * length, after, xmin, xmax, ymin, ymax])
+        A0, A1, B0, B1, D0, D1, T, E, S, BIG, L2, F, X0, X1, Y0, Y1 = pair = np.take(runs, pr, axis=1)
+        px, py, qx, qy, xlo, xhi, ylo, yhi = chord = np.take(self.chord_table, pc, axis=1)
+        env = (xhi >= X0) & (xlo <= X1) & (yhi >= Y0) & (ylo <= Y1)
+        if not env.all():
+            pr, pc, sp, sq, pair, chord = pr[env], pc[env], sp[env], sq[env], pair[:, env], chord[:, env]
+            A0, A1, B0, B1, D0, D1, T, E, S, BIG, L2, F, X0, X1, Y0, Y1 = pair
+            px, py, qx, qy, xlo, xhi, ylo, yhi = chord
+        if not len(pr):
+            return found
+        straddle = ((sp > T) & (sq < -T)) | ((sp < -T) & (sq > T))
+        along = ~straddle & (np.abs(sp) <= T) & (np.abs(sq) <= T)
+        den = np.where(straddle, sp - sq, 1.0)
+        ext = np.abs(qx - px) + np.abs(qy - py)
+        parallel = straddle & (np.abs(den) < 1e-6 * S * ext)
+        u = sp / den
+        t = ((px + u * (qx - px) - A0) * D0 + (py + u * (qy - py) - A1) * D1) / L2
+        slack = 4.0 * ((E * ext / np.abs(den) + 1e-15 * BIG) * S) / L2 + 1e-15
+        off = (t + slack < 0.0) | (t - slack > 1.0) | (t + slack < F)
+        proper = (slack < t) & (t < 1.0 - slack)
+        # 0: no point; 1: a proper crossing (exact point, GEOS's rules if it fails); 2: GEOS's rules;
+        # 3: GEOS itself (along the motion's line, or nearly parallel)
+        code = np.where(straddle, np.where(off, 0, np.where(proper, 1, 2)), 2)
+        code[along | parallel] = 3
+        rows = self.rows[pc]
+        x, y, lines = self.x, self.y, self.lines
+        got: list[tuple[np.ndarray, ...]] = []  # (runs, fractions, chords, x, y, proper)
+        # 1: proper crossings, at the exact intersection point correctly rounded
+        one = np.nonzero(code == 1)[0]
+        if len(one):
+            a0o, a1o, b0o, b1o, d0o, d1o, _, _, _, _, l2o, fo, x0o, x1o, y0o, y1o = pair[:, one]
+            p0, p1, q0, q1, lo0, hi0, lo1, hi1 = chord[:, one]
+            if len(one) >= _MEET_MANY_MIN:
+                ix, iy, exact = _meet_many(a0o, a1o, b0o, b1o, p0, p1, q0, q1)
+            else:  # a few: one by one is quicker
+                ix, iy, exact = np.empty(len(one)), np.empty(len(one)), np.zeros(len(one), dtype=bool)
+            for m in np.nonzero(~exact)[0].tolist():
+                i, j = int(pr[one[m]]), int(rows[one[m]])
+                line = lines[j]
+                if line is None:
+                    line = lines[j] = _homogeneous(x[j], y[j], x[j + 1], y[j + 1])
+                ix[m], iy[m] = _meet(_homogeneous(float(a0[i]), float(a1[i]), float(b0[i]), float(b1[i])), line) or (math.nan, math.nan)
+            inside = ((x0o <= ix) & (ix <= x1o) & (y0o <= iy) & (iy <= y1o) & (lo0 <= ix) & (ix <= hi0) & (lo1 <= iy) & (iy <= hi1))
+            f = ((ix - a0o) * d0o + (iy - a1o) * d1o) / l2o
+            k = inside & (f > fo)
+            got.append((pr[one][k], f[k], rows[one][k], ix[k], iy[k], np.ones(int(k.sum()), dtype=bool)))
+            code[one[~inside]] = 2  # GEOS's rules decide
+        # 2: GEOS's rules (_segment_points): none, or an end of one on the other's line, vectorised;
+        # a crossing point near the ends, in Python
+        two = np.nonzero(code == 2)[0]
+        if len(two):
+            a0t, a1t, b0t, b1t, d0t, d1t, _, _, _, _, l2t, ft = pair[:12, two]
+            p0, p1, q0, q1 = chord[:4, two]
+            pq1, pq2 = _orientations(a0t, a1t, b0t, b1t, p0, p1), _orientations(a0t, a1t, b0t, b1t, q0, q1)
+            qp1, qp2 = _orientations(p0, p1, q0, q1, a0t, a1t), _orientations(p0, p1, q0, q1, b0t, b1t)
+            apart = (pq1 * pq2 > 0) | (qp1 * qp2 > 0)
+            zero = (pq1 == 0) | (pq2 == 0) | (qp1 == 0) | (qp2 == 0)
+            collinear = (pq1 == 0) & (pq2 == 0) & (qp1 == 0) & (qp2 == 0)
+            touch = ~apart & zero & ~collinear
+            a_end = ((a0t == p0) & (a1t == p1)) | ((a0t == q0) & (a1t == q1))
+            b_end = ((b0t == p0) & (b1t == p1)) | ((b0t == q0) & (b1t == q1))
+            # the first that holds of: a is an end of the chord, b is, p on the motion's line, q, a on the chord's (else b)
+            ix, iy = b0t, b1t
+            for holds, vx, vy in ((qp1 == 0, a0t, a1t), (pq2 == 0, q0, q1), (pq1 == 0, p0, p1), (b_end, b0t, b1t), (a_end, a0t, a1t)):
+                ix, iy = np.where(holds, vx, ix), np.where(holds, vy, iy)
+            f = ((ix - a0t) * d0t + (iy - a1t) * d1t) / l2t
+            k = touch & (f > ft)
+            got.append((pr[two][k], f[k], rows[two][k], ix[k], iy[k], np.zeros(int(k.sum()), dtype=bool)))
+            hi, hf, hj, hx, hy = [], [], [], [], []
+            for m in np.nonzero(~apart & ~touch)[0].tolist():
+                i, j = int(pr[two[m]]), int(rows[two[m]])
+                ra0, ra1, rd0, rd1, length2 = float(a0[i]), float(a1[i]), float(d0[i]), float(d1[i]), float(l2t[m])
+                for sx, sy in _segment_points(ra0, ra1, float(b0[i]), float(b1[i]), x[j], y[j], x[j + 1], y[j + 1]):
+                    fs = ((sx - ra0) * rd0 + (sy - ra1) * rd1) / length2
+                    if fs > after[i]:
+                        hi.append(i), hf.append(fs), hj.append(j), hx.append(sx), hy.append(sy)
+            if hi:
+                got.append((np.array(hi, dtype=np.intp), np.array(hf), np.array(hj, dtype=np.intp), np.array(hx), np.array(hy),
+                            np.zeros(len(hi), dtype=bool)))
+        # 3: GEOS, pair by pair, as the reference: the points of shapely.intersection of the motion
+        # and the region's own segment (where shapely.intersects says they meet)
+        three = np.nonzero(code == 3)[0]
+        if len(three):
+            segs = shapely.linestrings(pair[:4, three].T.reshape(-1, 2, 2))
+            theirs = self.geos_segments(regions)[pc[three]]
+            meet = shapely.intersects(segs, theirs)
+            three, segs, theirs = three[meet], segs[meet], theirs[meet]
+            coords, m = shapely.get_coordinates(shapely.intersection(segs, theirs), return_index=True)
+            w = three[m]
+            f = ((coords[:, 0] - A0[w]) * D0[w] + (coords[:, 1] - A1[w]) * D1[w]) / L2[w]
+            k = f > F[w]
+            got.append((pr[w][k], f[k], rows[w][k], coords[k, 0], coords[k, 1], np.zeros(int(k.sum()), dtype=bool)))
+        if got:
+            found.run, found.f, found.chord, found.x, found.y, found.proper = (np.concatenate(v) for v in zip(*got))
+        return found
+
+    def geos_segments(self, regions: list[Region]) -> np.ndarray:
+        """Per chord (in the order of ``rows``), its region's own boundary segment with its ends
+        (:meth:`_Boundary.geos_segments`; ``regions`` are the regions stacked)."""
+        if self._geos is None:
+            parts = [b.geos_segments(region) for region, b in zip(regions, self.bounds)]
+            self._geos = np.concatenate(parts) if parts else np.empty(0, dtype=object)
+        return self._geos
+
+    def exits_many(self, found: _Hits, reg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Of the hits of many runs (in regions ``reg``), each run's first exit (where the motion
+        goes from inside to outside): (runs, fractions, chords), as :func:`_step` decides them for
+        one run (by the side of the chord crossed where no other chord is near, else by shapely,
+        one call per region)."""
+        i, f, j = found.run, found.f, found.chord
+        if not len(i):
+            return i, f, j
+        s = np.minimum(f + STEP_PAST_DEG / found.length[i], 1.0)
+        sx, sy = found.a0[i] + s * found.d0[i], found.a1[i] + s * found.d1[i]
+        x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
+        dx, dy = found.x - x0, found.y - y0
+        ex, ey = found.x - x1, found.y - y1
+        clear = found.proper & (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
+        side = np.zeros(len(i), dtype=np.intp)
+        if clear.any():
+            side[clear] = _orientations(x0[clear], y0[clear], x1[clear], y1[clear], sx[clear], sy[clear])
+        decided = side != 0
+        leaves = decided & (side < 0)
+        first = np.full(len(found.a0), math.inf)
+        np.minimum.at(first, i[leaves], f[leaves])
+        probe = np.nonzero(~decided & (f <= first[i]))[0]  # a later point cannot be the first exit
+        if len(probe):  # each in its region, in one call
+            leaves[probe] = ~shapely.contains_xy(self.prepared[reg[i[probe]]], sx[probe], sy[probe])
+        k = np.nonzero(leaves)[0]
+        k = k[np.lexsort((j[k], f[k], i[k]))]  # by run, then fraction, then chord: min((f, j)) per run
+        keep = np.ones(len(k), dtype=bool)
+        keep[1:] = i[k[1:]] != i[k[:-1]]
+        k = k[keep]
+        return i[k], f[k], j[k]
+
+    def pieces_and_clearances(self, j: np.ndarray, at0: np.ndarray, at1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`piece_and_clearance` of points on chords ``j``, elementwise (the same arithmetic);
+        piece -1 where none of the chords near ``j`` passes within 1e-7 degrees (ask that method).
+
+        >>> from palmopt.parts import default_part
+        >>> from palmopt.device import Device
+        >>> from palmopt.regions import regions
+        >>> region = regions(default_part(), Device())["L:1-2"]
+        >>> b, one = _boundary(region), _Stack([region])  # one region: its chords and pieces keep their indices
+        >>> j = b.rows[:3]; at0, at1 = b.xa[j], b.ya[j]   # at chord ends: the neighbours decide
+        >>> k, clearance = one.pieces_and_clearances(j, at0, at1)
+        >>> list(zip(k.tolist(), clearance.tolist())) == [b.piece_and_clearance(None, *v) for v in zip(j.tolist(), at0.tolist(), at1.tolist())]
+        True
+        """
+        if not len(j):
+            return j, np.empty(0)
+        x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
+        dx, dy, ex, ey = at0 - x0, at1 - y0, at0 - x1, at1 - y1
+        alone = (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
+        k = np.where(alone, self.piece_a[j], -1)
+        c = j.copy()  # the chord along which to measure
+        crowd = np.nonzero(~alone)[0]
+        if len(crowd):
+            # the chords near j: the nearest (its first piece, its first chord there) is the one
+            counts = self.near_first[j[crowd] + 1] - self.near_first[j[crowd]]
+            m = np.repeat(crowd, counts)
+            near = self.near_index[np.arange(len(m)) + np.repeat(self.near_first[j[crowd]] - (np.cumsum(counts) - counts), counts)]
+            dist = _segment_distances(at0[m], at1[m], self.xa[near], self.ya[near], self.xa[near + 1], self.ya[near + 1])
+            starts = np.cumsum(counts) - counts
+            best = np.minimum.reduceat(dist, starts)
+            ok = best < 0.1 * _NEIGHBOUR_DEG
+            on = dist == np.repeat(best, counts)
+            pieces = self.piece_a[near]
+            kk = np.minimum.reduceat(np.where(on, pieces, np.iinfo(np.intp).max), starts)
+            mine = np.nonzero(on & (pieces == np.repeat(kk, counts)))[0]
+            mine = mine[np.lexsort((near[mine], self.pos_a[near[mine]], m[mine]))]
+            first = np.ones(len(mine), dtype=bool)
+            first[1:] = m[mine[1:]] != m[mine[:-1]]
+            mine = mine[first]  # one per crowded crossing, in the order of crowd
+            k[crowd] = np.where(ok, kk, -1)
+            c[crowd] = near[mine]
+        # _projection_factor of the point on chord c, then _measure
+        cx0, cy0, cx1, cy1 = self.xa[c], self.ya[c], self.xa[c + 1], self.ya[c + 1]
+        ux, uy = cx1 - cx0, cy1 - cy0
+        len2 = ux * ux + uy * uy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(len2 > 0.0, ((at0 - cx0) * ux + (at1 - cy0) * uy) / np.where(len2 > 0.0, len2, 1.0), math.nan)
+        r = np.where((at0 == cx0) & (at1 == cy0), 0.0, np.where((at0 == cx1) & (at1 == cy1), 1.0, r))
+        start, length = self.start_a[c], self.length_a[c]
+        s = np.where(r <= 0.0, start, np.where(r <= 1.0, start + r * length, start + length))
+        total = self.piece_lengths_a[np.maximum(k, 0)]
+        clearance = np.where(self.piece_rings_a[np.maximum(k, 0)], math.inf, np.minimum(s, total - s))
+        return k, clearance
+
+
+_STACKS: list[tuple[tuple[weakref.ref, ...], _Stack]] = []
+#: Stacks kept (the planner walks one region map again and again; tests make many).
+_STACKS_KEPT = 4
+
+
+def _stack(regions: list[Region]) -> _Stack:
+    """The cached :class:`_Stack` of these regions, in this order (held by weak references)."""
+    _STACKS[:] = [e for e in _STACKS if all(ref() is not None for ref in e[0])]
+    for refs, stack in _STACKS:
+        if len(refs) == len(regions) and all(ref() is r for ref, r in zip(refs, regions)):
+            return stack
+    stack = _Stack(regions)
+    _STACKS.insert(0, (tuple(weakref.ref(r) for r in regions), stack))
+    del _STACKS[_STACKS_KEPT:]
+    return stack
+
+
 # --- the walk --------------------------------------------------------------------------------------
 
 
@@ -915,9 +1169,6 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
     A run that has not moved yet (fraction 0) must start where its state exists.
     """
     bnd = _boundary(region)
-    if bnd.exact and len(runs) >= _VECTOR_MIN:
-        _step_many(region, label, runs, bnd)
-        return
     if not bnd.exact:  # the pieces are cut from the region's own rings, so never seen yet
         starting = [r for r in runs if r.fraction == 0.0]
         inside = shapely.contains_xy(region._prepared, [r.a0 for r in starting], [r.a1 for r in starting]).tolist()
@@ -938,12 +1189,7 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
     for r in tiny:
         _reference_step(region, r)
     runs = [r for r in runs if r.length * r.length != 0.0]
-    found = [bnd.hits(r, bnd.candidates([r])[0]) for r in runs]
-    for r, hits in zip(runs, found):
-        if hits is None:
-            _reference_step(region, r)
-    kept = [(r, h) for r, h in zip(runs, found) if h is not None]
-    runs, found = [r for r, _ in kept], [h for _, h in kept]  # type: ignore[misc]
+    found = [bnd.hits(region, r, bnd.candidates([r])[0]) for r in runs]
     # only a point where the motion goes from inside to outside is an exit: each hit's side of its
     # chord says which where no other chord is near; the others ask shapely, all in one call
     exits: list[list[tuple[float, int]]] = []
@@ -985,40 +1231,185 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
         _cross(r, region, f, at0, at1, k, clearance)
 
 
-def _step_many(region: Region, label: str, runs: list[_Run], bnd: _Boundary) -> None:
-    """:func:`_step` for many runs in one region, with arrays (:meth:`_Boundary.hits_many`,
-    :meth:`_Boundary.exits_many`); the same decisions, so the same crossings bit for bit."""
-    starting = [r for r in runs if r.fraction == 0.0]
-    if starting:  # a + 0 d: the start, where the state must exist
-        _start_check(region, label, [r for r, v in zip(starting, bnd.contains([(r.a0, r.a1) for r in starting]), strict=True) if not v])
-        runs = [r for r in runs if not r.done]
-    if not all(r.length * r.length != 0.0 and math.isfinite(r.a0 + r.a1 + r.b0 + r.b1) for r in runs):
-        for r in runs:  # its square underflows: GEOS's arithmetic copes (or not a number: one by one)
-            if r.length * r.length == 0.0:
-                _reference_step(region, r)
-        odd = [r for r in runs if not r.done and not math.isfinite(r.a0 + r.a1 + r.b0 + r.b1)]
-        if odd:
-            _step(region, label, odd)
-        runs = [r for r in runs if not r.done]
-    if not runs:
-        return
-    found = bnd.hits_many(runs)
-    for i in found.bad:
-        _reference_step(region, runs[i])
-    crossed = [False] * len(runs)
-    i, f, j = bnd.exits_many(region, found)
-    at0, at1 = found.a0[i] + f * found.d0[i], found.a1[i] + f * found.d1[i]
-    k, clearance = bnd.pieces_and_clearances(j, at0, at1)
-    for i, f, j, at0, at1, k, clearance in zip(*(v.tolist() for v in (i, f, j, at0, at1, k, clearance))):
-        crossed[i] = True
-        if k < 0:  # pragma: no cover - a crossing lies on its chord
-            k, clearance = bnd.piece_and_clearance(region, j, at0, at1)
-        _cross(runs[i], region, f, at0, at1, k, clearance)
-    for i in found.bad:
-        crossed[i] = True
-    for r, c in zip(runs, crossed):
-        if not c:
-            r.result.final_label, r.done = r.label, True
+class _Batch:
+    """The motions of one :func:`walks_from` call as arrays (starts, ends, lengths; per motion the
+    state it is in, as an index into ``names``, and the fraction it has reached) and their results
+    so far (crossings; outcome and reason of those that ended otherwise than resting)."""
+
+    def __init__(self, motions: Sequence[tuple[str, tuple[float, float], tuple[float, float]]]) -> None:
+        n = len(motions)
+        self.start = [m[0] for m in motions]
+        ends = np.array([(a[0], a[1], b[0], b[1]) for _, a, b in motions], dtype=float).reshape(n, 4).T
+        self.a0, self.a1, self.b0, self.b1 = (np.ascontiguousarray(v) for v in ends)
+        self.d0, self.d1 = self.b0 - self.a0, self.b1 - self.a1
+        self.length = np.hypot(self.d0, self.d1)  # as _Run measures one
+        self.names: list[str | None] = list(dict.fromkeys(self.start))
+        self.ids: dict[str | None, int] = {label: k for k, label in enumerate(self.names)}
+        self.state = np.fromiter(map(self.ids.__getitem__, self.start), dtype=np.intp, count=n)
+        self.fraction = np.zeros(n)
+        self.alive = np.ones(n, dtype=bool)
+        self.final = np.full(n, -1, dtype=np.intp)  # state at the end (index into names), -1 for none
+        self.crossings: list[list[Crossing]] = [[] for _ in range(n)]
+        self.outcome: dict[int, tuple[WalkOutcome, str]] = {}
+        self.next_state: tuple[_Stack, np.ndarray] | None = None
+        self.region_of: list[Region | None] = []
+        self.exact: list[bool] = []
+        self.exact_a = np.zeros(0, dtype=bool)
+
+    def id(self, label: str | None) -> int:
+        """The index of a state in ``names`` (added if new)."""
+        k = self.ids.get(label)
+        if k is None:
+            k = self.ids[label] = len(self.names)
+            self.names.append(label)
+        return k
+
+    def regions(self, region_map: dict[str, Region]) -> tuple[list[Region | None], np.ndarray]:
+        """Per state (index into ``names``): its region (None if the map has none), and whether
+        that region's boundary is exact (:attr:`_Boundary.exact`)."""
+        if len(self.region_of) < len(self.names):
+            for label in self.names[len(self.region_of):]:
+                region = region_map.get(label)  # type: ignore[arg-type]
+                self.region_of.append(region)
+                self.exact.append(region is not None and _boundary(region).exact)
+            self.exact_a = np.array(self.exact, dtype=bool)
+        return self.region_of, self.exact_a
+
+    def finish(self, i: int, outcome: WalkOutcome, reason: str) -> None:
+        self.outcome[i] = (outcome, reason)
+        self.alive[i] = False
+
+    def rest(self, idx: np.ndarray, state: int) -> None:
+        """Motions ``idx`` end in ``state``, resting."""
+        self.final[idx] = state
+        self.alive[idx] = False
+
+    def runs(self, idx: np.ndarray, label: str) -> list[_Run]:
+        """Motions ``idx`` (all in state ``label``) as :class:`_Run` objects, for the one-by-one steps."""
+        out = []
+        for i in idx.tolist():
+            r = _Run.__new__(_Run)
+            r.result = Walk(self.start[i], self.crossings[i])
+            r.label, r.fraction = label, float(self.fraction[i])
+            r.a0, r.a1, r.b0, r.b1 = float(self.a0[i]), float(self.a1[i]), float(self.b0[i]), float(self.b1[i])
+            r.d0, r.d1, r.length = float(self.d0[i]), float(self.d1[i]), float(self.length[i])
+            r.big = r.err = r.tol = 0.0
+            r.line, r.done = None, False
+            out.append(r)
+        return out
+
+    def absorb(self, idx: np.ndarray, runs: list[_Run]) -> None:
+        """Take back the state of motions ``idx`` from their :class:`_Run` objects after a step."""
+        for i, r in zip(idx.tolist(), runs):
+            if r.done:
+                self.alive[i] = False
+                if r.result.outcome == "resting":
+                    self.final[i] = self.id(r.result.final_label)
+                else:
+                    self.outcome[i] = (r.result.outcome, r.result.reason)
+            else:
+                self.state[i], self.fraction[i] = self.id(r.label), r.fraction
+
+    def one_by_one(self, region: Region, label: str, idx: np.ndarray, step) -> None:  # type: ignore[no-untyped-def]
+        """Step motions ``idx`` with ``step(region, label, runs)`` on :class:`_Run` objects."""
+        runs = self.runs(idx, label)
+        step(region, label, runs)
+        self.absorb(idx, runs)
+
+    def cross(self, stack: _Stack, regions: list[Region], idx: np.ndarray, f: np.ndarray, j: np.ndarray,
+              at0: np.ndarray, at1: np.ndarray) -> None:
+        """Motions ``idx`` cross chords ``j`` of the stacked regions at fractions ``f``, points
+        ``at``: each is in the state the piece crossed leads to, or ends as it says (:func:`_cross`)."""
+        k, clearance = stack.pieces_and_clearances(j, at0, at1)
+        if (k < 0).any():  # pragma: no cover - a crossing lies on its chord
+            for m in np.nonzero(k < 0)[0].tolist():
+                r = int(stack.row_region[j[m]])
+                kk, clearance[m] = stack.bounds[r].piece_and_clearance(regions[r], int(j[m] - stack.rows_at[r]), float(at0[m]), float(at1[m]))
+                k[m] = kk + stack.pieces_at[r]
+        if self.next_state is None or self.next_state[0] is not stack:  # per piece: the state it leads to
+            self.next_state = (stack, np.array([self.id(p.next_label) for p in stack.pieces], dtype=np.intp))
+        pieces, names, crossings, new = stack.pieces, self.names, self.crossings, object.__new__
+        for i, s, ff, x, y, kk, c in zip(idx.tolist(), self.state[idx].tolist(), f.tolist(), at0.tolist(), at1.tolist(),
+                                         k.tolist(), clearance.tolist()):
+            # Crossing(names[s], piece.next_label, (x, y), ff, piece, c), its fields set as the
+            # frozen dataclass's __init__ sets them (object.__setattr__ each), in less time
+            piece = pieces[kk]
+            crossing = new(Crossing)
+            fields = crossing.__dict__
+            fields["from_label"] = names[s]
+            fields["to_label"] = piece.next_label
+            fields["at"] = (x, y)
+            fields["fraction"] = ff
+            fields["piece"] = piece
+            fields["piece_clearance_deg"] = c
+            crossings[i].append(crossing)
+        moves = stack.piece_moves[k]
+        self.state[idx[moves]], self.fraction[idx[moves]] = self.next_state[1][k[moves]], f[moves]
+        for i, kk in zip(idx[~moves].tolist(), k[~moves].tolist()):
+            piece = pieces[kk]
+            self.finish(i, piece.kind, piece.reason or piece.kind)  # type: ignore[arg-type]
+
+    def walks(self) -> list[Walk]:
+        names = self.names + [None]  # final -1: none
+        walks = [Walk(s, c, names[k]) for s, c, k in zip(self.start, self.crossings, self.final.tolist())]
+        for i, (outcome, reason) in self.outcome.items():
+            walks[i].outcome, walks[i].reason = outcome, reason
+        return walks
+
+
+def _groups(keys: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(key, positions) per distinct key of an int array, keys ascending, positions in order."""
+    if not len(keys):
+        return []
+    if (keys == keys[0]).all():
+        return [(int(keys[0]), np.arange(len(keys)))]
+    order = np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    cuts = [0] + (np.flatnonzero(ordered[1:] != ordered[:-1]) + 1).tolist() + [len(order)]
+    return [(int(ordered[c]), order[c:e]) for c, e in zip(cuts[:-1], cuts[1:])]
+
+
+def _step_many(stack: _Stack, regions: list[Region], batch: _Batch, idx: np.ndarray, reg: np.ndarray) -> None:
+    """:func:`_step` for many motions ``idx`` of a batch, each in region ``regions[reg]`` (of its
+    state), with arrays over all of them at once (:meth:`_Stack.hits_many`,
+    :meth:`_Stack.exits_many`): the same decisions, so the same crossings bit for bit."""
+    starting = batch.fraction[idx] == 0.0
+    if starting.any():  # a + 0 d: the start, where the state must exist
+        first, where = idx[starting], reg[starting]
+        for r, pos in _groups(where):
+            mine = first[pos]
+            if len(mine) > 64:  # the start points, each asked once
+                z = np.empty(len(mine), dtype=complex)
+                z.real, z.imag = batch.a0[mine], batch.a1[mine]
+                points, which = np.unique(z, return_inverse=True)
+                inside = np.array(stack.bounds[r].contains(list(zip(points.real.tolist(), points.imag.tolist()))), dtype=bool)[which]
+            else:
+                inside = np.array(stack.bounds[r].contains(list(zip(batch.a0[mine].tolist(), batch.a1[mine].tolist()))), dtype=bool)
+            for i in mine[~inside].tolist():
+                x, y = float(batch.a0[i]), float(batch.a1[i])
+                if regions[r].depth(x, y) < -1e-9:
+                    label = batch.names[batch.state[i]]
+                    batch.finish(i, "uncertain", f"state {label} does not exist at {tuple(np.array([x, y]).round(6))}")
+        alive = batch.alive[idx]
+        idx, reg = idx[alive], reg[alive]
+    a0, a1, b0, b1, length = batch.a0[idx], batch.a1[idx], batch.b0[idx], batch.b1[idx], batch.length[idx]
+    tiny = length * length == 0.0  # its square underflows: GEOS's arithmetic copes
+    odd = tiny | ~np.isfinite(a0 + a1 + b0 + b1)  # (not a number: one by one)
+    if odd.any():
+        lost, slots, small = idx[odd], reg[odd], tiny[odd]
+        for state, pos in _groups(batch.state[lost]):
+            region, label = regions[int(slots[pos[0]])], batch.names[state]
+            batch.one_by_one(region, label, lost[pos][small[pos]], lambda region, label, runs: [_reference_step(region, r) for r in runs])
+            batch.one_by_one(region, label, lost[pos][~small[pos]], _step)
+        idx, reg, a0, a1, b0, b1, length = (v[~odd] for v in (idx, reg, a0, a1, b0, b1, length))
+        if not len(idx):
+            return
+    found = stack.hits_many(a0, a1, b0, b1, length, batch.fraction[idx], reg, regions)
+    i, f, j = stack.exits_many(found, reg)
+    crossed = np.zeros(len(idx), dtype=bool)
+    crossed[i] = True
+    batch.rest(idx[~crossed], batch.state[idx[~crossed]])
+    batch.cross(stack, regions, idx[i], f, j, found.a0[i] + f * found.d0[i], found.a1[i] + f * found.d1[i])
 
 
 def _reference_step(region: Region, r: _Run) -> None:
@@ -1060,12 +1451,26 @@ def walks(region_map: dict[str, Region], start_label: str,
 def walks_from(region_map: dict[str, Region],
                motions: Sequence[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[Walk]:
     """:func:`walk` for several motions, each ``(start_label, start_deg, end_deg)``, computed
-    together: the motions in one region at each step share its vectorised tests, whichever state
-    they started from (the same results as one call each).
+    together: at each step the motions share vectorised tests, whichever state they started from
+    and whichever region they are in (the same results as one call each).
 
     >>> [w.final_label for w in walks_from({}, [("L:0-1", (10.0, 10.0), (10.0, 10.0))])]
     [None]
     """
+    if len(motions) < _VECTOR_MIN:  # never enough for the arrays: one by one, without the batch's arrays
+        return _walks_one_by_one(region_map, motions)
+    collecting = gc.isenabled()
+    gc.disable()  # the results are many small objects: the collector would traverse the heap again and again
+    try:
+        return _walks_from(region_map, motions)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _walks_one_by_one(region_map: dict[str, Region],
+                      motions: Sequence[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[Walk]:
+    """:func:`walks_from` for a few motions: :func:`_step` on :class:`_Run` objects, per state."""
     runs = [_Run(start_label, a, b, measure=False) for start_label, a, b in motions]
     if runs:
         for r, length in zip(runs, np.hypot([r.d0 for r in runs], [r.d1 for r in runs]).tolist()):
@@ -1089,6 +1494,48 @@ def walks_from(region_map: dict[str, Region],
     for r in active:
         r.finish("uncertain", f"more than {MAX_CROSSINGS} crossings on one motion")
     return [r.result for r in runs]
+
+
+def _walks_from(region_map: dict[str, Region],
+                motions: Sequence[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[Walk]:
+    batch = _Batch(motions)
+    stacked: tuple[_Stack, list[Region], dict[int, int]] | None = None
+    for _ in range(MAX_CROSSINGS):
+        active = np.flatnonzero(batch.alive)
+        if not len(active):
+            break
+        region_of, exact = batch.regions(region_map)
+        states = batch.state[active]
+        if not exact[states].all():
+            for state, pos in _groups(states[~exact[states]]):
+                label, idx = batch.names[state], active[~exact[states]][pos]
+                region = region_of[state]
+                if region is None:
+                    for i in idx.tolist():
+                        batch.finish(i, "uncertain", f"no region for state {label!r}")
+                    continue
+                still = batch.length[idx] == 0.0
+                batch.rest(idx[still], state)
+                if not still.all():
+                    batch.one_by_one(region, label, idx[~still], _step)  # type: ignore[arg-type]
+            active, states = active[exact[states]], states[exact[states]]
+        still = batch.length[active] == 0.0
+        if still.any():
+            batch.rest(active[still], states[still])
+            active, states = active[~still], states[~still]
+        if len(active) >= _VECTOR_MIN:
+            if stacked is None:
+                regions = [r for r in region_map.values() if _boundary(r).exact]
+                stacked = (_stack(regions), regions, {id(r): n for n, r in enumerate(regions)})
+            stack, regions, slot = stacked
+            slots = np.array([slot.get(id(r), -1) for r in region_of], dtype=np.intp)
+            _step_many(stack, regions, batch, active, slots[states])
+        else:
+            for state, pos in _groups(states):
+                batch.one_by_one(region_of[state], batch.names[state], active[pos], _step)  # type: ignore[arg-type]
+    for i in np.flatnonzero(batch.alive).tolist():
+        batch.finish(i, "uncertain", f"more than {MAX_CROSSINGS} crossings on one motion")
+    return batch.walks()
 
 
 def walk(region_map: dict[str, Region], start_label: str, start_deg: tuple[float, float], end_deg: tuple[float, float]) -> Walk:
