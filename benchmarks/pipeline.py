@@ -98,7 +98,7 @@ def run(part: Part, mu: float) -> dict:
     t1 = time.perf_counter()
     region_map = regions(part, device, workers=2)
     t2 = time.perf_counter()
-    graph = transition_graph(part, device, mu, region_map, calibration_deg=DEFAULT_CALIBRATION_DEG)  # the plan's
+    graph = transition_graph(part, device, mu, region_map, calibration_deg=DEFAULT_CALIBRATION_DEG, workers=2)  # the plan's
     t3 = time.perf_counter()
     try:
         p = plan(part, mu_max=mu, region_map=region_map, graph=graph)  # with friction it needs the graph
@@ -174,8 +174,8 @@ def main() -> None:
               "- Regions: the states are computed in groups (2 processes); every chord of every boundary ring is",
               "  labelled by its own crossing outcome, in numpy batches with the scalar rule near its thresholds",
               "  (benchmarks/results/regions_speed.md); shapely's validity repair and unions are most of the rest.",
-              "- The graph is labelled once, with the plan's calibration (1 degree), and the plan reuses it (with",
-              "  friction it takes its forcing waypoints from it).",
+              "- The graph is labelled once, with the plan's calibration (1 degree), in 2 forked processes (states",
+              "  shared out), and the plan reuses it (with friction it takes its forcing waypoints from it).",
               "- The plan search carries every state of every belief from each candidate waypoint to every other,",
               "  one walks_from() batch per search depth (benchmarks/results/plan_time.md counts the carries); the",
               "  four calibration-shifted copies are walked only for the moves the search keeps. The candidate plans",

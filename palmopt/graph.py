@@ -141,8 +141,12 @@ def _prepare(part: Part, device: Device, mu: float, label: str, motions: list[tu
 
 def transition_graph(part: Part, device: Device | None = None, mu_max: float | None = None,
                      region_map: dict[str, Region] | None = None, probe_deg: float = 2.0,
-                     calibration_deg: float = 0.0) -> nx.DiGraph:
-    """The part's transition graph with edges labelled by friction certification (see module)."""
+                     calibration_deg: float = 0.0, workers: int = 1) -> nx.DiGraph:
+    """The part's transition graph with edges labelled by friction certification (see module).
+
+    ``workers`` > 1 labels the states' edges in that many forked processes (the same graph: each
+    state's edges are labelled on their own, and formulations' answers do not depend on what a
+    process solved before)."""
     device = device or Device()
     mu = part.mu_max if mu_max is None else float(mu_max)
     region_map = region_map if region_map is not None else regions(part, device)
@@ -151,34 +155,76 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
         g.add_node(label, region=region, area_deg2=float(region.geometry.area))
     for node in PSEUDO_NODES:
         g.add_node(node, region=None)
-    for label, region in region_map.items():
-        by_target: dict[str, list] = {}
-        for piece in region.pieces:
-            target = piece.next_label if piece.next_label is not None else piece.kind
-            by_target.setdefault(target, []).append(piece)
-        edges: list[tuple[str, dict]] = []
-        probes: dict[str, tuple[tuple[float, float], np.ndarray]] = {}  # per transition target
-        for target, pieces in by_target.items():
-            kinds = {p.kind for p in pieces}
-            attrs = {"pieces": pieces, "length_deg": float(sum(p.line.length for p in pieces)), "kinds": sorted(kinds)}
-            if target in PSEUDO_NODES:
-                attrs.update(usable=False, reason=pieces[0].reason or target)
-            elif kinds == {"formation change"}:
-                attrs.update(usable=True, reason="the same minimum continues (no motion)")
-            else:
-                longest = max((p for p in pieces if p.kind == "transition"), key=lambda p: p.line.length)
-                probe = _probe(region, longest, probe_deg)
-                if probe is not None:
-                    probes[target] = probe
-                attrs.update(usable=False, reason="the probe beyond the piece leaves the device", certificate=None)
-            edges.append((target, attrs))
-        ends = dict(zip(probes, _release_points(part, device, mu, label, list(probes.values()), probe_deg)))
-        _prepare(part, device, mu, label, [(np.asarray(probes[t][0], dtype=float), np.asarray(ends[t], dtype=float))
-                                           for t in probes if ends.get(t) is not None])
-        for target, attrs in edges:
-            if ends.get(target) is not None:
-                cert = certify_transition(part, device, mu, label, target, probes[target][0], ends[target],
-                                          calibration_deg, region_map)
-                attrs.update(usable=bool(cert.certified), reason=cert.reason, certificate=cert.to_dict())
-            g.add_edge(label, target, **attrs)
+    labels = list(region_map)
+    job = (part, device, mu, region_map, probe_deg, calibration_deg)
+    if workers > 1 and len(labels) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        global _JOB
+        _JOB = job  # the forked workers read it (a region map is costly to pickle)
+        try:
+            chunks = [labels[k::workers * 2] for k in range(workers * 2)]
+            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                labelled: dict[str, list] = {}
+                for chunk, answers in zip(chunks, pool.map(_edges_task, chunks)):
+                    labelled.update(zip(chunk, answers))
+        finally:
+            _JOB = None
+        for label in labels:
+            pieces = region_map[label].pieces
+            for target, attrs in labelled[label]:
+                g.add_edge(label, target, **{**attrs, "pieces": [pieces[k] for k in attrs["pieces"]]})
+    else:
+        for label in labels:
+            for target, attrs in _state_edges(*job, label):
+                g.add_edge(label, target, **attrs)
     return g
+
+
+_JOB: tuple | None = None
+
+
+def _edges_task(labels: list[str]) -> list[list[tuple[str, dict]]]:
+    """A worker's share of :func:`transition_graph`: the edges of ``labels``, pieces as indices."""
+    out = []
+    for label in labels:
+        index = {id(p): k for k, p in enumerate(_JOB[3][label].pieces)}  # type: ignore[index]
+        out.append([(target, {**attrs, "pieces": [index[id(p)] for p in attrs["pieces"]]})
+                    for target, attrs in _state_edges(*_JOB, label)])  # type: ignore[misc]
+    return out
+
+
+def _state_edges(part: Part, device: Device, mu: float, region_map: dict[str, Region], probe_deg: float,
+                 calibration_deg: float, label: str) -> list[tuple[str, dict]]:
+    """The labelled edges of one state, in the order of its region's pieces' targets."""
+    region = region_map[label]
+    by_target: dict[str, list] = {}
+    for piece in region.pieces:
+        target = piece.next_label if piece.next_label is not None else piece.kind
+        by_target.setdefault(target, []).append(piece)
+    edges: list[tuple[str, dict]] = []
+    probes: dict[str, tuple[tuple[float, float], np.ndarray]] = {}  # per transition target
+    for target, pieces in by_target.items():
+        kinds = {p.kind for p in pieces}
+        attrs = {"pieces": pieces, "length_deg": float(sum(p.line.length for p in pieces)), "kinds": sorted(kinds)}
+        if target in PSEUDO_NODES:
+            attrs.update(usable=False, reason=pieces[0].reason or target)
+        elif kinds == {"formation change"}:
+            attrs.update(usable=True, reason="the same minimum continues (no motion)")
+        else:
+            longest = max((p for p in pieces if p.kind == "transition"), key=lambda p: p.line.length)
+            probe = _probe(region, longest, probe_deg)
+            if probe is not None:
+                probes[target] = probe
+            attrs.update(usable=False, reason="the probe beyond the piece leaves the device", certificate=None)
+        edges.append((target, attrs))
+    ends = dict(zip(probes, _release_points(part, device, mu, label, list(probes.values()), probe_deg)))
+    _prepare(part, device, mu, label, [(np.asarray(probes[t][0], dtype=float), np.asarray(ends[t], dtype=float))
+                                       for t in probes if ends.get(t) is not None])
+    for target, attrs in edges:
+        if ends.get(target) is not None:
+            cert = certify_transition(part, device, mu, label, target, probes[target][0], ends[target],
+                                      calibration_deg, region_map)
+            attrs.update(usable=bool(cert.certified), reason=cert.reason, certificate=cert.to_dict())
+    return edges
