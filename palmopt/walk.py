@@ -497,41 +497,45 @@ class _Boundary:
         self.xhi, self.yhi = high[:, 0].copy(), high[:, 1].copy()
 
     def _neighbourhoods(self, region: Region, chords: list[int]) -> None:
-        x, y = self.x, self.y
         ends = np.stack([self.xy[chords], self.xy[np.add(chords, 1)]], 1)
         lines = shapely.linestrings(ends)
         near = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=_NEIGHBOUR_DEG)
         clear = dict.fromkeys(chords, _NEIGHBOUR_DEG)
         need = {j: [2.0 * STEP_PAST_DEG, 2.0 * STEP_PAST_DEG] for j in chords}  # at an end: how far from it
-        gaps = []
-        for i, n in zip(near[0].tolist(), near[1].tolist()):
-            j, c = chords[i], chords[n]
+        chord = np.array(chords, dtype=np.intp)
+        J, C = chord[near[0]], chord[near[1]]
+        for j, c in zip(J.tolist(), C.tolist()):  # in the order found
             self.neighbours[j].append(c)
-            if c == j:
-                continue
-            shared = False
-            for end, (ex, ey, ox, oy) in enumerate(((x[j], y[j], x[j + 1], y[j + 1]), (x[j + 1], y[j + 1], x[j], y[j]))):
-                for cx, cy, fx, fy in ((x[c], y[c], x[c + 1], y[c + 1]), (x[c + 1], y[c + 1], x[c], y[c])):
-                    if (cx, cy) != (ex, ey):
-                        continue
-                    shared = True
-                    # chord c leaves this end of j: a point of j at distance r from the end is
-                    # r sin(angle) from c (r if the angle is obtuse)
-                    uj, uc = (ox - ex, oy - ey), (fx - cx, fy - cy)
-                    nj, nc = math.hypot(*uj), math.hypot(*uc)
-                    if nj == 0.0 or nc == 0.0:
-                        need[j][end] = math.inf
-                        continue
-                    cos = (uj[0] * uc[0] + uj[1] * uc[1]) / (nj * nc)
-                    sin = abs(uj[0] * uc[1] - uj[1] * uc[0]) / (nj * nc)
-                    factor = 1.0 if cos <= 0.0 else sin
-                    need[j][end] = max(need[j][end], _CLEAR_DEG / factor if factor > 0.0 else math.inf)
-            if not shared:
-                gaps.append((i, n))
-        if gaps:
-            g = np.array(gaps)
-            for (i, n), dist in zip(gaps, shapely.distance(lines[g[:, 0]], lines[g[:, 1]]).tolist()):
-                clear[chords[i]] = min(clear[chords[i]], dist)
+        other = J != C
+        J, C, I, N = J[other], C[other], near[0][other], near[1][other]
+        xa, ya = self.xy[:, 0], self.xy[:, 1]
+        shared = np.zeros(len(J), dtype=bool)
+        # where chord c leaves an end of j: a point of j at distance r from the end is r sin(angle)
+        # from c (r if the angle is obtuse); per end of j, per end of c that is the same point
+        for end in (0, 1):
+            ex, ey, ox, oy = xa[J + end], ya[J + end], xa[J + 1 - end], ya[J + 1 - end]
+            for at in (0, 1):
+                cx, cy, fx, fy = xa[C + at], ya[C + at], xa[C + 1 - at], ya[C + 1 - at]
+                same = np.nonzero((cx == ex) & (cy == ey))[0]
+                if not len(same):
+                    continue
+                shared[same] = True
+                ujx, ujy, ucx, ucy = (ox - ex)[same], (oy - ey)[same], (fx - cx)[same], (fy - cy)[same]
+                nj = np.array(list(map(math.hypot, ujx.tolist(), ujy.tolist())))  # math.hypot, as for one
+                nc = np.array(list(map(math.hypot, ucx.tolist(), ucy.tolist())))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    cos = (ujx * ucx + ujy * ucy) / (nj * nc)
+                    sin = np.abs(ujx * ucy - ujy * ucx) / (nj * nc)
+                    factor = np.where(cos <= 0.0, 1.0, sin)
+                    value = np.where(factor > 0.0, _CLEAR_DEG / factor, math.inf)
+                value = np.where((nj == 0.0) | (nc == 0.0), math.inf, value)
+                for j, v in zip(J[same].tolist(), value.tolist()):
+                    if v > need[j][end]:
+                        need[j][end] = v
+        gaps = np.nonzero(~shared)[0]
+        if len(gaps):
+            for j, dist in zip(J[gaps].tolist(), shapely.distance(lines[I[gaps]], lines[N[gaps]]).tolist()):
+                clear[j] = min(clear[j], dist)
         # check that the region lies on the left of every chord where the test will be used
         ok = [j for j in chords if clear[j] > _CLEAR_DEG and 0.5 * self.length[j] > max(need[j]) + _CLEAR_DEG]
         if not ok:

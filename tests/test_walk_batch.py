@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import functools
 import gc
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
 import palmopt.walk as walk_module
 from palmopt.device import Device
@@ -268,3 +270,54 @@ def test_the_stacked_regions_are_built_once_per_map_and_not_kept_alive():
     assert alive() is None  # the cache holds its regions weakly
     walk_module._stack(list(_map("house").values()))
     assert all(stack is not kept for _, kept in walk_module._STACKS)  # and forgets a dead map's stack
+
+
+def _needs_one_by_one(b, chords):
+    """_Boundary._neighbourhoods' neighbour lists, distances to the nearest unshared chord and the
+    clearances needed at chord ends, computed pair by pair as it first was (a check of the arrays)."""
+    x, y = b.x, b.y
+    lines = shapely.linestrings(np.stack([b.xy[chords], b.xy[np.add(chords, 1)]], 1))
+    near = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=walk_module._NEIGHBOUR_DEG)
+    neighbours = {j: [] for j in chords}
+    clear = dict.fromkeys(chords, walk_module._NEIGHBOUR_DEG)
+    need = {j: [2.0 * walk_module.STEP_PAST_DEG, 2.0 * walk_module.STEP_PAST_DEG] for j in chords}
+    for i, n in zip(near[0].tolist(), near[1].tolist()):
+        j, c = chords[i], chords[n]
+        neighbours[j].append(c)
+        if c == j:
+            continue
+        shared = False
+        for end, (ex, ey, ox, oy) in enumerate(((x[j], y[j], x[j + 1], y[j + 1]), (x[j + 1], y[j + 1], x[j], y[j]))):
+            for cx, cy, fx, fy in ((x[c], y[c], x[c + 1], y[c + 1]), (x[c + 1], y[c + 1], x[c], y[c])):
+                if (cx, cy) != (ex, ey):
+                    continue
+                shared = True
+                uj, uc = (ox - ex, oy - ey), (fx - cx, fy - cy)
+                nj, nc = math.hypot(*uj), math.hypot(*uc)
+                if nj == 0.0 or nc == 0.0:
+                    need[j][end] = math.inf
+                    continue
+                cos = (uj[0] * uc[0] + uj[1] * uc[1]) / (nj * nc)
+                sin = abs(uj[0] * uc[1] - uj[1] * uc[0]) / (nj * nc)
+                factor = 1.0 if cos <= 0.0 else sin
+                need[j][end] = max(need[j][end], walk_module._CLEAR_DEG / factor if factor > 0.0 else math.inf)
+        if not shared:
+            clear[j] = min(clear[j], float(shapely.distance(lines[i], lines[n])))
+    return neighbours, clear, need
+
+
+@pytest.mark.parametrize("name", ["house", "kite"])
+def test_chord_neighbourhoods_are_the_pair_by_pair_ones(name):
+    region_map = _map(name)
+    for region in list(region_map.values())[:4]:
+        b = _boundary(region)
+        chords = b.rows.tolist()
+        neighbours, clear, need = _needs_one_by_one(b, chords)
+        assert b.neighbours == neighbours
+        # a chord decides by its side where it is clear of the others; then from these distances
+        ok = {j for j in chords if clear[j] > walk_module._CLEAR_DEG and 0.5 * b.length[j] > max(need[j]) + walk_module._CLEAR_DEG}
+        deciding = [j for j in chords if b.side_from[j] < math.inf]
+        assert set(deciding) <= ok and len(deciding) > 0.5 * len(chords)
+        step = walk_module.STEP_PAST_DEG
+        assert all((b.side_from[j], b.side_to[j]) == (need[j][0] + step, need[j][1] + step) for j in deciding)
+        assert any(max(v) > 2.0 * step for v in need.values())  # some ends meet other chords at sharp angles
