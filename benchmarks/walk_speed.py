@@ -459,14 +459,14 @@ def main(argv: list[str] | None = None) -> int:
     for r in plan_rows:
         print(r["part"], {k: v[:3] for k, v in r.items() if k != "part"}, flush=True)
     report = render(rows, families, timing, total, batch_rows, plan_rows, problems, load_start, os.getloadavg(), args.quick)
-    report += render_batches(batch_rows2, args.baseline)
+    report += "\n" + render_batches(batch_rows2, args.baseline) + "\n"
     if args.quick:  # a check, not a result: printed only
         print(report)
     else:
         out = RESULTS / "walk_speed.md"
         kept = out.read_text() if out.exists() else ""
         kept = kept[kept.index(RECORDED_HEADING):] if RECORDED_HEADING in kept else ""  # --recorded's sections stay
-        out.write_text(report + ("\n" + kept if kept else ""))
+        out.write_text(report + kept)
         print(f"wrote {out.relative_to(ROOT)}")
     plan_mismatch = any(len({v[3] for k, v in r.items() if k != "part"}) != 1 for r in plan_rows)
     return 1 if problems or plan_mismatch or total < (2000 if args.quick else 20000) else 0
