@@ -382,11 +382,11 @@ def main() -> None:
         lines.append("")
     if modes:
         lines += ["## The contact-mode enumeration", "",
-                  "At mu_max 0.3 much of the graph's time is `formulations.enumerate_modes` (four release points per "
-                  "certified-so-far transition; outside the files of this change). Its helpers `kinematically_blocked` (per mode, "
-                  "independent of mu) and `_exact` (per mode and mu; `_some`'s recursion solves every piece's ends again) are pure; "
-                  "memoizing them per formation is a proposed formulations change, measured here by monkeypatching them in the "
-                  "'after' code on the very formations the graph enumerates:", "",
+                  "At mu_max 0.3 a large share of the graph's time is `formulations.enumerate_modes` (four release points per "
+                  "certified-so-far transition; outside the files of this change). Memoizing its pure helpers "
+                  "`kinematically_blocked` (per mode) and `_exact` (per mode and mu) across each formation's whole enumeration, "
+                  "measured here by monkeypatching them in the 'after' code on the very formations the graph enumerates "
+                  "(since d4864a2 the module keeps them within each subdivision already):", "",
                   "| part | mu_max | graph CPU s | mode enumerations | their CPU s | memoized CPU s | same modes |", "|---|---|---|---|---|---|---|"]
         for m in modes:
             lines.append(f"| {m['name']} | 0.3 | {m['graph_s']:.2f} | {m['count']} | {m['plain_s']:.2f} | {m['memo_s']:.2f} | "

@@ -60,10 +60,11 @@ from formulations.friction import prepare_min_friction
 from .device import Device, Palm
 from .errors import MechanicsError, PalmoptError
 from .formation import flush_formation, flush_formation_arrays
-from .impact import ImpactDescent, impact_descent, release_curve, release_descent, release_maxima, transition_impact
+from .impact import (ImpactDescent, impact_descent, release_curve, release_descent, release_find, release_maxima,
+                     transition_impact)
 from .part import Part
 from .potential import GRAVITY, PotentialCurve, wrap
-from .states import find_state, stable_states
+from .states import stable_states
 from .walk import walk
 
 RELEASE_SAMPLES = 4
@@ -355,14 +356,9 @@ def release_landing(part: Part, device: Device, label: str, expected: str, q: np
     "" or why it does not land in ``expected``; the potential curve at ``q``; the old state's
     orientation there). A landing in another label counts as ``expected``
     when, carried to ``b``, both end in the same state (a formation change on the way)."""
-    palm, edge = _palm_edge(label)
-    config = device.configuration(float(q[0]), float(q[1]))
-    curve = release_curve(part, config)
-    theta = next(bp.theta for bp in curve.breakpoints if bp.edge_on(palm) == edge)
-    still = find_state(curve, device, frozenset({label}))
-    if still is not None and still.on_palms:
+    curve, theta, past, (target, kind, _) = _released(part, device, label, q)
+    if not past:
         return None, "", curve, theta  # the region map's crossing is within its 0.01-degree tolerance: not past it yet
-    target, kind, _ = release_descent(curve, device, theta)
     if target is not None and region_map is not None and expected not in target.identities:
         ahead = _walk_end(region_map, target.label, (float(q[0]), float(q[1])), (float(b[0]), float(b[1])))
         nominal = _walk_end(region_map, expected, (float(x[0]), float(x[1])), (float(b[0]), float(b[1])))
@@ -371,6 +367,18 @@ def release_landing(part: Part, device: Device, label: str, expected: str, q: np
     if target is None or expected not in target.identities:
         return target, f"released at {tuple(np.round(q, 3))} {label} ends in {target.label if target else kind}, not {expected}", curve, theta
     return target, "", curve, theta
+
+
+def _released(part: Part, device: Device, label: str, q: np.ndarray):
+    """(the potential curve at ``q``, the orientation of ``label``'s flush edge there, whether the
+    state is gone there, and if so the frictionless descent from it: landing State, kind, why)."""
+    palm, edge = _palm_edge(label)
+    curve = release_curve(part, device.configuration(float(q[0]), float(q[1])))
+    theta = next(bp.theta for bp in curve.breakpoints if bp.edge_on(palm) == edge)
+    still = release_find(curve, device, frozenset({label}))
+    if still is not None and still.on_palms:
+        return curve, theta, False, (None, "", "")
+    return curve, theta, True, release_descent(curve, device, theta)
 
 
 #: Walks kept (their final labels): a certification walks the same nominal motion for every

@@ -324,6 +324,18 @@ def release_descent(curve: PotentialCurve, device: Device, theta: float):
     return found
 
 
+def release_find(curve: PotentialCurve, device: Device, identities: frozenset[str]):
+    """``states.find_state(curve, device, identities)``, once per curve of :func:`release_curve`,
+    device and identities (its result is read, never changed, by the callers)."""
+    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
+    if entry is None or entry[1] is not curve:
+        return find_state(curve, device, identities)
+    key = ("find", device, identities)
+    if key not in entry[2]:
+        entry[2][key] = find_state(curve, device, identities)
+    return entry[2][key]
+
+
 def release_maxima(curve: PotentialCurve) -> list:
     """``states.maxima(curve)``, once per curve of :func:`release_curve` (read, never changed)."""
     entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
