@@ -254,7 +254,7 @@ def _antipodal_mus(normals: np.ndarray, arms: np.ndarray) -> np.ndarray:
     i, j = np.array([(a, b) for a in range(normals.shape[1]) for b in range(normals.shape[1])
                      if a != b]).T.reshape(2, -1) if normals.shape[1] > 1 else (np.zeros(0, int),) * 2
     segment = arms[:, j] - arms[:, i]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # inf or nan: no such mu (filtered by the caller)
         mu = np.abs(cross2(normals[:, i], segment) / cross2(perpendicular(normals[:, i]), segment))
     return mu
 
