@@ -230,7 +230,7 @@ def candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.nd
     disc = c1 ** 2 - 4 * c2 * c0
     sq = np.sqrt(np.maximum(disc, 0.0))
     quadratic = np.abs(c2) > 1e-13 * scale
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # inf/nan candidates are dropped below
         # numerically stable roots: q = -(c1 + sign(c1) sq) / 2, roots q / c2 and c0 / q
         q = -0.5 * (c1 + np.where(c1 >= 0, 1.0, -1.0) * sq)
         r1 = np.where(quadratic, q / c2, -c0 / c1)
@@ -238,7 +238,7 @@ def candidate_mus(normals: np.ndarray, arms: np.ndarray, b: np.ndarray) -> np.nd
     good = live & (disc >= -1e-14 * scale ** 2)
     roots = np.concatenate([np.where(good, r1, np.nan), np.where(good & quadratic, r2, np.nan)], 1)
     cn, ct = _cross(b[:, None, :], base), _cross(b[:, None, :], tang)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ray = -np.einsum("npc,npc->np", cn, ct) / np.einsum("npc,npc->np", ct, ct)
     candidates = np.concatenate([np.zeros((count, 1)), roots, ray, _flattening_mus(base, tang),
                                  _antipodal_mus(normals, arms)], axis=1)
