@@ -80,12 +80,12 @@ def _count_carries():
     clear = getattr(planner._Search, "_plain_not_clear", planner._Search._not_clear)
     planner._Search._plain_carries, planner._Search._plain_not_clear = carries, clear
 
-    def counted_carries(self, keys):
-        count[0] += len(keys)
-        return carries(self, keys)
+    def counted_carries(self, *args):  # (keys), or (label, from, targets) before 557d60f: the last one counts
+        count[0] += len(args[-1])
+        return carries(self, *args)
 
-    def counted_clear(self, label, keys, reach):
-        walked = clear(self, label, keys, reach)
+    def counted_clear(self, *args):
+        walked = clear(self, *args)
         count[1] += len(walked)
         return walked
 
