@@ -4,7 +4,7 @@ The fingerprint (sha256 of the plan's JSON) shows whether a speed-up changed any
 before and after a change and compare the ``plan sha256`` column. Results are appended to
 benchmarks/results/plan_time.md, one table per run with the commit it ran at.
 
-    python benchmarks/plan_time.py [--parts house kite] [--mu 0] [--known]
+    python benchmarks/plan_time.py [--parts house kite] [--mu 0] [--known] [--phases]
 
 ``carries`` counts the planner's carries (one state on one move, walked nominally) and ``walked
 shifted`` those whose four calibration-shifted copies were walked too. ``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
@@ -40,12 +40,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--parts", nargs="+", default=["house", "kite"])
     parser.add_argument("--mu", type=float, default=0.0)
     parser.add_argument("--known", action="store_true", help="add two known-start plans at mu_max 0.3")
+    parser.add_argument("--phases", action="store_true", help="also say where the CPU time went (inclusive, overlapping)")
     args = parser.parse_args(argv)
+    phases = _time_phases() if args.phases else None
     cases = [(name, f"{name}", {"mu_max": args.mu}) for name in args.parts]
     if args.known:
         cases += [(name, f"{name} {start} -> {goal} at mu 0.3", {"mu_max": 0.3, "start": start, "goal": goal, "start_deg": (45.0, 50.0)})
                   for name, start, goal in KNOWN_START]
-    rows = []
+    rows, spent = [], []
     for name, title, kwargs in cases:
         part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
         searches, carries = _count_searches(), _count_carries()
@@ -58,6 +60,9 @@ def main(argv: Sequence[str] | None = None) -> None:
             outcome = "no plan: " + str(exc).split(":")[0]
             sha = "message " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
         rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), *carries(), outcome, sha))
+        if phases is not None:
+            spent.append((title, dict(phases)))
+            phases.clear()
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}", "",
@@ -66,8 +71,40 @@ def main(argv: Sequence[str] | None = None) -> None:
              "| part | CPU s | wall s | searches | carries | walked shifted | outcome | plan sha256 |",
              "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {n} | {c:.2f} | {w:.2f} | {k} | {m:,} | {x:,} | {o} | {s} |" for n, c, w, k, m, x, o, s in rows]
+    if spent:
+        names = sorted({k for _, d in spent for k in d})
+        lines += ["", "CPU s inside each phase (inclusive: phases nest, e.g. quick_reject inside the carries' tests):", "",
+                  "| part | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+        lines += [f"| {title} | " + " | ".join(f"{d.get(k, 0.0):.2f}" for k in names) + " |" for title, d in spent]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
+
+
+#: (module, function) timed by --phases
+PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("palmopt.planner", "quick_reject"),
+          ("palmopt.planner", "certify_transition"), ("palmopt.planner", "follow"), ("palmopt.planner", "stable_states"),
+          ("palmopt.planner", "friction_held"), ("palmopt.planner", "verify_quasistatic")]
+
+
+def _time_phases() -> dict[str, float]:
+    """Wrap the PHASES functions (as the planner calls them) to add up their CPU time; returns the
+    running totals (a dict the caller may clear)."""
+    import importlib
+
+    totals: dict[str, float] = {}
+    for module_name, name in PHASES:
+        module = importlib.import_module(module_name)
+        original = getattr(module, name)
+
+        def timed(*args, _f=original, _name=name, **kwargs):
+            t = time.process_time()
+            try:
+                return _f(*args, **kwargs)
+            finally:
+                totals[_name] = totals.get(_name, 0.0) + time.process_time() - t
+
+        setattr(module, name, timed)
+    return totals
 
 
 def _count_carries():
