@@ -101,7 +101,7 @@ def run(part: Part, mu: float) -> dict:
     graph = transition_graph(part, device, mu, region_map, calibration_deg=DEFAULT_CALIBRATION_DEG, workers=2)  # the plan's
     t3 = time.perf_counter()
     try:
-        p = plan(part, mu_max=mu, region_map=region_map, graph=graph)  # with friction it needs the graph
+        p = plan(part, mu_max=mu, region_map=region_map, graph=graph, workers=2)  # with friction it needs the graph
         outcome = f"plan to {p.goal}, {len(p.waypoints)} waypoints"
     except NoPlanError as exc:
         outcome = "no plan: " + str(exc).split(";")[0]
@@ -180,7 +180,8 @@ def main() -> None:
               "  one walks_from() batch per search depth (benchmarks/results/plan_time.md counts the carries); the",
               "  four calibration-shifted copies are walked only for the moves the search keeps. The candidate plans",
               "  are then certified through clarabel and re-run with the quasistatic model. With friction the",
-              "  closed-form checks of each transition (quick_reject) and the held start configurations add the rest.",
+              "  closed-form checks of each transition (quick_reject) and the held start configurations add the rest;",
+              "  the plan runs them in 2 forked processes (plan(..., workers=2)).",
               "- Timings move with the load of the shared 2-core machine."]
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
 

@@ -76,6 +76,9 @@ MAX_FRICTION_STARTS = 16  # with friction: the start configurations with the few
 MAX_CERTIFICATION_ROUNDS = 80
 #: Candidate plans of one search checked before the search is run again with what the checks refused.
 MAX_CANDIDATES_PER_ROUND = 1000
+#: With friction and ``workers`` > 1, batches of at least this many carries have their tests run in
+#: forked processes (each test is a function of its carry: the same answers).
+PARALLEL_CARRIES_MIN = 400
 
 
 @dataclass(frozen=True)
@@ -207,12 +210,22 @@ class _Move:
 _UNCHECKED = object()  # a first move whose friction-held start configurations are not analysed yet
 
 
+_VERDICT_SEARCH: "_Search | None" = None  # the search whose carries forked workers judge (see _verdicts_in_workers)
+
+
+def _verdict_task(keys: list) -> list[tuple[str | None, float, str]]:
+    search = _VERDICT_SEARCH
+    assert search is not None
+    return [(r[0], r[2], r[3]) for r in search._verdicts(keys, walks_from(search.region_map, keys))]
+
+
 class _Search:
     """The move oracle over one region map, memoised per (state, from, to)."""
 
     def __init__(self, part: Part, device: Device, region_map: dict[str, Region], mu_max: float, calibration: float) -> None:
         self.part, self.device, self.region_map = part, device, region_map
         self.mu_max, self.calibration = mu_max, calibration
+        self.workers = 1  # processes for the tests of large batches of carries with friction (see plan)
         self.cache: dict[tuple[str, tuple[float, float], tuple[float, float]], tuple[str | None, tuple, float, str]] = {}
         self.rejections: dict[str, int] = {}
         self.uncertified: dict[tuple[str, tuple[float, float], tuple[float, float]], str] = {}
@@ -288,12 +301,42 @@ class _Search:
         carries pass that test, and the search asks for far more of them than any plan uses. The
         keys still to be checked are kept in ``unshifted``."""
         nominal = walks_from(self.region_map, keys)
-        self._judge_held(nominal, [b for _, _, b in keys])
-        sines = _crossing_sines(keys, nominal)
-        results = [self._nominal_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
+        if self.workers > 1 and self.mu_max > 0 and len(keys) >= PARALLEL_CARRIES_MIN:
+            results = [(final, tuple(w.crossings) if final is not None else (), margin, why)
+                       for (final, margin, why), w in zip(self._verdicts_in_workers(keys), nominal)]
+        else:
+            results = self._verdicts(keys, nominal)
         if self.calibration > 0:
             self.unshifted.update(key for key, r in zip(keys, results) if r[0] is not None)
         return results
+
+    def _verdicts(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, tuple, float, str]]:
+        """Every test but the shifted walks' of each carry ``keys`` on its nominal walk."""
+        self._judge_held(nominal, [b for _, _, b in keys])
+        sines = _crossing_sines(keys, nominal)
+        return [self._nominal_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
+
+    def _verdicts_in_workers(self, keys: list) -> list[tuple[str | None, float, str]]:
+        """(final label or None, margin, reason) of each carry ``keys``, the tests run in
+        ``workers`` forked processes (each walks its share again: the same walks; the closed-form
+        checks with friction are what costs). The answers are those of this process: every test
+        is a function of the carry alone."""
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        global _VERDICT_SEARCH
+        share = self.workers * 2
+        chunks = [keys[k::share] for k in range(share)]
+        _VERDICT_SEARCH = self
+        try:
+            with ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                answers = list(pool.map(_verdict_task, chunks))
+        finally:
+            _VERDICT_SEARCH = None
+        out: list = [None] * len(keys)
+        for k, answer in enumerate(answers):
+            out[k::share] = answer
+        return out
 
     def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
         """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
@@ -645,13 +688,13 @@ def candidate_waypoints(device: Device, calibration: float, step: float,
 
 
 def _forcing_waypoints(part: Part, device: Device, mu: float, region_map: dict[str, Region], calibration: float,
-                       grid: list[tuple[float, float]], graph=None) -> list[tuple[float, float]]:
+                       grid: list[tuple[float, float]], graph=None, workers: int = 1) -> list[tuple[float, float]]:
     """Waypoints just past where friction must let go, one per certified edge of the transition
     graph (``graph`` if given, else built): with friction a fixed grid rarely lands far enough
     beyond a boundary."""
     from .graph import transition_graph
 
-    g = graph if graph is not None else transition_graph(part, device, mu, region_map, calibration_deg=calibration)
+    g = graph if graph is not None else transition_graph(part, device, mu, region_map, calibration_deg=calibration, workers=workers)
     edge = calibration * math.sqrt(2.0)
     extra = []
     for _, _, data in g.edges(data=True):
@@ -715,7 +758,7 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
          calibration_deg: float = DEFAULT_CALIBRATION_DEG, device: Device | None = None,
          start_deg: tuple[float, float] | None = None, speed_deg_s: float = DEFAULT_SPEED_DEG_S,
          grid_step_deg: float = DEFAULT_GRID_STEP_DEG, region_map: dict[str, Region] | None = None,
-         graph=None) -> Plan:
+         graph=None, workers: int = 1) -> Plan:
     """The shortest robust plan found from a known or an unknown start state to a goal state.
 
     Parameters
@@ -745,6 +788,8 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
     graph
         Precomputed :func:`palmopt.graph.transition_graph` of the part on ``region_map`` with the
         same ``mu_max`` and ``calibration_deg`` (built when needed, with friction, if omitted).
+    workers
+        Processes (forked) for the friction checks of large batches of carries; the same plan.
 
     Raises
     ------
@@ -772,8 +817,10 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
                                 f"{(part.name, float(mu), float(calibration_deg))}")
         if region_map is None or any(graph.nodes.get(label, {}).get("region") is not r for label, r in region_map.items()):
             raise PlanningError("graph must come with the region_map it was built on (pass both)")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise PlanningError(f"workers must be a whole number >= 1, got {workers!r}")
     ctx = _setup(part, device, float(mu), float(calibration_deg), float(speed_deg_s), grid_step_deg, region_map, start_deg, start,
-                 graph)
+                 graph, workers)
     if goal is not None and goal not in ctx.region_map:
         raise PlanningError(f"unknown goal state {goal!r}; the part's states are {', '.join(sorted(ctx.region_map))}")
     return _solve(ctx, goal)
@@ -798,13 +845,14 @@ class _Context:
 
 def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_deg_s: float, grid_step_deg: float,
            region_map: dict[str, Region] | None, start_deg: tuple[float, float] | None, start: str | None,
-           graph=None) -> _Context:
+           graph=None, workers: int = 1) -> _Context:
     """The region map, candidate waypoints, start configuration and start belief of a request."""
     region_map = region_map if region_map is not None else regions(part, device)
     search = _Search(part, device, region_map, mu, calibration_deg)
+    search.workers = workers
     waypoints = candidate_waypoints(device, calibration_deg, grid_step_deg)
     if mu > 0:
-        waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints, graph)
+        waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints, graph, workers)
     search.waypoint_count = len(waypoints)
     search.waypoints, search.waypoint_set = waypoints, frozenset(waypoints)
     if not waypoints:
@@ -850,11 +898,29 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
     held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = {}
     if mu > 0 and start is None:
         # an unknown start includes every configuration friction can hold there; the fewest first
-        for q, _ in starts:
-            held[q] = tuple(friction_held(part, device, device.configuration(*q), mu))
+        for (q, _), found in zip(starts, _friction_held_at(part, device, [q for q, _ in starts], mu, workers)):
+            held[q] = found
         if start_deg is None:
             starts = sorted(starts, key=lambda e: (len(e[1]) + len(held[e[0]]), abs(e[0][0] - 45) + abs(e[0][1] - 45)))[:MAX_FRICTION_STARTS]
     return _Context(part, device, mu, calibration_deg, speed_deg_s, region_map, search, waypoints, starts, held, start is not None)
+
+
+def _friction_held_at(part: Part, device: Device, configurations: list[tuple[float, float]], mu: float,
+                      workers: int) -> list[tuple[HeldConfiguration, ...]]:
+    """:func:`palmopt.friction_held.friction_held` at each configuration (degrees), in ``workers``
+    forked processes when there are several (each configuration on its own: the same answers)."""
+    if workers <= 1 or len(configurations) < 2:
+        return [tuple(friction_held(part, device, device.configuration(*q), mu)) for q in configurations]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        return list(pool.map(_held_task, [(part, device, q, mu) for q in configurations]))
+
+
+def _held_task(job) -> tuple[HeldConfiguration, ...]:
+    part, device, q, mu = job
+    return tuple(friction_held(part, device, device.configuration(*q), mu))
 
 
 def _solve(ctx: _Context, goal: str | None) -> Plan:

@@ -77,6 +77,7 @@ def test_no_plan_can_tell_the_states_of_a_square_apart():
     ({"mu_max": -0.1}, PlanningError, r"mu_max must be a number in \[0, 2\], got -0.1"),
     ({"calibration_deg": 20}, PlanningError, r"calibration_deg must be in \[0, 10\] degrees, got 20"),
     ({"speed_deg_s": 0}, PlanningError, r"speed_deg_s must be in \(0, 180\] deg/s, got 0"),
+    ({"workers": 0}, PlanningError, r"workers must be a whole number >= 1, got 0"),
     ({"start_deg": (45.0, 45.0)}, NoPlanError, r"start configuration \(45.0, 45.0\) is within calibration_deg of a region boundary"),
 ])
 def test_bad_plan_requests(kwargs, error, message):

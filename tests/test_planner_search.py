@@ -140,3 +140,21 @@ def test_the_array_search_finds_what_a_plain_search_finds(house_context, goal):
     assert got == _plain_breadth_first(ctx.search, starts, ctx.waypoints, goal, ctx.search.depth_reached)
     # every node's move was recorded, each move robust for the belief it starts from
     assert ctx.search.claimed and all(ctx.search.move(b, q, q2) is not None for b, q, q2 in ctx.search.claimed[:200])
+
+
+def test_carries_and_held_configurations_judged_in_workers_are_those_judged_here(house_map):
+    """With friction and workers > 1 a large batch of carries has its tests run in forked
+    processes, and the start configurations' friction-held configurations are found there: the
+    same answers as in one process."""
+    one, two = _search(house_map, mu=0.3), _search(house_map, mu=0.3)
+    two.workers = 2
+    keys = [(label, a, b) for label in ["L:1-2", "R:0-1", "L:0-1"] for a in [(30.0, 40.0), (60.0, 60.0), (10.0, 30.0), (50.0, 70.0)]
+            if one.depth(label, a) > 0 for b in one.waypoints if b != a]
+    assert len(keys) >= planner.PARALLEL_CARRIES_MIN
+    here, there = one._carries(keys), two._carries(keys)
+    assert there == here and any(r[0] is None for r in here) and any(r[0] is not None and r[1] for r in here)
+    qs = [(45.0, 50.0), (60.0, 40.0), (30.0, 70.0)]
+    held_here = planner._friction_held_at(default_part(), DEVICE, qs, 0.3, 1)
+    held_there = planner._friction_held_at(default_part(), DEVICE, qs, 0.3, 2)
+    assert [[h.to_dict() for h in hs] for hs in held_there] == [[h.to_dict() for h in hs] for hs in held_here]
+    assert any(held_here)  # friction holds something at one of them
