@@ -112,6 +112,16 @@ def run(part: Part, mu: float) -> dict:
     return row
 
 
+def run_alone(part: Part, mu: float) -> dict:
+    """:func:`run` in a new Python process, as a user's run of one part would be: no part's time
+    depends on which parts ran before it in the process (their caches, the heap they leave)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(run, part, mu).result()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the house and the 30-gon only, mu_max of the part")
@@ -131,7 +141,7 @@ def main() -> None:
     rows = []
     for part in parts:
         for mu in ((part.mu_max,) if args.quick else (0.0, part.mu_max)):
-            row = run(part, mu)
+            row = run_alone(part, mu)
             rows.append(row)
             print(f"{row['part']:>15} mu={mu:g}: total {row['total_s']:.1f} s (regions {row['regions_s']:.1f}, "
                   f"graph {row['graph_s']:.1f}, plan {row['plan_s']:.1f}); {row['outcome']}", flush=True)
@@ -182,7 +192,8 @@ def main() -> None:
               "  are then certified through clarabel and re-run with the quasistatic model. With friction the",
               "  closed-form checks of each transition (quick_reject) and the held start configurations add the rest;",
               "  the plan runs them in 2 forked processes (plan(..., workers=2)).",
-              "- Timings move with the load of the shared 2-core machine."]
+              "- Each part and mu_max runs in a new Python process (as a user's run would).",
+              "- Timings move with the load of the shared 2-core machine (+-30 % between runs seen here)."]
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
 
