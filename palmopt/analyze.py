@@ -23,7 +23,8 @@ import numpy as np
 from .device import Device
 from .errors import NoPlanError
 from .part import Part
-from .planner import DEFAULT_CALIBRATION_DEG, DEFAULT_GRID_STEP_DEG, DEFAULT_SPEED_DEG_S, Plan, _setup, _solve, checked_request
+from .planner import (DEFAULT_CALIBRATION_DEG, DEFAULT_GRID_STEP_DEG, DEFAULT_SPEED_DEG_S, Plan, _setup, _solve,
+                      checked_request, checked_workers)
 from .regions import Region
 
 SYMMETRY_TOLERANCE = 1e-6  # relative to the part's diameter: files round coordinates
@@ -136,7 +137,8 @@ class OrientabilityReport:
 
 def analyze(part: Part, mu_max: float | None = None, calibration_deg: float = DEFAULT_CALIBRATION_DEG,
             device: Device | None = None, region_map: dict[str, Region] | None = None,
-            start_deg: tuple[float, float] | None = None, grid_step_deg: float = DEFAULT_GRID_STEP_DEG) -> OrientabilityReport:
+            start_deg: tuple[float, float] | None = None, grid_step_deg: float = DEFAULT_GRID_STEP_DEG,
+            workers: int = 1) -> OrientabilityReport:
     """Which states a robust sensorless plan reaches from an unknown start (see the module).
 
     Parameters are those of :func:`palmopt.plan`. Takes as long as a few plans, so the example is
@@ -147,7 +149,9 @@ def analyze(part: Part, mu_max: float | None = None, calibration_deg: float = DE
     """
     device = device or Device()
     mu = checked_request(part, mu_max, calibration_deg)
-    ctx = _setup(part, device, float(mu), float(calibration_deg), DEFAULT_SPEED_DEG_S, grid_step_deg, region_map, start_deg, None)
+    checked_workers(workers)
+    ctx = _setup(part, device, float(mu), float(calibration_deg), DEFAULT_SPEED_DEG_S, grid_step_deg, region_map, start_deg, None,
+                 None, workers)
     order, _ = symmetry(part)
     goals = []
     for label in sorted(ctx.region_map):

@@ -113,6 +113,11 @@ def _cmd_states(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_workers_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=1, metavar="W",
+                   help="processes for the friction checks (default 1; the same plan with any number)")
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .plan_io import save_plan
     from .planner import plan
@@ -120,7 +125,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     part = _part(args.part)
     device = _device(args)
     p = plan(part, goal=args.goal, start=args.start, mu_max=args.mu_max, calibration_deg=args.calibration_deg,
-             device=device, start_deg=_start_deg(args, device))
+             device=device, start_deg=_start_deg(args, device), workers=args.workers)
     out = args.json or f"{part.name}.plan.json"
     save_plan(p, out)
     print(f"{part.name}: plan to {p.goal} from {'start state ' + args.start if args.start else 'an unknown start'} "
@@ -156,7 +161,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     device = _device(args)
     report = analyze(_part(args.part), mu_max=args.mu_max, calibration_deg=args.calibration_deg, device=device,
-                     start_deg=_start_deg(args, device))
+                     start_deg=_start_deg(args, device), workers=args.workers)
     print(json.dumps(report.to_dict(), indent=2) if args.json else report.table())
     return 0
 
@@ -266,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_start_option(planp)
     _add_robustness_options(planp)
     planp.add_argument("--json", metavar="PLAN.json", help="where to write the plan (default: NAME.plan.json)")
+    _add_workers_option(planp)
     _add_device_options(planp)
     planp.set_defaults(run=_cmd_plan)
     analyzep = sub.add_parser("analyze", help="which states a robust sensorless plan can reach from an unknown start, and why not")
@@ -273,6 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robustness_options(analyzep)
     _add_start_option(analyzep)
     analyzep.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    _add_workers_option(analyzep)
     _add_device_options(analyzep)
     analyzep.set_defaults(run=_cmd_analyze)
     regionsp = sub.add_parser("regions", help="the equivalence regions and their boundary pieces")

@@ -718,6 +718,17 @@ def checked_request(part: Part, mu_max: float | None, calibration_deg: float) ->
     return float(mu)
 
 
+def checked_workers(workers: int) -> int:
+    """The number of processes of a planning request, after checking it (a one-line :class:`PlanningError`).
+
+    >>> checked_workers(2)
+    2
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise PlanningError(f"workers must be a whole number >= 1, got {workers!r}")
+    return workers
+
+
 def min_start_palm_deg(mu_max: float, calibration_deg: float) -> float:
     """The least slope of both palms at a start configuration, degrees: MIN_PALM_DEG, and steeper
     than atan(mu_max) + calibration so that no friction holds a dropped part on one palm.
@@ -817,8 +828,7 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
                                 f"{(part.name, float(mu), float(calibration_deg))}")
         if region_map is None or any(graph.nodes.get(label, {}).get("region") is not r for label, r in region_map.items()):
             raise PlanningError("graph must come with the region_map it was built on (pass both)")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise PlanningError(f"workers must be a whole number >= 1, got {workers!r}")
+    checked_workers(workers)
     ctx = _setup(part, device, float(mu), float(calibration_deg), float(speed_deg_s), grid_step_deg, region_map, start_deg, start,
                  graph, workers)
     if goal is not None and goal not in ctx.region_map:

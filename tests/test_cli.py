@@ -153,3 +153,14 @@ def test_a_bad_start_deg_is_one_line_naming_the_value(capsys, argv, message):
 def test_an_unknown_top_level_argument_points_to_palmopt_help(capsys):
     code, _, err = _run(capsys, "states", "--bogus")  # the top-level parser reports it (it said 'palmopt palmopt')
     assert code == 2 and err == "palmopt: error: unrecognized arguments: --bogus (see 'palmopt --help')\n"
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["plan", "--workers", "0"], "palmopt: error: workers must be a whole number >= 1, got 0"),
+    (["analyze", "--workers", "-1"], "palmopt: error: workers must be a whole number >= 1, got -1"),
+    (["plan", "--workers", "two"], "palmopt: error: argument --workers: invalid int value: 'two'"),
+])
+def test_a_bad_workers_count_is_one_line_naming_the_value(capsys, argv, message):
+    code, out, err = _run(capsys, *argv)
+    assert (code, out) == (2, "")
+    assert err.startswith(message) and err.count("\n") == 1
