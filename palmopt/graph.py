@@ -29,6 +29,7 @@ from formulations.closed_form import DEFAULT_BAND
 
 from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins, prepare_ends, release_brackets
 from .device import Device
+from .forked import forked_batches
 from .impact import impact_descents, release_points
 from .part import Part
 from .regions import Region, regions
@@ -157,42 +158,20 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
         g.add_node(node, region=None)
     labels = list(region_map)
     job = (part, device, mu, region_map, probe_deg, calibration_deg)
-    if workers > 1 and len(labels) > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
 
-        global _JOB
-        _JOB = job  # the forked workers read it (a region map is costly to pickle)
-        try:
-            chunks = [labels[k::workers * 2] for k in range(workers * 2)]
-            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-                labelled: dict[str, list] = {}
-                for chunk, answers in zip(chunks, pool.map(_edges_task, chunks)):
-                    labelled.update(zip(chunk, answers))
-        finally:
-            _JOB = None
-        for label in labels:
-            pieces = region_map[label].pieces
-            for target, attrs in labelled[label]:
-                g.add_edge(label, target, **{**attrs, "pieces": [pieces[k] for k in attrs["pieces"]]})
-    else:
-        for label in labels:
-            for target, attrs in _state_edges(*job, label):
-                g.add_edge(label, target, **attrs)
+    def edges_of(batch: list[str]) -> list[list[tuple[str, dict]]]:  # pieces as indices: they travel between processes
+        out = []
+        for label in batch:
+            index = {id(p): k for k, p in enumerate(region_map[label].pieces)}
+            out.append([(target, {**attrs, "pieces": [index[id(p)] for p in attrs["pieces"]]})
+                        for target, attrs in _state_edges(*job, label)])
+        return out
+
+    for label, edges in zip(labels, forked_batches(edges_of, labels, workers)):
+        pieces = region_map[label].pieces
+        for target, attrs in edges:
+            g.add_edge(label, target, **{**attrs, "pieces": [pieces[k] for k in attrs["pieces"]]})
     return g
-
-
-_JOB: tuple | None = None
-
-
-def _edges_task(labels: list[str]) -> list[list[tuple[str, dict]]]:
-    """A worker's share of :func:`transition_graph`: the edges of ``labels``, pieces as indices."""
-    out = []
-    for label in labels:
-        index = {id(p): k for k, p in enumerate(_JOB[3][label].pieces)}  # type: ignore[index]
-        out.append([(target, {**attrs, "pieces": [index[id(p)] for p in attrs["pieces"]]})
-                    for target, attrs in _state_edges(*_JOB, label)])  # type: ignore[misc]
-    return out
 
 
 def _state_edges(part: Part, device: Device, mu: float, region_map: dict[str, Region], probe_deg: float,

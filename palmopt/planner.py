@@ -43,6 +43,7 @@ import formulations as fm
 
 from .certify import TransitionCertificate, certify_transition, held_closed_form, quick_reject
 from .continuation import follow
+from .forked import forked_batches
 from .friction_held import HeldConfiguration, friction_held, held_beside
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
@@ -210,15 +211,6 @@ class _Move:
 _UNCHECKED = object()  # a first move whose friction-held start configurations are not analysed yet
 
 
-_VERDICT_SEARCH: "_Search | None" = None  # the search whose carries forked workers judge (see _verdicts_in_workers)
-
-
-def _verdict_task(keys: list) -> list[tuple[str | None, float, str]]:
-    search = _VERDICT_SEARCH
-    assert search is not None
-    return [(r[0], r[2], r[3]) for r in search._verdicts(keys, walks_from(search.region_map, keys))]
-
-
 class _Search:
     """The move oracle over one region map, memoised per (state, from, to)."""
 
@@ -296,10 +288,11 @@ class _Search:
 
     def _carries(self, keys: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[tuple[str | None, tuple, float, str]]:
         """The carries ``keys`` ((label, from, to)) on their nominal motions, walked together
-        (:func:`palmopt.walk.walks_from`). The motions shifted by the corners of the calibration box
-        are walked later, only for carries a candidate plan uses (:meth:`check_shifts`): nearly all
-        carries pass that test, and the search asks for far more of them than any plan uses. The
-        keys still to be checked are kept in ``unshifted``."""
+        (:func:`palmopt.walk.walks_from`); with friction, large batches are tested in ``workers``
+        processes. The motions shifted by the corners of the calibration box are walked later, only
+        for the moves the search keeps (:meth:`check_shifts`): nearly all carries pass that test,
+        and the search asks for far more of them than it keeps. The keys still to be checked are
+        kept in ``unshifted``."""
         nominal = walks_from(self.region_map, keys)
         if self.workers > 1 and self.mu_max > 0 and len(keys) >= PARALLEL_CARRIES_MIN:
             results = [(final, tuple(w.crossings) if final is not None else (), margin, why)
@@ -321,22 +314,8 @@ class _Search:
         ``workers`` forked processes (each walks its share again: the same walks; the closed-form
         checks with friction are what costs). The answers are those of this process: every test
         is a function of the carry alone."""
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        global _VERDICT_SEARCH
-        share = self.workers * 2
-        chunks = [keys[k::share] for k in range(share)]
-        _VERDICT_SEARCH = self
-        try:
-            with ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("fork")) as pool:
-                answers = list(pool.map(_verdict_task, chunks))
-        finally:
-            _VERDICT_SEARCH = None
-        out: list = [None] * len(keys)
-        for k, answer in enumerate(answers):
-            out[k::share] = answer
-        return out
+        return forked_batches(lambda batch: [(r[0], r[2], r[3]) for r in self._verdicts(batch, walks_from(self.region_map, batch))],
+                              keys, self.workers)
 
     def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
         """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
@@ -919,18 +898,8 @@ def _friction_held_at(part: Part, device: Device, configurations: list[tuple[flo
                       workers: int) -> list[tuple[HeldConfiguration, ...]]:
     """:func:`palmopt.friction_held.friction_held` at each configuration (degrees), in ``workers``
     forked processes when there are several (each configuration on its own: the same answers)."""
-    if workers <= 1 or len(configurations) < 2:
-        return [tuple(friction_held(part, device, device.configuration(*q), mu)) for q in configurations]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        return list(pool.map(_held_task, [(part, device, q, mu) for q in configurations]))
-
-
-def _held_task(job) -> tuple[HeldConfiguration, ...]:
-    part, device, q, mu = job
-    return tuple(friction_held(part, device, device.configuration(*q), mu))
+    return forked_batches(lambda batch: [tuple(friction_held(part, device, device.configuration(*q), mu)) for q in batch],
+                          configurations, workers)
 
 
 def _solve(ctx: _Context, goal: str | None) -> Plan:
