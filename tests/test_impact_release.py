@@ -122,7 +122,7 @@ def test_the_batched_verdicts_are_find_states_along_the_crossing(part, label, x,
     assert answers == [holds(part, label, x + v * (b - x)) for v in s]
     assert False in answers
     if vanish > 1e-6 / length:  # bisected: the state exists before the release
-        assert True in answers
+        assert any(answers)  # and one where it still exists
     assert len(deferred) < len(s)  # most points are decided by the vectorised rule
 
 
