@@ -23,8 +23,8 @@ import numpy as np
 from .device import Device
 from .errors import NoPlanError
 from .part import Part
-from .planner import (DEFAULT_CALIBRATION_DEG, DEFAULT_GRID_STEP_DEG, DEFAULT_SPEED_DEG_S, Plan, _setup, _solve,
-                      checked_request, checked_workers)
+from .forked import checked_workers
+from .planner import DEFAULT_CALIBRATION_DEG, DEFAULT_GRID_STEP_DEG, DEFAULT_SPEED_DEG_S, Plan, _setup, _solve, checked_request
 from .regions import Region
 
 SYMMETRY_TOLERANCE = 1e-6  # relative to the part's diameter: files round coordinates

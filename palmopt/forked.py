@@ -15,6 +15,8 @@ import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Sequence, TypeVar
 
+from .errors import PlanningError
+
 T = TypeVar("T")
 R = TypeVar("R")
 
@@ -26,7 +28,7 @@ def forked_batches(function: Callable[[list[T]], list[R]], items: Sequence[T], w
     process when ``workers`` <= 1 or there is at most one item); ``function`` maps a batch of
     items to one result per item, each result depending on its item alone."""
     items = list(items)
-    if workers <= 1 or len(items) < 2:
+    if checked_workers(workers) == 1 or len(items) < 2:
         return list(function(items))
     global _BATCH
     share = 2 * workers
@@ -46,3 +48,14 @@ def forked_batches(function: Callable[[list[T]], list[R]], items: Sequence[T], w
 def _run_batch(batch: list) -> list:
     assert _BATCH is not None
     return list(_BATCH(batch))
+
+
+def checked_workers(workers: int) -> int:
+    """A number of processes, after checking it (a one-line :class:`PlanningError` naming it).
+
+    >>> checked_workers(2)
+    2
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise PlanningError(f"workers must be a whole number >= 1, got {workers!r}")
+    return workers

@@ -29,7 +29,7 @@ from formulations.closed_form import DEFAULT_BAND
 
 from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins, prepare_ends, release_brackets
 from .device import Device
-from .forked import forked_batches
+from .forked import checked_workers, forked_batches
 from .impact import impact_descents, release_points
 from .part import Part
 from .regions import Region, regions
@@ -149,6 +149,7 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
     state's edges are labelled on their own, and formulations' answers do not depend on what a
     process solved before)."""
     device = device or Device()
+    checked_workers(workers)
     mu = part.mu_max if mu_max is None else float(mu_max)
     region_map = region_map if region_map is not None else regions(part, device)
     g = nx.DiGraph(part=part.name, mu_max=mu, calibration_deg=float(calibration_deg))

@@ -43,7 +43,7 @@ import formulations as fm
 
 from .certify import TransitionCertificate, certify_transition, held_closed_form, quick_reject
 from .continuation import follow
-from .forked import forked_batches
+from .forked import checked_workers, forked_batches
 from .friction_held import HeldConfiguration, friction_held, held_beside
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
@@ -695,17 +695,6 @@ def checked_request(part: Part, mu_max: float | None, calibration_deg: float) ->
     if isinstance(calibration_deg, bool) or not isinstance(calibration_deg, (int, float)) or not 0.0 <= calibration_deg <= 10.0:
         raise PlanningError(f"calibration_deg must be in [0, 10] degrees, got {calibration_deg!r}")
     return float(mu)
-
-
-def checked_workers(workers: int) -> int:
-    """The number of processes of a planning request, after checking it (a one-line :class:`PlanningError`).
-
-    >>> checked_workers(2)
-    2
-    """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise PlanningError(f"workers must be a whole number >= 1, got {workers!r}")
-    return workers
 
 
 def min_start_palm_deg(mu_max: float, calibration_deg: float) -> float:
