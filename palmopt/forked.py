@@ -5,6 +5,10 @@ pickling: a region map or a search with its caches is costly to pickle. Only the
 results travel. Items are dealt out interleaved (item k to batch k mod 2 x workers), which
 evens out neighbouring items of unequal cost; each batch is one call of the function.
 
+Ctrl-C is the calling process's: the workers ignore SIGINT (it reaches the whole process group),
+and a ``KeyboardInterrupt`` (or any error) in the caller ends them at once, so an interrupted run
+stops without a traceback from each worker (``palmopt`` prints one line, exit code 130).
+
 >>> forked_batches(lambda batch: [x * x for x in batch], [1, 2, 3, 4, 5], workers=2)
 [1, 4, 9, 16, 25]
 """
@@ -12,8 +16,10 @@ evens out neighbouring items of unequal cost; each batch is one call of the func
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from concurrent.futures import ProcessPoolExecutor
-from typing import Callable, Sequence, TypeVar
+from contextlib import contextmanager
+from typing import Callable, Iterator, Sequence, TypeVar
 
 from .errors import PlanningError
 
@@ -35,7 +41,7 @@ def forked_batches(function: Callable[[list[T]], list[R]], items: Sequence[T], w
     batches = [items[k::share] for k in range(share)]
     _BATCH = function
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        with forked_pool(workers) as pool:
             answers = list(pool.map(_run_batch, batches))
     finally:
         _BATCH = None
@@ -43,6 +49,44 @@ def forked_batches(function: Callable[[list[T]], list[R]], items: Sequence[T], w
     for k, answer in enumerate(answers):
         out[k::share] = answer
     return out
+
+
+@contextmanager
+def forked_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """A ``ProcessPoolExecutor`` of ``workers`` forked processes that ignore SIGINT; left normally
+    it waits for its work, left by an exception (Ctrl-C's ``KeyboardInterrupt`` among them) it
+    ends its processes at once and lets the exception go on.
+
+    >>> with forked_pool(2) as pool:
+    ...     list(pool.map(abs, [-1, 2, -3]))
+    [1, 2, 3]
+    """
+    pool = ProcessPoolExecutor(max_workers=checked_workers(workers), mp_context=multiprocessing.get_context("fork"),
+                               initializer=_ignore_sigint)
+    try:
+        yield pool
+    except BaseException:
+        _end_now(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle: it ends the pool
+
+
+def _end_now(pool: ProcessPoolExecutor) -> None:
+    """End a pool's processes without waiting for the work they are doing."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # private before 3.14; else none to end
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join()
 
 
 def _run_batch(batch: list) -> list:
