@@ -80,8 +80,10 @@ def main(argv: Sequence[str] | None = None) -> None:
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
 
 
-#: (module, function) timed by --phases
+#: (module, function) timed by --phases, those the revision has (quick_reject was called per crossing
+#: before the planner batched them in quick_rejects)
 PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("palmopt.planner", "quick_reject"),
+          ("palmopt.planner", "quick_rejects"),
           ("palmopt.planner", "certify_transition"), ("palmopt.planner", "follow"), ("palmopt.planner", "stable_states"),
           ("palmopt.planner", "friction_held"), ("palmopt.planner", "verify_quasistatic")]
 
@@ -94,7 +96,9 @@ def _time_phases() -> dict[str, float]:
     totals: dict[str, float] = {}
     for module_name, name in PHASES:
         module = importlib.import_module(module_name)
-        original = getattr(module, name)
+        original = getattr(module, name, None)
+        if original is None:
+            continue
 
         def timed(*args, _f=original, _name=name, **kwargs):
             t = time.process_time()

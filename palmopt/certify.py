@@ -51,6 +51,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -69,7 +70,6 @@ from .walk import walk
 
 RELEASE_SAMPLES = 4
 QUICK_SPAN_SAMPLES = 24
-QUICK_SPAN_BATCH = 24  # span samples judged per vectorised closed-form call (its cost is mostly per call)
 # Measured in simulation (benchmarks/mech_vs_sim.py, benchmarks/results/mech_vs_sim.md): at mu = 0,
 # crossings whose energy margin was below 0.1 m g d (d the part's diameter) overshot in 129 of 340
 # cases, those at or above it in 0 of 47. The fallback rule when there is no impact margin.
@@ -286,22 +286,56 @@ def _held_closed_form(part: Part, device: Device, label: str, q: np.ndarray, mu:
     return held_closed_form(part, device, label, [q], mu)[0]
 
 
+#: Rows of one vectorised closed-form call of :func:`held_closed_form` (a larger batch is split:
+#: the statuses are row by row, and up to this size a call's cost is mostly per call).
+CLOSED_FORM_ROWS = 4096
+
+
 def held_closed_form(part: Part, device: Device, label: str, qs, mu: float) -> list[str]:
-    """:func:`_held_closed_form` at each configuration of ``qs`` (degrees), in one vectorised
-    call of formulations' closed form on :func:`held_margins`' formation arrays (each status is
-    the one a call of its own gives).
+    """:func:`_held_closed_form` at each configuration of ``qs`` (degrees), in vectorised calls
+    of formulations' closed form on :func:`held_margins`' formation arrays (at most
+    ``CLOSED_FORM_ROWS`` rows each; each status is the one a call of its own gives).
 
     >>> from palmopt.parts import default_part
     >>> held_closed_form(default_part(), Device(), "L:1-2", [(30.0, 50.0), (60.0, 60.0)], 0.0)  # a state there; not
     ['feasible', 'infeasible']
     """
-    qs = [(float(q[0]), float(q[1])) for q in qs]
-    if not qs:
+    points = np.asarray(qs, dtype=float).reshape(-1, 2)
+    if not len(points):
         return []
-    for q in qs:
-        device.configuration(*q)  # a configuration outside the device is the caller's error, said as such
-    status, _ = held_margins(part, label, np.array(qs), mu)  # the same statuses as flush_formation's (54,000 compared)
-    return [str(v) for v in status]
+    _check_configurations(device, points)  # a configuration outside the device is the caller's error, said as such
+    out: list[str] = []
+    for start in range(0, len(points), CLOSED_FORM_ROWS):  # the same statuses as flush_formation's (54,000 compared)
+        out += held_margins(part, label, points[start:start + CLOSED_FORM_ROWS], mu)[0].tolist()
+    return out
+
+
+def _check_configurations(device: Device, qs: np.ndarray) -> None:
+    """Raise :meth:`Device.configuration`'s error for the first row of ``qs`` ((N, 2) degrees) it
+    refuses: its tests, on the whole array at once."""
+    left, right = qs[:, 0], qs[:, 1]
+    ok = np.isfinite(left) & np.isfinite(right)
+    for value, palm in ((left, "L"), (right, "R")):
+        lo, hi = device.limits_deg(palm)  # type: ignore[arg-type]
+        ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
+    opening = 180.0 - left - right
+    ok &= (opening > 0.0) & (opening < 180.0)
+    if not ok.all():
+        device.configuration(*(float(v) for v in qs[int(np.argmin(ok))]))
+        raise AssertionError("unreachable: Device.configuration refuses what its tests refuse")  # pragma: no cover
+
+
+class QuickCheck(NamedTuple):
+    """One transition crossing for :func:`quick_rejects`: state ``label`` crosses its boundary at
+    ``crossing_deg`` and is relied on to have left by ``until_deg``; ``expected`` is the state it
+    must land in (the release landings are checked only with it and a region map);
+    ``held_at_until`` the closed form's status at ``until_deg`` with mu_max if the caller has it."""
+
+    label: str
+    crossing_deg: tuple[float, float]
+    until_deg: tuple[float, float]
+    expected: str | None = None
+    held_at_until: str | None = None
 
 
 def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing_deg: tuple[float, float],
@@ -314,38 +348,109 @@ def quick_reject(part: Part, device: Device, mu_max: float, label: str, crossing
     ``expected`` and ``region_map`` are given, the descent from sampled release points on that
     stretch lands in ``expected``. Returns why the transition cannot be certified ("" if it may be).
     ``held_at_until`` is the closed form's status at ``until_deg`` if the caller has it
-    (:func:`held_closed_form` at mu_max, computed for many transitions at once).
+    (:func:`held_closed_form` at mu_max, computed for many transitions at once). The one-crossing
+    case of :func:`quick_rejects`.
     """
+    check = QuickCheck(label, crossing_deg, until_deg, expected, held_at_until)
+    return quick_rejects(part, device, mu_max, [check], calibration_deg, region_map)[0]
+
+
+def quick_rejects(part: Part, device: Device, mu_max: float, checks: list[QuickCheck], calibration_deg: float = 0.0,
+                  region_map: dict | None = None) -> list[str]:
+    """:func:`quick_reject` of each crossing of ``checks``, the closed-form tests of all of them
+    batched: the holds at their ends one vectorised call per state, then their release stretches'
+    ``QUICK_SPAN_SAMPLES`` samples one call per state (:func:`held_spans`); the release landings
+    only for the crossings still unrefused. Each answer is the one a call of its own gives (the
+    closed form works row by row).
+
+    >>> from palmopt.parts import default_part
+    >>> checks = [QuickCheck("L:1-2", (60.0, 40.0), (80.0, 40.0)), QuickCheck("L:1-2", (60.0, 12.0), (80.0, 12.0))]
+    >>> quick_rejects(default_part(), Device(), 0.3, checks, 1.0)
+    ['', 'a palm is flatter than atan(mu_max) + calibration = 17.7 deg where L:1-2 moves']
+    """
+    out = [""] * len(checks)
     if mu_max <= 0:
-        return ""
+        return out
     steep = math.degrees(math.atan(mu_max)) + calibration_deg
-    if min(crossing_deg) < steep:
-        return f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {label} moves"
-    if held_at_until is None:
-        held_at_until = _held_closed_form(part, device, label, np.asarray(until_deg, dtype=float), mu_max)
-    if held_at_until != "infeasible":
-        return f"friction up to mu_max = {mu_max:g} may hold {label} at {tuple(round(v, 3) for v in until_deg)}"
-    x, u = np.asarray(crossing_deg, dtype=float), np.asarray(until_deg, dtype=float)
-    held_until = x
-    samples = [x + t * (u - x) for t in np.linspace(0.0, 1.0, QUICK_SPAN_SAMPLES + 1)[1:]]
-    for start in range(0, len(samples), QUICK_SPAN_BATCH):  # in batches, up to the first sample not held
-        chunk = samples[start:start + QUICK_SPAN_BATCH]
-        statuses = held_closed_form(part, device, label, chunk, mu_max)
-        held = next((k for k, v in enumerate(statuses) if v != "feasible"), len(chunk))
-        if held:
-            held_until = chunk[held - 1]
-        if held < len(chunk):
-            break
-    if min(held_until) < steep:
-        return (f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {label} may be released "
-                f"(before {tuple(held_until.round(3))})")
-    if expected is not None and region_map is not None:
-        step_past = 1e-6 * (u - x) / max(float(np.hypot(*(u - x))), 1e-12)
-        for t in np.linspace(0.0, 1.0, RELEASE_SAMPLES):
-            q = x + step_past + t * (held_until - x)
-            _, why, _, _ = release_landing(part, device, label, expected, q, x, u, region_map)
-            if why:
-                return why
+    live = []
+    for n, c in enumerate(checks):
+        if min(c.crossing_deg) < steep:
+            out[n] = f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {c.label} moves"
+        else:
+            live.append(n)
+    held = _held_at_ends(part, device, mu_max, [checks[n] for n in live])
+    moving = []
+    for n, status in zip(live, held):
+        if status != "infeasible":
+            c = checks[n]
+            out[n] = f"friction up to mu_max = {mu_max:g} may hold {c.label} at {tuple(round(v, 3) for v in c.until_deg)}"
+        else:
+            moving.append(n)
+    spans = held_spans(part, device, mu_max, [(checks[n].label, checks[n].crossing_deg, checks[n].until_deg) for n in moving])
+    for n, held_until in zip(moving, spans):
+        c = checks[n]
+        if min(held_until) < steep:
+            out[n] = (f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {c.label} may be released "
+                      f"(before {tuple(held_until.round(3))})")
+        elif c.expected is not None and region_map is not None:
+            out[n] = _release_reason(part, device, c, held_until, region_map)
+    return out
+
+
+def _held_at_ends(part: Part, device: Device, mu_max: float, checks: list[QuickCheck]) -> list[str]:
+    """Each check's ``held_at_until``, the closed form's status at its ``until_deg`` (one
+    vectorised call per state for those that do not give it)."""
+    held = [c.held_at_until for c in checks]
+    missing: dict[str, list[int]] = {}
+    for n, c in enumerate(checks):
+        if c.held_at_until is None:
+            missing.setdefault(c.label, []).append(n)
+    for label, ns in missing.items():
+        for n, status in zip(ns, held_closed_form(part, device, label, [checks[n].until_deg for n in ns], mu_max)):
+            held[n] = status
+    return held  # type: ignore[return-value]
+
+
+def held_spans(part: Part, device: Device, mu: float,
+               stretches: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[np.ndarray]:
+    """Per release stretch (label, crossing x, until u) (degrees), the last of its
+    ``QUICK_SPAN_SAMPLES`` samples ``x + t (u - x)`` (t = 1/QUICK_SPAN_SAMPLES, ..., 1) before the
+    first where the closed form does not hold ``label``'s formation with friction ``mu`` (``x``
+    if that is the first): the end of the stretch where it may still be held. The samples of all
+    stretches of one state are judged in one vectorised call (:func:`held_closed_form`).
+
+    >>> from palmopt.parts import default_part
+    >>> stretches = [("L:1-2", (60.0, 40.0), (80.0, 40.0)), ("L:1-2", (50.0, 45.0), (80.0, 45.0))]
+    >>> [q.round(3).tolist() for q in held_spans(default_part(), Device(), 0.3, stretches)]
+    [[79.167, 40.0], [76.25, 45.0]]
+    """
+    ts = np.linspace(0.0, 1.0, QUICK_SPAN_SAMPLES + 1)[1:]
+    out: list[np.ndarray] = [np.empty(0)] * len(stretches)
+    by_label: dict[str, list[int]] = {}
+    for n, (label, _, _) in enumerate(stretches):
+        by_label.setdefault(label, []).append(n)
+    for label, ns in by_label.items():
+        x = np.array([stretches[n][1] for n in ns], dtype=float)
+        u = np.array([stretches[n][2] for n in ns], dtype=float)
+        samples = x[:, None, :] + ts[None, :, None] * (u - x)[:, None, :]  # (stretches, samples, 2)
+        held = np.array(held_closed_form(part, device, label, samples.reshape(-1, 2), mu)).reshape(len(ns), -1) == "feasible"
+        first_not = np.where(held.all(axis=1), len(ts), np.argmin(held, axis=1))
+        for k, n in enumerate(ns):
+            out[n] = samples[k, first_not[k] - 1] if first_not[k] else x[k]
+    return out
+
+
+def _release_reason(part: Part, device: Device, check: QuickCheck, held_until: np.ndarray, region_map: dict) -> str:
+    """Why a release of ``check``'s state at one of ``RELEASE_SAMPLES`` points from its crossing to
+    ``held_until`` (each a millionth of a degree past, along the motion) does not land in its
+    expected state ("" if every one does; the first failing sample's reason)."""
+    x, u = np.asarray(check.crossing_deg, dtype=float), np.asarray(check.until_deg, dtype=float)
+    step_past = 1e-6 * (u - x) / max(float(np.hypot(*(u - x))), 1e-12)
+    for t in np.linspace(0.0, 1.0, RELEASE_SAMPLES):
+        q = x + step_past + t * (held_until - x)
+        _, why, _, _ = release_landing(part, device, check.label, check.expected, q, x, u, region_map)  # type: ignore[arg-type]
+        if why:
+            return why
     return ""
 
 

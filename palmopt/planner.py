@@ -41,7 +41,7 @@ import shapely
 
 import formulations as fm
 
-from .certify import TransitionCertificate, certify_transition, held_closed_form, quick_reject
+from .certify import QuickCheck, TransitionCertificate, certify_transition, held_closed_form, quick_rejects
 from .continuation import follow
 from .forked import checked_workers, forked_batches
 from .friction_held import HeldConfiguration, friction_held, held_beside
@@ -231,6 +231,7 @@ class _Search:
         self.waypoint_set: frozenset[tuple[float, float]] = frozenset()
         self.depths: dict[tuple[str, tuple[float, float]], float] = {}
         self.held_statuses: dict[tuple[str, tuple[float, float]], str] = {}  # at mu_max, see held_status
+        self.quick: dict[QuickCheck, str] = {}  # quick_rejects' answers (see _transition_reasons)
         # successor_arrays() per waypoint and belief, and the rows of carries they are made of
         self.rows: dict[tuple[float, float], dict[frozenset[str], tuple[np.ndarray, np.ndarray]]] = {}
         self.row_arrays: dict[tuple[str, tuple[float, float]], tuple[np.ndarray, np.ndarray]] = {}
@@ -304,10 +305,53 @@ class _Search:
         return results
 
     def _verdicts(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, tuple, float, str]]:
-        """Every test but the shifted walks' of each carry ``keys`` on its nominal walk."""
+        """Every test but the shifted walks' of each carry ``keys`` on its nominal walk: those of
+        the walk itself (:meth:`_walk_verdict`), then the friction checks of its transitions
+        (:meth:`_friction_verdicts`, batched over all carries)."""
         self._judge_held(nominal, [b for _, _, b in keys])
         sines = _crossing_sines(keys, nominal)
-        return [self._nominal_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
+        verdicts = [self._walk_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
+        return self._friction_verdicts(keys, nominal, verdicts)
+
+    def _friction_verdicts(self, keys: list, nominal: list[Walk], verdicts: list) -> list[tuple[str | None, tuple, float, str]]:
+        """The carries' ``verdicts`` after the checks of their transitions, each carry's in order up
+        to its first refusal (:meth:`_transition_reasons`): in rounds, the k-th transition of every
+        carry still unrefused in round k, all of a round's screened by one
+        :func:`palmopt.certify.quick_rejects` call. The same checks, and so the same verdicts, as
+        one carry and one transition at a time."""
+        pending = {}
+        for n, ((label, a, b), w, verdict) in enumerate(zip(keys, nominal, verdicts)):
+            if verdict[0] is not None:
+                pending[n] = [(c, until) for c, until in _until(w.crossings, b) if c.piece.kind == "transition"]
+        while pending:
+            firsts = {n: todo[0] for n, todo in pending.items() if todo}
+            reasons = self._transition_reasons(list(firsts.values()))
+            for (n, _), why in zip(firsts.items(), reasons):
+                if why:
+                    verdicts[n] = (None, (), verdicts[n][2], f"{keys[n][0]}: {why}")
+                    del pending[n]
+                else:
+                    pending[n].pop(0)
+            pending = {n: todo for n, todo in pending.items() if todo}
+        return verdicts
+
+    def _transition_reasons(self, crossings: list) -> list[str]:
+        """Why each transition crossing (crossing, until) cannot be relied on ("" if it may be):
+        :func:`palmopt.certify.quick_rejects` (memoised per crossing: a pure function of it) and,
+        without friction, the part must move by ``until`` in closed form."""
+        checks = [QuickCheck(c.from_label, c.at, until, c.to_label, self.held_status(c.from_label, until)) for c, until in crossings]
+        todo = list(dict.fromkeys(check for check in checks if check not in self.quick))
+        for check, why in zip(todo, quick_rejects(self.part, self.device, self.mu_max, todo, self.calibration, self.region_map)):
+            self.quick[check] = why
+        reasons = []
+        for check in checks:
+            why = self.quick[check]
+            if not why and self.mu_max <= 0 and check.held_at_until != "infeasible":
+                # certification's first test, in closed form: the part must move by the end (else it is
+                # refused there, after a search that relied on it)
+                why = f"friction up to mu_max = 0 may hold {check.label} at {tuple(round(v, 3) for v in check.until_deg)}"
+            reasons.append(why)
+        return reasons
 
     def _verdicts_in_workers(self, keys: list) -> list[tuple[str | None, float, str]]:
         """(final label or None, margin, reason) of each carry ``keys``, the tests run in
@@ -360,10 +404,11 @@ class _Search:
         touched = {quiet[i] for i in near[0].tolist()}
         return [k for k in keys if self.cache[k][1] or k in touched]
 
-    def _nominal_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk, sines: list[float]
-                         ) -> tuple[str | None, tuple, float, str]:
-        """Every test of one carry but the shifted motions', on its nominal walk ``w`` (``sines``:
-        of the angle between the motion and the boundary at each crossing, :func:`_crossing_sines`)."""
+    def _walk_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk, sines: list[float]
+                      ) -> tuple[str | None, tuple, float, str]:
+        """The tests of one carry on its nominal walk ``w`` but its transitions' friction checks and
+        the shifted motions' (``sines``: of the angle between the motion and the boundary at each
+        crossing, :func:`_crossing_sines`)."""
         if w.outcome != "resting" or w.final_label is None:
             return None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"
         steep = math.degrees(math.atan(self.mu_max)) + self.calibration
@@ -380,17 +425,6 @@ class _Search:
             margin = min(margin, c.piece_clearance_deg * sine / math.sqrt(2.0))
         if margin < self.calibration:
             return None, (), margin, f"{label}: calibration margin below {self.calibration:g} deg ({margin:.3g} deg)"
-        for c, until in _until(w.crossings, b):
-            if c.piece.kind == "transition":
-                held = self.held_status(c.from_label, until)
-                why = quick_reject(self.part, self.device, self.mu_max, c.from_label, c.at, until, self.calibration,
-                                   c.to_label, self.region_map, held_at_until=held)
-                if not why and self.mu_max <= 0 and held != "infeasible":
-                    # certification's first test, in closed form: the part must move by the end (else it is
-                    # refused there, after a search that relied on it)
-                    why = f"friction up to mu_max = 0 may hold {c.from_label} at {tuple(round(v, 3) for v in until)}"
-                if why:
-                    return None, (), margin, f"{label}: {why}"
         return w.final_label, tuple(w.crossings), margin, ""
 
     def _judge_held(self, nominal: list[Walk], targets: list[tuple[float, float]]) -> None:

@@ -1,0 +1,178 @@
+"""The planner's friction checks against an earlier revision: CPU per phase and identity of every verdict.
+
+Each case (part, mu_max, unknown or known start) runs ``palmopt.plan(..., workers=1)`` once with this
+tree's palmopt and once with the reference's (a worktree of an earlier commit), each in a new Python
+process, the region map and transition graph built first and not timed (as benchmarks/pipeline.py
+hands them to plan). Every carry's verdict (final label, crossings, calibration margin, reason: what
+``_Search._verdicts`` returns), every ``friction_held`` answer and the plan (sha256 of its file, or
+the no-plan message with its counts left out, as benchmarks/plan_time.py) are compared; the times
+are CPU seconds (time.process_time) inside plan and inside the phases (inclusive, they nest).
+
+    git worktree add /tmp/ref <rev> --detach
+    python benchmarks/friction_speed.py --reference /tmp/ref [--parts house kite] [--mu 0.3 0.5]
+
+A known start is the first state (by label) at (45, 50) degrees, its goal the last. Results are
+appended to benchmarks/results/friction_speed.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import pickle
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Sequence
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results" / "friction_speed.md"
+PARTS = ["house", "kite", "pseudotriangle", "l-bracket", "hexagon"]
+KNOWN_START_DEG = (45.0, 50.0)
+#: planner functions timed (those present in the revision run; inclusive CPU s)
+PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "held_outcomes", "certify_transition"]
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reference", type=Path, help="a worktree of the earlier revision")
+    parser.add_argument("--parts", nargs="+", default=PARTS)
+    parser.add_argument("--mu", nargs="+", type=float, default=[0.3, 0.5])
+    parser.add_argument("--child", nargs=3, metavar=("CODE", "CASE", "OUT"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        _child(*args.child)
+        return
+    if args.reference is None:
+        parser.error("--reference is required")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    sys.path.insert(0, str(ROOT))
+    from pipeline import append_section, machine, revision
+
+    rows = []
+    for name in args.parts:
+        for mu in args.mu:
+            for known in (False, True):
+                case = {"part": name, "mu": mu, "known": known}
+                ref, new = _run(args.reference, case), _run(ROOT, case)
+                rows.append((case, ref, new, _compare(ref, new)))
+                print(_row(*rows[-1]), flush=True)
+    ref_rev = subprocess.run(["git", "-C", str(args.reference), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True).stdout.strip()
+    same = sum(1 for *_, c in rows if c["identical"])
+    lines = [f"## {time.strftime('%Y-%m-%d %H:%M')}: {revision()} against {ref_rev}", "",
+             f"`python benchmarks/friction_speed.py {' '.join(sys.argv[1:])}`; machine: "
+             + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
+             "CPU s, reference -> this tree (plan() with workers=1; phases inclusive). Identity: every carry's verdict "
+             "(final, crossings, margin, reason), every friction_held answer and the plan (or no-plan message).", "",
+             "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical | friction_held identical | same plan |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    lines += [_row(*r) for r in rows]
+    lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan."]
+    append_section(RESULTS, "# The planner's friction checks: speed and identity\n\nAppended by "
+                            "`benchmarks/friction_speed.py`, one table per run.\n\n", lines)
+
+
+def _run(code: Path, case: dict) -> dict:
+    """One case with the palmopt of ``code``, in a new process; its record (see :func:`_child`)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "record.pickle"
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child", str(code), json.dumps(case), str(out)],
+                       check=True, cwd=tmp, env={"PYTHONPATH": str(code), "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1",
+                                                 "OPENBLAS_NUM_THREADS": "1"})
+        with open(out, "rb") as f:
+            return pickle.load(f)
+
+
+def _compare(ref: dict, new: dict) -> dict:
+    carries = len(ref["verdicts"])
+    same_carries = sum(a == b for a, b in zip(ref["verdicts"], new["verdicts"])) if len(new["verdicts"]) == carries else 0
+    held = len(ref["held"])
+    same_held = sum(a == b for a, b in zip(ref["held"], new["held"])) if len(new["held"]) == held else 0
+    same_plan = ref["outcome"] == new["outcome"]
+    return {"carries": carries, "same_carries": same_carries, "held": held, "same_held": same_held, "same_plan": same_plan,
+            "identical": same_carries == carries and same_held == held and same_plan}
+
+
+def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
+    def phase(record: dict, *names: str) -> float:
+        return sum(record["phases"].get(n, 0.0) for n in names)
+
+    return (f"| {case['part']} | {case['mu']:g} | {'known' if case['known'] else 'unknown'} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "
+            f"{phase(ref, 'quick_reject', 'quick_rejects'):.2f} -> {phase(new, 'quick_reject', 'quick_rejects'):.2f} | "
+            f"{phase(ref, 'friction_held'):.2f} -> {phase(new, 'friction_held'):.2f} | "
+            f"{c['same_carries']:,} of {c['carries']:,} | {c['same_held']:,} of {c['held']:,} | {'yes' if c['same_plan'] else 'NO'} |")
+
+
+def _child(code: str, case_text: str, out: str) -> None:
+    """Run one case with the palmopt under ``code`` and pickle its record: CPU of plan and of the
+    phases, the verdicts in the order computed, the friction_held answers, the outcome."""
+    sys.path.insert(0, code)
+    import palmopt
+    from palmopt import Device, friction_held as held_module, planner
+    from palmopt.graph import transition_graph
+    from palmopt.regions import regions
+    from palmopt.states import stable_states
+
+    assert Path(palmopt.__file__).resolve().is_relative_to(Path(code).resolve()), palmopt.__file__
+    case = json.loads(case_text)
+    part = palmopt.load_part(ROOT / "examples" / "parts" / f"{case['part']}.json")
+    device = Device()
+    region_map = regions(part, device, workers=1)
+    graph = transition_graph(part, device, case["mu"], region_map, calibration_deg=planner.DEFAULT_CALIBRATION_DEG, workers=1)
+    kwargs: dict = {"mu_max": case["mu"], "region_map": region_map, "graph": graph, "workers": 1}
+    if case["known"]:
+        labels = sorted(s.label for s in stable_states(part, device, device.configuration(*KNOWN_START_DEG)))
+        kwargs.update(start=labels[0], goal=labels[-1], start_deg=KNOWN_START_DEG)
+    phases: dict[str, float] = {}
+    for name in PHASES:
+        if hasattr(planner, name):
+            setattr(planner, name, _timed(getattr(planner, name), name, phases))
+    verdicts: list = []
+    held: list = []
+    plain_verdicts = planner._Search._verdicts
+
+    def recorded_verdicts(self, keys, nominal):
+        results = plain_verdicts(self, keys, nominal)
+        verdicts.extend((key, r[0], tuple((c.from_label, c.to_label, c.piece.kind, tuple(c.at)) for c in r[1]), r[2], r[3])
+                        for key, r in zip(keys, results))
+        return results
+
+    def recording(f):
+        def recorded(part, device, config, mu_max):
+            found = f(part, device, config, mu_max)
+            held.append(((config.phi_left, config.phi_right, mu_max),
+                         tuple((h.label, h.kind, h.theta_deg, h.theta_range_deg, tuple(h.com.tolist()), h.potential) for h in found)))
+            return found
+        return recorded
+
+    planner._Search._verdicts = recorded_verdicts
+    planner.friction_held = recording(planner.friction_held)
+    held_module.friction_held = recording(held_module.friction_held)
+    cpu = time.process_time()
+    try:
+        p = palmopt.plan(part, **kwargs)
+        outcome = "plan " + hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
+    except palmopt.PalmoptError as exc:
+        outcome = f"{type(exc).__name__} " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
+    cpu = time.process_time() - cpu
+    with open(out, "wb") as f:
+        pickle.dump({"cpu": cpu, "phases": phases, "verdicts": verdicts, "held": held, "outcome": outcome}, f)
+
+
+def _timed(f, name: str, totals: dict[str, float]):
+    def timed(*args, **kwargs):
+        t = time.process_time()
+        try:
+            return f(*args, **kwargs)
+        finally:
+            totals[name] = totals.get(name, 0.0) + time.process_time() - t
+    return timed
+
+
+if __name__ == "__main__":
+    main()
