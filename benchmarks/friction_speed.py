@@ -9,7 +9,10 @@ the no-plan message with its counts left out, as benchmarks/plan_time.py) are co
 are CPU seconds (time.process_time) inside plan and inside the phases (inclusive, they nest).
 
     git worktree add /tmp/ref <rev> --detach
-    python benchmarks/friction_speed.py --reference /tmp/ref [--parts house kite] [--mu 0.3 0.5]
+    python benchmarks/friction_speed.py --reference /tmp/ref [--tree /tmp/new] [--parts house kite] [--mu 0.3 0.5]
+
+``--tree`` measures another checkout instead of this one (e.g. the reference plus only the files of
+the change, when the shared working tree holds others' unfinished edits).
 
 A known start is the first state (by label) at (45, 50) degrees, its goal the last. Results are
 appended to benchmarks/results/friction_speed.md.
@@ -40,6 +43,7 @@ PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held",
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference", type=Path, help="a worktree of the earlier revision")
+    parser.add_argument("--tree", type=Path, default=ROOT, help="the checkout measured (default: this one)")
     parser.add_argument("--parts", nargs="+", default=PARTS)
     parser.add_argument("--mu", nargs="+", type=float, default=[0.3, 0.5])
     parser.add_argument("--child", nargs=3, metavar=("CODE", "CASE", "OUT"), help=argparse.SUPPRESS)
@@ -51,20 +55,18 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.error("--reference is required")
     sys.path.insert(0, str(ROOT / "benchmarks"))
     sys.path.insert(0, str(ROOT))
-    from pipeline import append_section, machine, revision
+    from pipeline import append_section, machine
 
     rows = []
     for name in args.parts:
         for mu in args.mu:
             for known in (False, True):
                 case = {"part": name, "mu": mu, "known": known}
-                ref, new = _run(args.reference, case), _run(ROOT, case)
+                ref, new = _run(args.reference, case), _run(args.tree, case)
                 rows.append((case, ref, new, _compare(ref, new)))
                 print(_row(*rows[-1]), flush=True)
-    ref_rev = subprocess.run(["git", "-C", str(args.reference), "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True).stdout.strip()
     same = sum(1 for *_, c in rows if c["identical"])
-    lines = [f"## {time.strftime('%Y-%m-%d %H:%M')}: {revision()} against {ref_rev}", "",
+    lines = [f"## {time.strftime('%Y-%m-%d %H:%M')}: {_revision(args.tree)} against {_revision(args.reference)}", "",
              f"`python benchmarks/friction_speed.py {' '.join(sys.argv[1:])}`; machine: "
              + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
              "CPU s, reference -> this tree (plan() with workers=1; phases inclusive). Identity: every carry's verdict "
@@ -75,6 +77,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan."]
     append_section(RESULTS, "# The planner's friction checks: speed and identity\n\nAppended by "
                             "`benchmarks/friction_speed.py`, one table per run.\n\n", lines)
+
+
+def _revision(tree: Path) -> str:
+    """The commit checked out at ``tree``, with '+changes' when its palmopt/ or formulations/ differ from it."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(tree), *args], capture_output=True, text=True).stdout.strip()
+
+    return git("rev-parse", "--short", "HEAD") + ("+changes" if git("status", "--porcelain", "--", "palmopt", "formulations") else "")
 
 
 def _run(code: Path, case: dict) -> dict:

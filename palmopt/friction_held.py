@@ -61,6 +61,35 @@ class HeldConfiguration:
 
 def _held(part: Part, config: Configuration, thetas: np.ndarray, supports: list[tuple[str, int]], mu: float) -> np.ndarray:
     """Which of the wedged poses at ``thetas`` are held with the given touching vertices."""
+    return _held_many(part, config, [(thetas, supports)], mu)[0]
+
+
+def _held_many(part: Part, config: Configuration, groups: list[tuple[np.ndarray, list[tuple[str, int]]]],
+               mu: float) -> list[np.ndarray]:
+    """:func:`_held` of each group (thetas, touching vertices), the groups with as many touching
+    vertices judged in one vectorised closed-form call (row by row: the answers of one call per
+    group). Each group's poses are computed as :func:`_held` computes them, by one
+    :func:`~palmopt.potential.wedged_hulls` call of its own: LAPACK's solve of one right-hand
+    side differs from that of several in the last bits."""
+    poses = [_poses(part, config, thetas, supports) for thetas, supports in groups]
+    out: list[np.ndarray] = [np.empty(0, dtype=bool)] * len(groups)
+    by_size: dict[int, list[int]] = {}
+    for n, (_, supports) in enumerate(groups):
+        by_size.setdefault(len(supports), []).append(n)
+    for ns in by_size.values():
+        points, normals, com = (np.concatenate([poses[n][k] for n in ns]) for k in range(3))
+        status, _ = fm.equilibrium_batch(points, normals, np.full(len(points), mu), com, part.mass, length_scale=part.diameter)
+        start = 0
+        for n in ns:
+            out[n] = status[start:start + len(groups[n][0])] != "infeasible"
+            start += len(groups[n][0])
+    return out
+
+
+def _poses(part: Part, config: Configuration, thetas: np.ndarray, supports: list[tuple[str, int]]
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(contact points (N, k, 2), inward normals (N, k, 2), centres of mass (N, 2)) of the wedged
+    poses at ``thetas`` with the touching vertices ``supports`` ((palm, hull vertex) pairs)."""
     hulls = wedged_hulls(part, config, thetas)  # (N, h, 2) world hull corners
     index = {int(k): n for n, k in enumerate(part.hull)}
     points = np.stack([hulls[:, index[v], :] for _, v in supports], axis=1)
@@ -68,45 +97,52 @@ def _held(part: Part, config: Configuration, thetas: np.ndarray, supports: list[
     c, s = np.cos(thetas), np.sin(thetas)
     com_part = part.center_of_mass - part.hull_points[0]
     com = hulls[:, 0, :] + np.stack([c * com_part[0] - s * com_part[1], s * com_part[0] + c * com_part[1]], -1)
-    status, _ = fm.equilibrium_batch(points, normals, np.full(len(thetas), mu), com, part.mass,
-                                     length_scale=part.diameter)
-    return status != "infeasible"
+    return points, normals, com
+
+
+def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """The (first, last) indices of each run of consecutive True values of ``ok``.
+
+    >>> _runs(np.array([True, False, True, True]))
+    [(0, 0), (2, 3)]
+    """
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+    return [(int(i), int(j) - 1) for i, j in zip(edges[::2], edges[1::2])]
 
 
 def friction_held(part: Part, device: Device, config: Configuration, mu_max: float) -> list[HeldConfiguration]:
-    """Every friction-held configuration at ``config`` that is not a frictionless state."""
+    """Every friction-held configuration at ``config`` that is not a frictionless state.
+
+    The closed-form calls are batched: the samples of every piece of U in one call, the
+    bisections of every held interval's ends side by side (:func:`_edges`), the flush edges in
+    one call; each answer is the one a call of its own gives."""
     curve = PotentialCurve(part, config)
     frictionless = {s.label for s in stable_states(part, device, config)}
-    out: list[HeldConfiguration] = []
     if mu_max <= 0:
-        return out
-    for piece in curve.pieces:  # vertex-vertex wedges
-        a, b = piece.support
-        ts = piece.start + np.linspace(0.0, piece.length, SAMPLES_PER_PIECE + 2)[1:-1]
-        ok = _held(part, config, ts, [("L", a), ("R", b)], mu_max)
-        k = 0
-        while k < len(ts):
-            if not ok[k]:
-                k += 1
-                continue
-            first = k
-            while k + 1 < len(ts) and ok[k + 1]:
-                k += 1
-            lo = _edge(part, config, [("L", a), ("R", b)], mu_max, ts[first], ts[first - 1] if first > 0 else piece.start)
-            hi = _edge(part, config, [("L", a), ("R", b)], mu_max, ts[k], ts[k + 1] if k + 1 < len(ts) else piece.end)
-            out.append(_record(part, config, curve, f"L:{a}|R:{b}", "vertex_vertex", lo, hi, device))
-            k += 1
-    for bp in curve.breakpoints:  # flush edges held by friction outside their frictionless region
+        return []
+    pieces = list(curve.pieces)  # vertex-vertex wedges
+    samples = [piece.start + np.linspace(0.0, piece.length, SAMPLES_PER_PIECE + 2)[1:-1] for piece in pieces]
+    supports = [[("L", piece.support[0]), ("R", piece.support[1])] for piece in pieces]
+    intervals = []  # (piece, touching vertices, (inside, outside) of its low end, of its high end)
+    for piece, ts, touching, ok in zip(pieces, samples, supports, _held_many(part, config, list(zip(samples, supports)), mu_max)):
+        for first, last in _runs(ok):
+            intervals.append((piece, touching, (ts[first], ts[first - 1] if first > 0 else piece.start),
+                              (ts[last], ts[last + 1] if last + 1 < len(ts) else piece.end)))
+    ends = _edges(part, config, mu_max, [(touching, *end) for _, touching, low, high in intervals for end in (low, high)])
+    out = [_record(part, config, curve, f"L:{piece.support[0]}|R:{piece.support[1]}", "vertex_vertex", lo, hi, device)
+           for (piece, *_), lo, hi in zip(intervals, ends[::2], ends[1::2])]
+    flush = []  # flush edges held by friction outside their frictionless region
+    for bp in curve.breakpoints:
         for palm, edge in bp.edges:
             label = f"{palm}:{edge[0]}-{edge[1]}"
             if label in frictionless or len(bp.edges) > 1:
                 continue
             other = "R" if palm == "L" else "L"
-            w = curve.support_vertex(other, bp.theta)
-            supports = [(palm, edge[0]), (palm, edge[1]), (other, w)]
-            if _held(part, config, np.array([bp.theta]), supports, mu_max)[0]:
-                kind = "edge_left" if palm == "L" else "edge_right"
-                out.append(_record(part, config, curve, label, kind, bp.theta, bp.theta, device))
+            flush.append((bp, palm, label, [(palm, edge[0]), (palm, edge[1]), (other, curve.support_vertex(other, bp.theta))]))
+    held = _held_many(part, config, [(np.array([bp.theta]), touching) for bp, _, _, touching in flush], mu_max)
+    for (bp, palm, label, _), ok in zip(flush, held):
+        if ok[0]:
+            out.append(_record(part, config, curve, label, "edge_left" if palm == "L" else "edge_right", bp.theta, bp.theta, device))
     return [h for h in out if h is not None]
 
 
@@ -147,28 +183,34 @@ def held_beside(part: Part, device: Device, config: Configuration, mu_max: float
 BISECTION_LEVELS_PER_CALL = 4
 
 
-def _edge(part, config, supports, mu, inside: float, outside: float) -> float:
-    """Bisect between a held and a not-held orientation (or a piece end) for the interval's end.
+def _edges(part: Part, config: Configuration, mu: float, requests: list[tuple[list[tuple[str, int]], float, float]]
+           ) -> list[float]:
+    """The interval end of each request (touching vertices, a held orientation, a not-held one
+    or a piece end), bisections run side by side.
 
-    BISECTION_STEPS halvings, the same as one pose at a time: every midpoint the next
-    BISECTION_LEVELS_PER_CALL halvings may visit is judged in one vectorised call, and the walk
-    down that tree of midpoints picks the ones bisection would have visited."""
-    a, b = inside, outside
+    BISECTION_STEPS halvings each, the same as one pose at a time: every midpoint the next
+    BISECTION_LEVELS_PER_CALL halvings may visit is judged, for all requests in one vectorised
+    call (:func:`_held_many`), and the walk down each tree of midpoints picks the ones bisection
+    would have visited."""
+    brackets = [(inside, outside) for _, inside, outside in requests]
     steps = 0
-    while steps < BISECTION_STEPS:
+    while steps < BISECTION_STEPS and requests:
         levels = min(BISECTION_LEVELS_PER_CALL, BISECTION_STEPS - steps)
-        tree = midpoint_tree(a, b, levels)
-        held = _held(part, config, np.array(tree), supports, mu)
-        node = 0  # the tree in heap order: node n has children 2n + 1 (towards a) and 2n + 2 (towards b)
-        for _ in range(levels):
-            if held[node]:
-                a = tree[node]
-                node = 2 * node + 2
-            else:
-                b = tree[node]
-                node = 2 * node + 1
+        trees = [midpoint_tree(a, b, levels) for a, b in brackets]
+        helds = _held_many(part, config, [(np.array(tree), supports) for tree, (supports, _, _) in zip(trees, requests)], mu)
+        for n, (tree, held) in enumerate(zip(trees, helds)):
+            a, b = brackets[n]
+            node = 0  # the tree in heap order: node n has children 2n + 1 (towards a) and 2n + 2 (towards b)
+            for _ in range(levels):
+                if held[node]:
+                    a = tree[node]
+                    node = 2 * node + 2
+                else:
+                    b = tree[node]
+                    node = 2 * node + 1
+            brackets[n] = (a, b)
         steps += levels
-    return a
+    return [a for a, _ in brackets]
 
 
 def _record(part, config, curve, label, kind, lo, hi, device) -> HeldConfiguration | None:
