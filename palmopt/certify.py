@@ -61,7 +61,7 @@ from formulations.friction import prepare_min_friction
 from .device import Device, Palm
 from .errors import MechanicsError, PalmoptError
 from .formation import flush_formation, flush_formation_arrays
-from .impact import (ImpactDescent, impact_descent, release_curve, release_descent, release_find, release_maxima,
+from .impact import (ImpactDescent, impact_descent, release_curve, release_descent, release_find, release_maxima, released_into,
                      transition_impact)
 from .part import Part
 from .potential import GRAVITY, PotentialCurve, wrap
@@ -387,13 +387,17 @@ def quick_rejects(part: Part, device: Device, mu_max: float, checks: list[QuickC
         else:
             moving.append(n)
     spans = held_spans(part, device, mu_max, [(checks[n].label, checks[n].crossing_deg, checks[n].until_deg) for n in moving])
+    landing = []
     for n, held_until in zip(moving, spans):
         c = checks[n]
         if min(held_until) < steep:
             out[n] = (f"a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg where {c.label} may be released "
                       f"(before {tuple(held_until.round(3))})")
         elif c.expected is not None and region_map is not None:
-            out[n] = _release_reason(part, device, c, held_until, region_map)
+            landing.append((n, held_until))
+    reasons = _release_reasons(part, device, [(checks[n], held_until) for n, held_until in landing], region_map) if landing else []
+    for (n, _), why in zip(landing, reasons):
+        out[n] = why
     return out
 
 
@@ -440,18 +444,37 @@ def held_spans(part: Part, device: Device, mu: float,
     return out
 
 
-def _release_reason(part: Part, device: Device, check: QuickCheck, held_until: np.ndarray, region_map: dict) -> str:
-    """Why a release of ``check``'s state at one of ``RELEASE_SAMPLES`` points from its crossing to
-    ``held_until`` (each a millionth of a degree past, along the motion) does not land in its
-    expected state ("" if every one does; the first failing sample's reason)."""
-    x, u = np.asarray(check.crossing_deg, dtype=float), np.asarray(check.until_deg, dtype=float)
-    step_past = 1e-6 * (u - x) / max(float(np.hypot(*(u - x))), 1e-12)
-    for t in np.linspace(0.0, 1.0, RELEASE_SAMPLES):
-        q = x + step_past + t * (held_until - x)
-        _, why, _, _ = release_landing(part, device, check.label, check.expected, q, x, u, region_map)  # type: ignore[arg-type]
-        if why:
-            return why
-    return ""
+def _release_reasons(part: Part, device: Device, stretches: list[tuple[QuickCheck, np.ndarray]], region_map: dict) -> list[str]:
+    """Per (check, held_until): why a release of the check's state at one of ``RELEASE_SAMPLES``
+    points from its crossing to ``held_until`` (each a millionth of a degree past, along the
+    motion) does not land in its expected state ("" if every one does; the first failing
+    sample's reason, from :func:`release_landing`). The samples the vectorised rule finds
+    certainly landing right (:func:`palmopt.impact.released_into`, one call per state and expected
+    state) are not asked."""
+    ts = np.linspace(0.0, 1.0, RELEASE_SAMPLES)
+    samples = []
+    for check, held_until in stretches:
+        x, u = np.asarray(check.crossing_deg, dtype=float), np.asarray(check.until_deg, dtype=float)
+        step_past = 1e-6 * (u - x) / max(float(np.hypot(*(u - x))), 1e-12)
+        samples.append((x, u, [x + step_past + t * (held_until - x) for t in ts]))
+    settled: list[np.ndarray] = [np.empty(0, dtype=bool)] * len(stretches)
+    groups: dict[tuple[str, str], list[int]] = {}
+    for n, (check, _) in enumerate(stretches):
+        groups.setdefault((check.label, check.expected), []).append(n)  # type: ignore[arg-type]
+    for (label, expected), ns in groups.items():
+        fine = released_into(part, device, label, expected, np.array([q for n in ns for q in samples[n][2]]))
+        for k, n in enumerate(ns):
+            settled[n] = fine[k * len(ts):(k + 1) * len(ts)]
+    out = []
+    for (check, _), (x, u, qs), fine in zip(stretches, samples, settled):
+        why = ""
+        for q, sure in zip(qs, fine.tolist()):
+            if not sure:
+                why = release_landing(part, device, check.label, check.expected, q, x, u, region_map)[1]  # type: ignore[arg-type]
+                if why:
+                    break
+        out.append(why)
+    return out
 
 
 def release_landing(part: Part, device: Device, label: str, expected: str, q: np.ndarray, x: np.ndarray,

@@ -41,17 +41,17 @@ import math
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Callable, Literal, NamedTuple
 
 import numpy as np
 
 import formulations as fm
 from formulations.impact import inelastic_impacts
 
-from .continuation import descend
+from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device
 from .errors import MechanicsError
-from .flush import FlushRule
+from .flush import FlushMargins, FlushRule
 from .bisection import midpoint_tree
 from .geometry import perp, rotation
 from .part import Part
@@ -485,9 +485,7 @@ class _ExistenceJudge:
     def __init__(self, part: Part, device: Device, label: str, x: np.ndarray, b: np.ndarray) -> None:
         self.part, self.device, self.label, self.x, self.b = part, device, label, x, b
         self.identities = frozenset({label})
-        self.tol = SLOPE_TOLERANCE * part.diameter
         self.slack = 1e-9 * part.diameter
-        self.scale = _CLOSE_CALL * (part.diameter + device.palm_length)
         self.rule: FlushRule | None = None
         constants = _judge_constants(part, label)
         if constants is not None:
@@ -514,28 +512,93 @@ class _ExistenceJudge:
         ((N, 2) degrees); elementwise and row by row, so a point's answer does not depend on the
         other points of the array."""
         assert self.rule is not None
-        left, right = q[:, 0], q[:, 1]
-        m = self.rule(left, right)
-        length, tol, slack = self.device.palm_length, self.tol, self.slack
-        exists = (is_kink_minimum(m.slope_before, m.slope_after, self.part.diameter) & (m.flush_near >= -slack)
-                  & (m.flush_far <= length + slack) & (m.other >= -slack) & (m.other <= length + slack))
-        opening = 180.0 - left - right
-        rad = np.radians(left) + np.radians(right)
-        margin = self.scale / np.maximum(np.abs(np.sin(rad)), 1e-300)
-        near_threshold = np.minimum.reduce([
-            np.abs(np.abs(m.slope_before) - tol), np.abs(np.abs(m.slope_after) - tol), np.abs(m.flush_near + slack),
-            np.abs(m.flush_far - length - slack), np.abs(m.other + slack), np.abs(m.other - length - slack)])
-        gap = np.abs(np.remainder(self.sign * rad[:, None] - self.offsets[None, :] + math.pi, 2 * math.pi) - math.pi)
-        clear = (m.valid & (near_threshold >= margin) & (gap.min(axis=1) >= _NEAR_BREAKPOINT_RAD)
-                 & (opening > 1e-6) & (opening < 180.0 - 1e-6) & self._in_limits(left, right))
-        return exists, clear
+        terms = _flush_terms(self.part, self.device, (self.sign, self.offsets, self.rule), q)
+        return terms.kink & terms.on_palms, terms.kink_clear & terms.on_palms_clear
 
-    def _in_limits(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-        ok = np.isfinite(left) & np.isfinite(right)
-        for value, palm in ((left, "L"), (right, "R")):
-            lo, hi = self.device.limits_deg(palm)  # type: ignore[arg-type]
-            ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
-        return ok
+
+class _FlushTerms(NamedTuple):
+    """:func:`_flush_terms`' answers, per configuration."""
+
+    rule: FlushMargins      # the rule's terms
+    kink: np.ndarray        # the kink at the state's breakpoint is a minimum (is_kink_minimum)
+    kink_clear: np.ndarray  # ... and that is clear of its thresholds (and of every close call)
+    on_palms: np.ndarray    # every contact of the state's formation lies on the palms
+    on_palms_clear: np.ndarray
+    margin: np.ndarray      # how far clear a term must be (m, or m/rad for the slopes)
+
+
+def _flush_terms(part: Part, device: Device, constants: tuple[float, np.ndarray, FlushRule], q: np.ndarray) -> _FlushTerms:
+    """The terms of find_state's tests for a flush state (``constants``: :func:`_judge_constants`')
+    at configurations ``q`` ((N, 2) degrees), from the vectorised rule, and whether each verdict
+    is clear: its terms are ``_CLOSE_CALL`` clear of the thresholds, no other flush breakpoint is
+    within ``_NEAR_BREAKPOINT_RAD``, and the point is a configuration the device accepts. Row by row."""
+    sign, offsets, rule = constants
+    left, right = q[:, 0], q[:, 1]
+    m = rule(left, right)
+    length, tol, slack = device.palm_length, SLOPE_TOLERANCE * part.diameter, 1e-9 * part.diameter
+    kink = is_kink_minimum(m.slope_before, m.slope_after, part.diameter)
+    on_palms = (m.flush_near >= -slack) & (m.flush_far <= length + slack) & (m.other >= -slack) & (m.other <= length + slack)
+    opening = 180.0 - left - right
+    rad = np.radians(left) + np.radians(right)
+    margin = _CLOSE_CALL * (part.diameter + length) / np.maximum(np.abs(np.sin(rad)), 1e-300)
+    gap = np.abs(np.remainder(sign * rad[:, None] - offsets[None, :] + math.pi, 2 * math.pi) - math.pi)
+    sound = (m.valid & (gap.min(axis=1) >= _NEAR_BREAKPOINT_RAD) & (opening > 1e-6) & (opening < 180.0 - 1e-6)
+             & _in_limits(device, left, right))
+    kink_near = np.minimum(np.abs(np.abs(m.slope_before) - tol), np.abs(np.abs(m.slope_after) - tol))
+    on_near = np.minimum.reduce([np.abs(m.flush_near + slack), np.abs(m.flush_far - length - slack), np.abs(m.other + slack),
+                                 np.abs(m.other - length - slack)])
+    return _FlushTerms(m, kink, sound & (kink_near >= margin), on_palms, sound & (on_near >= margin), margin)
+
+
+def _in_limits(device: Device, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(left) & np.isfinite(right)
+    for value, palm in ((left, "L"), (right, "R")):
+        lo, hi = device.limits_deg(palm)  # type: ignore[arg-type]
+        ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
+    return ok
+
+
+def released_into(part: Part, device: Device, label: str, expected: str, qs: np.ndarray) -> np.ndarray:
+    """Per configuration of ``qs`` ((N, 2) degrees): True where flush state ``label`` released
+    there certainly does not end elsewhere than in ``expected`` (labels of flush states), from the
+    vectorised rule: either it still exists there on the palms (find_state finds it: not released
+    yet), or the frictionless descent from its breakpoint (:func:`palmopt.continuation.descend`:
+    downhill, to the nearest kink minimum ahead beyond ``SAME_MINIMUM_RAD``) ends in ``expected``
+    with its contacts on the palms. False where that is not certain (the caller asks the potential
+    curve): any term within ``_CLOSE_CALL`` of its threshold, a breakpoint near another or near
+    ``SAME_MINIMUM_RAD`` ahead, contacts that might pass a palm end on the way, a label that is
+    not a flush state's.
+
+    >>> from palmopt.parts import default_part
+    >>> released_into(default_part(), Device(), "L:1-2", "R:2-3", np.array([[30.0, 50.0], [80.0, 40.0]])).tolist()
+    [True, False]
+    """
+    qs = np.asarray(qs, dtype=float).reshape(-1, 2)
+    own, aim = _judge_constants(part, label), _judge_constants(part, expected)
+    if own is None or aim is None or own[2] is None or aim[2] is None:
+        return np.zeros(len(qs), dtype=bool)
+    labels = [f"{palm}:{i}-{j}" for i, j in part.hull_edges() for palm in PALMS]
+    constants = [_judge_constants(part, lab) for lab in labels]
+    if any(c is None or c[2] is None for c in constants):
+        return np.zeros(len(qs), dtype=bool)
+    terms = [_flush_terms(part, device, c, qs) for c in constants]  # type: ignore[arg-type]
+    me, target = terms[labels.index(label)], labels.index(expected)
+    still = me.kink_clear & me.on_palms_clear & me.kink & me.on_palms
+    tol = 1e-12 * part.diameter  # descend's test of a downhill direction
+    before, after = me.rule.slope_before, me.rule.slope_after
+    direction = np.where((before > tol) & (after > tol), -1.0, np.where((before < -tol) & (after < -tol), 1.0, 0.0))
+    steady = np.minimum.reduce([np.abs(v - w) for v in (before, after) for w in (tol, -tol)]) >= me.margin
+    distance = np.stack([np.remainder(direction * (t.rule.theta - me.rule.theta), 2 * math.pi) for t in terms], 1)
+    distance[:, labels.index(label)] = 0.0
+    candidate = np.stack([t.kink for t in terms], 1) & (distance > SAME_MINIMUM_RAD)
+    nearest = np.argmin(np.where(candidate, distance, np.inf), axis=1)
+    away = np.abs(np.delete(distance, labels.index(label), axis=1) - SAME_MINIMUM_RAD) >= 1e-9
+    clear = np.stack([t.kink_clear for t in terms], 1).all(axis=1) & away.all(axis=1) & steady & (direction != 0.0)
+    sine = np.sin(np.radians(qs[:, 0]) + np.radians(qs[:, 1]))  # continuation._within_palms, with room for rounding
+    within = part.diameter < 0.9 * device.palm_length * sine * (1.0 - 1e-9)
+    lands = (clear & within & candidate.any(axis=1) & (nearest == target) & terms[target].on_palms
+             & terms[target].on_palms_clear & ~me.kink & me.kink_clear)
+    return still | lands
 
 
 def _verdicts(judge: _ExistenceJudge, values: np.ndarray, exists: np.ndarray | None,
