@@ -415,13 +415,20 @@ def _held_at_ends(part: Part, device: Device, mu_max: float, checks: list[QuickC
     return held  # type: ignore[return-value]
 
 
+#: The samples of :func:`held_spans` judged in stages, up to the first not held: [0, 1), [1, 8), [8, 24).
+#: The cost of a call is mostly per row when a state's stretches are judged together, and most
+#: stretches are let go early (a third at the first sample on the house's carries at mu 0.3).
+SPAN_STAGES = (1, 8)
+
+
 def held_spans(part: Part, device: Device, mu: float,
                stretches: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[np.ndarray]:
     """Per release stretch (label, crossing x, until u) (degrees), the last of its
     ``QUICK_SPAN_SAMPLES`` samples ``x + t (u - x)`` (t = 1/QUICK_SPAN_SAMPLES, ..., 1) before the
     first where the closed form does not hold ``label``'s formation with friction ``mu`` (``x``
     if that is the first): the end of the stretch where it may still be held. The samples of all
-    stretches of one state are judged in one vectorised call (:func:`held_closed_form`).
+    stretches of one state are judged in one vectorised call (:func:`held_closed_form`) per
+    stage of ``SPAN_STAGES``, each stage for the stretches held at every sample before it.
 
     >>> from palmopt.parts import default_part
     >>> stretches = [("L:1-2", (60.0, 40.0), (80.0, 40.0)), ("L:1-2", (50.0, 45.0), (80.0, 45.0))]
@@ -433,12 +440,21 @@ def held_spans(part: Part, device: Device, mu: float,
     by_label: dict[str, list[int]] = {}
     for n, (label, _, _) in enumerate(stretches):
         by_label.setdefault(label, []).append(n)
+    bounds = [0, *(k for k in SPAN_STAGES if k < len(ts)), len(ts)]
     for label, ns in by_label.items():
         x = np.array([stretches[n][1] for n in ns], dtype=float)
         u = np.array([stretches[n][2] for n in ns], dtype=float)
         samples = x[:, None, :] + ts[None, :, None] * (u - x)[:, None, :]  # (stretches, samples, 2)
-        held = np.array(held_closed_form(part, device, label, samples.reshape(-1, 2), mu)).reshape(len(ns), -1) == "feasible"
-        first_not = np.where(held.all(axis=1), len(ts), np.argmin(held, axis=1))
+        first_not = np.full(len(ns), len(ts))  # the first sample not held
+        live = np.arange(len(ns))
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            if not len(live):
+                break
+            statuses = held_closed_form(part, device, label, samples[live, lo:hi].reshape(-1, 2), mu)
+            held = np.array(statuses).reshape(len(live), hi - lo) == "feasible"
+            let_go = ~held.all(axis=1)
+            first_not[live[let_go]] = lo + np.argmin(held[let_go], axis=1)
+            live = live[~let_go]
         for k, n in enumerate(ns):
             out[n] = samples[k, first_not[k] - 1] if first_not[k] else x[k]
     return out

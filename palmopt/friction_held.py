@@ -68,10 +68,22 @@ def _held_many(part: Part, config: Configuration, groups: list[tuple[np.ndarray,
                mu: float) -> list[np.ndarray]:
     """:func:`_held` of each group (thetas, touching vertices), the groups with as many touching
     vertices judged in one vectorised closed-form call (row by row: the answers of one call per
-    group). Each group's poses are computed as :func:`_held` computes them, by one
-    :func:`~palmopt.potential.wedged_hulls` call of its own: LAPACK's solve of one right-hand
-    side differs from that of several in the last bits."""
-    poses = [_poses(part, config, thetas, supports) for thetas, supports in groups]
+    group). The wedged poses of the groups of several orientations are computed in one
+    :func:`~palmopt.potential.wedged_hulls` call, those of a single orientation one by one, as
+    :func:`_held` computes them: LAPACK's solve of one right-hand side differs in the last bits
+    from that of several, which agree with each other whatever their number."""
+    hulls: list[np.ndarray] = [np.empty((0, 0, 2))] * len(groups)
+    several = [n for n, (thetas, _) in enumerate(groups) if len(thetas) > 1]
+    if several:
+        together = wedged_hulls(part, config, np.concatenate([groups[n][0] for n in several]))
+        start = 0
+        for n in several:
+            hulls[n] = together[start:start + len(groups[n][0])]
+            start += len(groups[n][0])
+    for n, (thetas, _) in enumerate(groups):
+        if len(thetas) <= 1:
+            hulls[n] = wedged_hulls(part, config, thetas)
+    poses = [_poses(part, config, hull, thetas, supports) for hull, (thetas, supports) in zip(hulls, groups)]
     out: list[np.ndarray] = [np.empty(0, dtype=bool)] * len(groups)
     by_size: dict[int, list[int]] = {}
     for n, (_, supports) in enumerate(groups):
@@ -86,11 +98,11 @@ def _held_many(part: Part, config: Configuration, groups: list[tuple[np.ndarray,
     return out
 
 
-def _poses(part: Part, config: Configuration, thetas: np.ndarray, supports: list[tuple[str, int]]
+def _poses(part: Part, config: Configuration, hulls: np.ndarray, thetas: np.ndarray, supports: list[tuple[str, int]]
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(contact points (N, k, 2), inward normals (N, k, 2), centres of mass (N, 2)) of the wedged
-    poses at ``thetas`` with the touching vertices ``supports`` ((palm, hull vertex) pairs)."""
-    hulls = wedged_hulls(part, config, thetas)  # (N, h, 2) world hull corners
+    poses at ``thetas`` (world hull corners ``hulls``, (N, h, 2)) with the touching vertices
+    ``supports`` ((palm, hull vertex) pairs)."""
     index = {int(k): n for n, k in enumerate(part.hull)}
     points = np.stack([hulls[:, index[v], :] for _, v in supports], axis=1)
     normals = np.broadcast_to(np.array([config.palm_normal(p) for p, _ in supports]), points.shape).copy()
