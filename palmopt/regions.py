@@ -9,9 +9,14 @@ under the frictionless low-energy rule, the part leaving the palms, or a joint l
 How it is computed: the vectorised existence rule of :mod:`palmopt.flush` on a grid (1 degree),
 filled contours of it (contourpy), every contour vertex moved onto the true boundary by bisection
 along its grid edge, then chords refined by bisection along their normals until the polygon is
-within ``BOUNDARY_TOLERANCE_DEG`` of the true boundary everywhere it was checked. Features smaller
-than a grid cell that touch no grid node (a region thinner than 1 degree everywhere) can be
-missed; that is the stated resolution.
+within ``BOUNDARY_TOLERANCE_DEG`` of the true boundary everywhere it was checked. Where a feature
+thinner than a grid cell gave the contour the wrong topology (a notch or strip of non-existence
+passing between grid nodes, as in the house's R:0-1), the points the refinement sampled disagree
+with the map; those cells are contoured again on a grid 8 and then 64 times finer
+(:func:`_repair`). Features that no grid node and no refinement sample sees (a region thinner
+than a grid cell everywhere and away from any boundary, the far tip of a wedge thinner than the
+finest window grid) can still be missed; that is the stated resolution
+(tests/test_regions_scan.py names the known cases).
 
 Boundary pieces: the outcome of crossing the boundary is computed for every chord of the
 boundary (``LABEL_SPACING_DEG = 0``; a positive spacing samples the boundary that often and
@@ -46,6 +51,7 @@ from shapely.geometry.polygon import orient
 from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device, Palm
 from .flush import FlushRule, kink_terms, wedged_translation
+from .forked import checked_workers
 from .part import Part
 from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, Breakpoint, PotentialCurve, wrap
 from .states import SLOPE_TOLERANCE, State, is_kink_minimum, kink_state
@@ -335,8 +341,11 @@ def _straddle(exists: _Rules, which: np.ndarray, mids: np.ndarray, normals: np.n
 
 
 class _Grid:
-    def __init__(self, device: Device, step: float) -> None:
-        (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
+    """The contouring grid: nodes ``xs`` x ``ys`` over the device's joint-limit box, or over a
+    window ``box`` = (x0, x1, y0, y1) of it (:func:`_repair`); ``border`` is the box."""
+
+    def __init__(self, device: Device, step: float, box: tuple[float, float, float, float] | None = None) -> None:
+        (l0, l1), (r0, r1) = (device.left_limits_deg, device.right_limits_deg) if box is None else (box[:2], box[2:])
         self.xs = np.linspace(l0, l1, max(2, math.ceil((l1 - l0) / step) + 1))
         self.ys = np.linspace(r0, r1, max(2, math.ceil((r1 - r0) / step) + 1))
         self.border = (l0, l1, r0, r1)
@@ -367,19 +376,69 @@ class _Grid:
         return vertical | horizontal, a, b
 
 
-def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exists: _Rules) -> list[np.ndarray]:
+def _per_grid(grids: list[_Grid], of_row: np.ndarray, method: str, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``getattr(grids[g], method)(*rows)`` for the rows of each grid g (``of_row``), in row order."""
+    if len(grids) == 1:
+        out = getattr(grids[0], method)(*arrays)
+        return out if isinstance(out, tuple) else (out,)
+    parts = []
+    for g, grid in enumerate(grids):
+        rows = np.flatnonzero(of_row == g)
+        out = getattr(grid, method)(*(a[rows] for a in arrays))
+        parts.append((rows, out if isinstance(out, tuple) else (out,)))
+    result = []
+    for k in range(len(parts[0][1])):
+        first = parts[0][1][k]
+        column = np.empty((len(of_row),) + first.shape[1:], dtype=first.dtype)
+        for rows, out in parts:
+            column[rows] = out[k]
+        result.append(column)
+    return tuple(result)
+
+
+class _Samples:
+    """The existence rule, keeping every point it was asked about, its state and its answer
+    (the refinement's samples along chord normals, for :func:`_failed_cells`)."""
+
+    def __init__(self, exists: _Rules) -> None:
+        self.exists = exists
+        self.points: list[np.ndarray] = []
+        self.which: list[np.ndarray] = []
+        self.values: list[np.ndarray] = []
+
+    def __call__(self, points: np.ndarray, which: np.ndarray) -> np.ndarray:
+        values = self.exists(points, which)
+        self.points.append(np.asarray(points, dtype=float).reshape(-1, 2))
+        self.which.append(np.asarray(which, dtype=int))
+        self.values.append(values)
+        return values
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(points, states, answers) of every call so far."""
+        if not self.points:
+            return np.empty((0, 2)), np.empty(0, dtype=int), np.empty(0, dtype=bool)
+        return np.concatenate(self.points), np.concatenate(self.which), np.concatenate(self.values)
+
+
+def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exists: _Rules,
+                  ring_grids: tuple[list[_Grid], list[int]] | None = None, samples: _Samples | None = None) -> list[np.ndarray]:
     """Move contour vertices onto the true boundary and refine chords; returns the closed rings.
 
-    Ring ``r`` bounds the region of state ``owners[r]`` of ``exists``. Every ring is refined on its
-    own terms (the same rounds, the same tests), but the existence rules are evaluated for all
-    rings, of all states, at once in each step.
+    Ring ``r`` bounds the region of state ``owners[r]`` of ``exists``, contoured on ``grid`` (or
+    on ``ring_grids[0][ring_grids[1][r]]``). Every ring is refined on its own terms (the same
+    rounds, the same tests), but the existence rules are evaluated for all rings, of all states,
+    at once in each step. ``samples``, if given, keeps the points sampled along chord normals
+    (it changes nothing in the rings).
     """
+    grids, of_ring = ring_grids if ring_grids is not None else ([grid], [0] * len(rings))
     pts = [np.array(r[:-1], dtype=float) for r in rings]
     tag = np.array(owners, dtype=int)
+    ring_grid = np.array(of_ring, dtype=int)
     # 1. vertices on grid edges: bisection between the edge's two nodes
     allp = np.concatenate(pts) if pts else np.empty((0, 2))
     point_owner = np.repeat(tag, [len(p) for p in pts]) if pts else np.empty(0, dtype=int)
-    on_edge, node_a, node_b = grid.cell_edges(allp)
+    point_grid = np.repeat(ring_grid, [len(p) for p in pts]) if pts else np.empty(0, dtype=int)
+    on_edge, node_a, node_b = _per_grid(grids, point_grid, "cell_edges", allp)
     idx = np.flatnonzero(on_edge)
     if len(idx):
         e = exists(np.concatenate([node_a[idx], node_b[idx]]), np.concatenate([point_owner[idx], point_owner[idx]]))
@@ -403,15 +462,16 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
         p = np.concatenate([pts[r][c] for r, c in enumerate(chords)])
         q = np.concatenate([pts[r][(c + 1) % len(pts[r])] for r, c in enumerate(chords)])
         chord_owner = np.repeat(tag, counts)
+        chord_grid = np.repeat(ring_grid, counts)
         d = q - p
         lengths = np.hypot(d[:, 0], d[:, 1])
         normals = np.stack([d[:, 1], -d[:, 0]], -1) / np.where(lengths > 0, lengths, 1.0)[:, None]
         mids = 0.5 * (p + q)
-        usable = (lengths > 2 * BOUNDARY_TOLERANCE_DEG) & ~grid.chord_on_border(p, q)
+        usable = (lengths > 2 * BOUNDARY_TOLERANCE_DEG) & ~_per_grid(grids, chord_grid, "chord_on_border", p, q)[0]
         found = np.full_like(mids, np.nan)
         rows = np.flatnonzero(usable)
         if len(rows):
-            ins, outs, ok = _straddle(exists, chord_owner[rows], mids[rows], normals[rows], 2 * lengths[rows] + 4 * BOUNDARY_TOLERANCE_DEG)
+            ins, outs, ok = _straddle(samples or exists, chord_owner[rows], mids[rows], normals[rows], 2 * lengths[rows] + 4 * BOUNDARY_TOLERANCE_DEG)
             usable[rows] = ok
             rows = rows[ok]
         if len(rows):
@@ -433,27 +493,27 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
     return [np.vstack([p, p[:1]]) for p in pts]
 
 
-def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]], step: float,
-                       exists: _Rules) -> list[BaseGeometry]:
-    """The regions of several states (``exists`` holds their rules in the same order), computed
-    together: each as it would be on its own, with the existence rules evaluated in shared batches."""
-    grid = _Grid(device, step)
-    gx, gy = np.meshgrid(grid.xs, grid.ys)  # z[iy, ix]
-    nodes = np.stack([gx.ravel(), gy.ravel()], -1)
-    z_all = exists(np.tile(nodes, (len(states), 1)), np.repeat(np.arange(len(states)), len(nodes))).reshape(len(states), *gx.shape)
+def _contoured(grids: list[_Grid], z_all: list[np.ndarray], owners: list[int], exists: _Rules,
+               samples: _Samples | None = None) -> list[BaseGeometry]:
+    """Filled contours of node values ``z_all[m]`` (booleans, ``z[iy, ix]``) on ``grids[m]`` (one
+    grid for all if a single one is given), their vertices moved onto the true boundary of state
+    ``owners[m]`` of ``exists`` and their chords refined (all rings of all entries at once): one
+    geometry per entry, not clipped to the domain."""
     rings_of: list[list[list[np.ndarray]]] = []
-    for z in z_all:
+    for m, z in enumerate(z_all):
         if not z.any():
             rings_of.append([])
             continue
+        grid = grids[m if len(grids) > 1 else 0]
         gen = contour_generator(x=grid.xs, y=grid.ys, z=np.where(z, 1.0, -1.0), fill_type=FillType.OuterOffset)
         points_list, offsets_list = gen.filled(0.0, 2.0)
         rings_of.append([[points[offsets[k]:offsets[k + 1]] for k in range(len(offsets) - 1)]
                          for points, offsets in zip(points_list, offsets_list)])
-    flat = [(m, r) for m, rings in enumerate(rings_of) for poly in rings for r in poly]
-    refined = iter(_refine_rings([r for _, r in flat], [m for m, _ in flat], grid, exists))
+    flat = [(owners[m], m, r) for m, rings in enumerate(rings_of) for poly in rings for r in poly]
+    ring_grids = None if len(grids) == 1 else (grids, [m for _, m, _ in flat])
+    refined = iter(_refine_rings([r for _, _, r in flat], [o for o, _, _ in flat], grids[0], exists, ring_grids, samples))
     out: list[BaseGeometry] = []
-    for m, rings in enumerate(rings_of):
+    for rings in rings_of:
         if not rings:
             out.append(Polygon())
             continue
@@ -462,8 +522,138 @@ def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tupl
             mine = [next(refined) for _ in poly_rings]
             poly = Polygon(mine[0], mine[1:])
             polygons.append(poly if poly.is_valid else shapely.make_valid(poly))
-        out.append(_polygonal(shapely.unary_union(polygons).intersection(domain(device))))
+        out.append(shapely.unary_union(polygons))
     return out
+
+
+def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]], step: float,
+                       exists: _Rules) -> list[BaseGeometry]:
+    """The regions of several states (``exists`` holds their rules in the same order), computed
+    together: each as it would be on its own, with the existence rules evaluated in shared batches."""
+    grid = _Grid(device, step)
+    gx, gy = np.meshgrid(grid.xs, grid.ys)  # z[iy, ix]
+    nodes = np.stack([gx.ravel(), gy.ravel()], -1)
+    z_all = exists(np.tile(nodes, (len(states), 1)), np.repeat(np.arange(len(states)), len(nodes))).reshape(len(states), *gx.shape)
+    area = domain(device)
+    samples = _Samples(exists)
+    out = [g if g.is_empty else _polygonal(g.intersection(area)) for g in _contoured([grid], list(z_all), list(range(len(states))), exists, samples)]
+    return _repair(device, out, grid, exists, samples)
+
+
+#: A window of cells where the check failed (:func:`_repair`) is contoured again on a grid this
+#: many times finer.
+WINDOW_REFINEMENT = 8
+#: Cells added on each side of a failed cell to make its window.
+WINDOW_MARGIN_CELLS = 0
+#: Windows within windows: at most this many levels below the grid (1 degree / 8 / 8).
+MAX_WINDOW_DEPTH = 2
+
+
+def _failed_cells(geometries: list[BaseGeometry], owners: list[int], grids: list[_Grid], samples: _Samples) -> list[set[tuple[int, int]]]:
+    """Per geometry, the cells (ix, iy) of ``grids[m]`` holding a point of ``samples`` of state
+    ``owners[m]`` where the map and the rule disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from
+    the map's boundary."""
+    points, which, values = samples.arrays()
+    failed: list[set[tuple[int, int]]] = []
+    for geometry, owner, grid in zip(geometries, owners, grids):
+        l0, l1, r0, r1 = grid.border
+        mine = np.flatnonzero((which == owner) & (points[:, 0] >= l0) & (points[:, 0] <= l1) & (points[:, 1] >= r0) & (points[:, 1] <= r1))
+        pts = points[mine]
+        wrong = np.flatnonzero(values[mine] != shapely.contains_xy(geometry, pts[:, 0], pts[:, 1]))
+        if len(wrong):
+            wrong = wrong[shapely.distance(geometry.boundary, shapely.points(pts[wrong])) > BOUNDARY_TOLERANCE_DEG]
+        ix = np.clip(np.searchsorted(grid.xs, pts[wrong, 0], side="right") - 1, 0, len(grid.xs) - 2)
+        iy = np.clip(np.searchsorted(grid.ys, pts[wrong, 1], side="right") - 1, 0, len(grid.ys) - 2)
+        failed.append({(int(i), int(j)) for i, j in zip(ix, iy)})
+    return failed
+
+
+def _windows(cells: set[tuple[int, int]], grid: _Grid) -> list[tuple[int, int, int, int]]:
+    """Disjoint boxes of cells (ix0, ix1, iy0, iy1, inclusive) covering ``cells``, each widened by
+    ``WINDOW_MARGIN_CELLS`` (within the grid); overlapping or touching boxes are merged."""
+    nx, ny = len(grid.xs) - 1, len(grid.ys) - 1
+    w = WINDOW_MARGIN_CELLS
+    boxes = [(max(0, i - w), min(nx - 1, i + w), max(0, j - w), min(ny - 1, j + w)) for i, j in sorted(cells)]
+    merged = True
+    while merged:
+        merged = False
+        out: list[tuple[int, int, int, int]] = []
+        for b in boxes:
+            for k, o in enumerate(out):
+                if b[0] <= o[1] + 1 and o[0] <= b[1] + 1 and b[2] <= o[3] + 1 and o[2] <= b[3] + 1:
+                    out[k] = (min(b[0], o[0]), max(b[1], o[1]), min(b[2], o[2]), max(b[3], o[3]))
+                    merged = True
+                    break
+            else:
+                out.append(b)
+        boxes = out
+    return boxes
+
+
+def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists: _Rules, samples: _Samples) -> list[BaseGeometry]:
+    """The regions with what the grid got wrong below its resolution contoured again, finer.
+
+    A feature thinner than a grid cell (a notch or strip of non-existence between two grid
+    nodes, a wedge between them) can give the contour the wrong topology there: a hole where the
+    notch is open, a bridge across a strip. Refining chords then leaves a piece of the map on the
+    wrong side of the rule (the house's R:0-1 notch, tests/test_regions_slivers.py). The check
+    costs no evaluation of the rule: the points the refinement sampled along chord normals
+    (``samples``) are compared with the finished map (:func:`_failed_cells`). Each grid cell
+    where they disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary is
+    contoured again on a grid ``WINDOW_REFINEMENT`` times finer (neighbouring cells together, as
+    one window), refined the same way, and put in place of the map inside the window; the
+    window's own samples are checked the same way, down to ``MAX_WINDOW_DEPTH`` levels. A region
+    whose samples all agree is returned untouched (bit for bit).
+    """
+    out = list(geometries)
+    area = domain(device)
+    repaired: set[int] = set()
+    level: list[tuple[int, _Grid]] = [(m, grid) for m in range(len(out)) if not out[m].is_empty]
+    for _ in range(MAX_WINDOW_DEPTH):
+        if not level:
+            break
+        failures = _failed_cells([out[m] for m, _ in level], [m for m, _ in level], [g for _, g in level], samples)
+        windows: list[tuple[int, _Grid, Polygon]] = []
+        for (m, g), cells in zip(level, failures):
+            for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
+                box = (float(g.xs[i0]), float(g.xs[i1 + 1]), float(g.ys[j0]), float(g.ys[j1 + 1]))
+                fine = _Grid(device, float(g.xs[1] - g.xs[0]) / WINDOW_REFINEMENT, box)
+                windows.append((m, fine, shapely.box(box[0], box[2], box[1], box[3])))
+        if not windows:
+            break
+        nodes = [np.stack([a.ravel(), b.ravel()], -1) for a, b in (np.meshgrid(f.xs, f.ys) for _, f, _ in windows)]
+        z = np.split(exists(np.concatenate(nodes), np.concatenate([np.full(len(n), m) for (m, _, _), n in zip(windows, nodes)])),
+                     np.cumsum([len(n) for n in nodes])[:-1])
+        samples = _Samples(exists)  # the next level checks the windows' own samples
+        inner = _contoured([f for _, f, _ in windows], [zk.reshape(len(f.ys), len(f.xs)) for zk, (_, f, _) in zip(z, windows)],
+                           [m for m, _, _ in windows], exists, samples)
+        for (m, _, box), geometry in zip(windows, inner):
+            out[m] = _polygonal(shapely.union(shapely.difference(out[m], box), shapely.intersection(geometry, box)).intersection(area))
+            repaired.add(m)
+        level = [(m, f) for m, f, _ in windows]
+    for m in repaired:
+        out[m] = _without_seams(out[m])
+    return out
+
+
+#: Points closer than this (degrees) are one point where windows meet (:func:`_without_seams`): a
+#: crossing bisected from a window's bracket and from the grid's lie ~1e-8 apart.
+_SEAM_POINT_DEG = 1e-7
+
+
+def _without_seams(geometry: BaseGeometry) -> BaseGeometry:
+    """A repaired region without what the seams of its windows add: repeated points (zero-length
+    chords, whose crossing has no direction) and holes or parts smaller than a square of side
+    ``BOUNDARY_TOLERANCE_DEG`` (a window's border passing a refined chord of the map around it
+    leaves a gap or overlap that narrow, below the tolerance)."""
+    small = BOUNDARY_TOLERANCE_DEG ** 2
+    kept = []
+    for poly in getattr(geometry, "geoms", [geometry]):
+        if poly.is_empty or poly.area < small:
+            continue
+        kept.append(Polygon(poly.exterior, [h for h in poly.interiors if Polygon(h).area >= small]))
+    cleaned = shapely.remove_repeated_points(kept[0] if len(kept) == 1 else shapely.MultiPolygon(kept), _SEAM_POINT_DEG) if kept else Polygon()
+    return _polygonal(cleaned if cleaned.is_valid else shapely.make_valid(cleaned))
 
 
 def _polygonal(geometry: BaseGeometry) -> BaseGeometry:
@@ -1057,7 +1247,8 @@ def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers
 
     The states are computed in groups of up to ``STATES_PER_BATCH`` (their existence rules and
     crossing outcomes evaluated in shared batches; each region is as it would be on its own).
-    ``workers`` > 1 computes the groups in that many forked processes.
+    ``workers`` > 1 computes the groups in that many forked processes; a count that is not a
+    whole number >= 1 is refused (:class:`palmopt.errors.PlanningError`, naming it).
     ``progress``, if given, is called in the calling process with each region as it is finished,
     empty ones included: ``2 * len(part.hull_edges())`` calls in all, one per palm and hull edge (a
     progress bar's ``callback`` fits; see :mod:`palmopt.progress`). It changes nothing in the result.
@@ -1071,6 +1262,7 @@ def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers
         with progress(total=2 * len(part.hull_edges()), desc="regions", unit="state") as bar:
             region_map = regions(part, Device(), progress=bar.callback)
     """
+    checked_workers(workers)
     states = [(palm, edge) for palm in PALMS for edge in part.hull_edges()]
     per_group = STATES_PER_BATCH if workers <= 1 else max(1, min(STATES_PER_BATCH, math.ceil(len(states) / (2 * workers))))
     groups = [(part, device, states[k:k + per_group], step_deg) for k in range(0, len(states), per_group)]

@@ -1,7 +1,8 @@
 """Regions near thin wedges: no folded rings, so no sliver holes or parts that the physics does not have.
 
 The house's L:1-2 narrows to a wedge thinner than the 1-degree grid at the corner (90, 0) (its
-mirror R:4-0 at (0, 90)); R:0-1 has a notch of non-existence ending near (81.25, 53.75). Refining
+mirror R:4-0 at (0, 90)); R:0-1 has a notch of non-existence ending near (81.25, 53.75), narrower than
+the grid between phi_R 53.9 and 55. Refining
 a chord there used to put a vertex on the wedge's far side (the nearest change of existence on the
 chord's normal line, whichever way it went), which folded the ring: make_valid split the fold into
 four zero-width holes along the wedge's sides and R:0-1 into five parts, with half their pieces
@@ -84,23 +85,33 @@ def test_house_wedge_at_90_0_has_no_holes_and_the_map_follows_the_rule(house):
 
 def test_house_notch_tip_of_r01_is_outside_the_region(house):
     region = R.region(house, Device(), "R", (0, 1))
-    assert len(_polygons(region.geometry)) == 2  # was 5: a fold near the notch's tip split off three slivers
+    # was 5 (a fold near the notch's tip split off three slivers), then 2: the second was a piece of
+    # the notch (a hole ring around the grid node (81, 54) crossing the notch's own indentation)
+    assert len(_polygons(region.geometry)) == 1
     assert sum(len(p.interiors) for p in _polygons(region.geometry)) == 0
     # in the notch near its tip (where a sliver part was): the state does not exist and the map agrees
     rule = FlushRule(house, "R", (0, 1))
     for phi in ((81.2, 53.85), (81.22, 53.8)):
         assert not bool(rule.exists(Device(), *phi)), phi
         assert not region.contains(*phi), phi
-    # known limit: between phi_R 53.9 and 55 the notch is narrower than the grid, and one chord crosses
-    # it unrefined (its normal line meets no boundary from inside to outside): about 0.2 deg^2 of it
-    # is inside the map
 
 
-@pytest.mark.xfail(strict=True, reason="known limit: R:0-1's notch between phi_R 53.9 and 55 is narrower than the "
-                                       "1-degree grid and one chord crosses it unrefined (since 7940053)")
 def test_house_notch_of_r01_narrower_than_the_grid_is_outside_the_region(house):
+    # between phi_R 53.9 and 55 the notch is narrower than the grid: the 1-degree contour saw it as
+    # a hole around the node (81, 54) apart from the notch's open end above phi_R 55.5, both rings
+    # were refined onto the notch, and the crossing rings left ~0.2 deg^2 of it inside the map (one
+    # chord crossed it unrefined). The refinement's own samples there disagree with the map, so the
+    # cells are contoured again on a finer grid (regions._repair).
     region = R.region(house, Device(), "R", (0, 1))
     rule = FlushRule(house, "R", (0, 1))
     for phi in ((81.0, 54.5), (80.5, 55.0)):
         assert not bool(rule.exists(Device(), *phi)), phi  # the physics: no state R:0-1 there
-        assert not region.contains(*phi), phi  # the map: it says there is
+        assert not region.contains(*phi), phi  # the map agrees
+    # the notch's whole body; its last 0.03 degrees below phi_R 53.77, thinner than 0.02, is the
+    # wedge-tip limit (tests/test_regions_scan.py)
+    wrong, existing = _window_disagreements(house, region, 79.0, 83.0, 53.8, 57.0)
+    assert existing > 10000 and len(wrong) == 0, wrong[:5].tolist()
+    assert sum(p.line.length for p in region.pieces if p.kind == "uncertain") < 1e-3
+    # every piece of the map's boundary in the notch's window is labelled with a real outcome
+    near = [p for p in region.pieces if p.line.intersects(shapely.box(79.0, 52.0, 83.0, 57.0))]
+    assert near and all(p.kind in ("transition", "formation change", "left the palms", "joint limit") for p in near)

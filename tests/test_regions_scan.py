@@ -1,0 +1,97 @@
+"""Every region of every example part against the existence rule, sampled densely over the whole device.
+
+The judge is each state's :class:`palmopt.flush.FlushRule` (the rule palmopt.regions contours). A
+sample where the map and the rule disagree counts only if it lies farther than
+``BOUNDARY_TOLERANCE_DEG`` from the map's boundary (nearer, either answer is within tolerance).
+To keep the suite fast (under ~10 s) the samples are a lattice of ``LATTICE_DEG`` = 0.25 degrees
+over the joint limits, 0.5 for the 20-gon (a 0.1-degree lattice takes ~3 s a part; the same check
+with random samples is benchmarks/regions_quality.py). Known limits are strict xfails naming the
+points; at 0.1 degrees the L-bracket also disagrees near (9.2, 80.8) (L:4-5, R:5-0, 0.018 deg from
+the boundary), another wedge tip.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+import shapely
+
+from palmopt.device import Device
+from palmopt.errors import PlanningError
+from palmopt.flush import FlushRule
+from palmopt.part_io import load_part
+from palmopt.parts import default_part
+
+R = importlib.import_module("palmopt.regions")  # palmopt.regions is also the function
+EXAMPLES = "examples/parts"
+DEVICE = Device()
+LATTICE_DEG = 0.25
+
+
+def _disagreements(part, step: float) -> dict[str, np.ndarray]:
+    """Per state, the lattice points where the map and the rule disagree farther than the tolerance
+    from the map's boundary."""
+    (l0, l1), (r0, r1) = DEVICE.left_limits_deg, DEVICE.right_limits_deg
+    xs, ys = np.meshgrid(np.arange(l0, l1 + 1e-9, step), np.arange(r0, r1 + 1e-9, step))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    pts = pts[pts.sum(axis=1) < 180.0]
+    out = {}
+    for label, region in R.regions(part, DEVICE).items():
+        exists = FlushRule(part, region.palm, region.edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+        wrong = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
+        wrong = wrong[shapely.distance(region.geometry.boundary, shapely.points(pts[wrong])) > R.BOUNDARY_TOLERANCE_DEG]
+        if len(wrong):
+            out[label] = pts[wrong]
+    return out
+
+
+@pytest.mark.parametrize("name", ["house", "kite", "pseudotriangle", "hexagon", "long-rectangle"])
+def test_every_region_follows_the_rule_on_a_lattice_over_the_device(name):
+    part = load_part(f"{EXAMPLES}/{name}.json")
+    wrong = _disagreements(part, LATTICE_DEG)
+    # nothing but the known thin tips (TIPS, a strict xfail below), within 0.05 degrees of the point named
+    tips = [(f"{palm}:{i}-{j}", np.array(phi)) for tip_part, palm, (i, j), phi, _ in TIPS if tip_part == name]
+    unexplained = {label: [p for p in points if not any(label == t and np.hypot(*(p - q)) <= 0.05 for t, q in tips)]
+                   for label, points in wrong.items()}
+    assert not any(unexplained.values()), {k: np.array(v)[:3].tolist() for k, v in unexplained.items() if v}
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: three notch and wedge tips of the L-bracket thinner than "
+                                       "0.05 deg, L:0-1 near (76.25, 68.25) and L:1-2 near (73.5, 16.5)")
+def test_the_l_bracket_follows_the_rule_on_a_lattice_over_the_device():
+    wrong = _disagreements(load_part(f"{EXAMPLES}/l-bracket.json"), LATTICE_DEG)
+    assert not wrong, {k: v[:3].tolist() for k, v in wrong.items()}
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: the 20-gon's regions are crossed by strips and wedges of "
+                                       "(non-)existence thinner than the grid on most states; the repair leaves "
+                                       "~1,800 of 0.1-degree samples wrong (14,900 before it)")
+def test_the_20_gon_follows_the_rule_on_a_coarse_lattice():
+    # a 0.5-degree lattice: the 20-gon's 40 states take long to sample finer
+    wrong = _disagreements(load_part(f"{EXAMPLES}/20-gon.json"), 0.5)
+    assert not wrong, {k: v[:3].tolist() for k, v in wrong.items()}
+
+
+#: Tips of notches and wedges thinner than 0.05 degrees whose last stretch the map cuts off: the
+#: refinement puts the boundary within tolerance at chord midpoints, and the chord across the tip
+#: has its midpoint near the truth. (part, palm, edge, a point where the map is wrong, the rule's answer)
+TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("l-bracket", "L", (0, 1), (76.25, 68.25), False),
+        ("l-bracket", "L", (1, 2), (73.5, 16.5), True), ("l-bracket", "R", (4, 5), (0.3, 88.0), True),
+        ("house", "R", (0, 1), (81.25, 53.75), False)]
+
+
+@pytest.mark.parametrize("name, palm, edge, phi, exists", TIPS)
+@pytest.mark.xfail(strict=True, reason="known limit: the far tip of a notch or wedge thinner than 0.05 deg is cut off")
+def test_thin_tips_are_in_the_map_as_the_rule_has_them(name, palm, edge, phi, exists):
+    part = load_part(f"{EXAMPLES}/{name}.json")
+    assert bool(FlushRule(part, palm, edge).exists(DEVICE, *phi)) is exists  # the physics, so the xfail is about the map
+    region = R.region(part, DEVICE, palm, edge)
+    assert region.contains(*phi) is exists or region.boundary.distance(shapely.Point(phi)) <= R.BOUNDARY_TOLERANCE_DEG
+
+
+@pytest.mark.parametrize("workers", [0, -1])
+def test_a_bad_workers_count_is_refused_naming_it(workers):
+    with pytest.raises(PlanningError, match=rf"workers must be a whole number >= 1, got {workers}$"):
+        R.regions(default_part(), DEVICE, workers=workers)
