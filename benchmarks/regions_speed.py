@@ -103,12 +103,15 @@ def _compare(old: dict, new: dict) -> dict:
     same_states = list(old) == list(new)
     pieces_same, reasons_same, bitwise = True, True, True
     hausdorff = 0.0
+    changed: list[str] = []
     for label, (geometry_wkb, old_pieces) in old.items():
         region = new.get(label)
         if region is None:
             same_states = False
             continue
         bitwise &= shapely.to_wkb(region.geometry) == geometry_wkb
+        if shapely.to_wkb(region.geometry) != geometry_wkb:
+            changed.append(label)
         hausdorff = max(hausdorff, shapely.from_wkb(geometry_wkb).hausdorff_distance(region.geometry))
         if len(old_pieces) != len(region.pieces):
             pieces_same = False
@@ -118,7 +121,8 @@ def _compare(old: dict, new: dict) -> dict:
             reasons_same &= reason == piece.reason
             bitwise &= shapely.to_wkb(piece.line) == line_wkb
             hausdorff = max(hausdorff, shapely.from_wkb(line_wkb).hausdorff_distance(piece.line))
-    return {"states": same_states, "pieces": pieces_same, "reasons": reasons_same, "bitwise": bitwise, "hausdorff": hausdorff}
+    return {"states": same_states, "pieces": pieces_same, "reasons": reasons_same, "bitwise": bitwise, "hausdorff": hausdorff,
+            "changed": changed}
 
 
 SAMPLED_SPACING_DEG = 2.0  # the labelling's sample spacing up to 3c99239
@@ -186,12 +190,14 @@ def _report(rows: list[dict], args: argparse.Namespace, info: dict[str, str]) ->
              f"Produced by `benchmarks/regions_speed.py`; before = the code at {args.baseline} (a worktree, "
              "in a subprocess), after = this tree. CPU seconds of one `regions(part, Device())` call "
              "(`time.process_time`, one process, workers=1).", "",
-             "| part | hull corners | states | pieces | before CPU s | after CPU s | speed-up | same states, pieces, kinds, next states, reasons | geometry bit for bit | max Hausdorff (deg) |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | ---: |"]
+             "| part | hull corners | states | pieces | before CPU s | after CPU s | speed-up | same states, pieces, kinds, next states, reasons | geometry bit for bit | regions whose geometry changed | max Hausdorff (deg) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- | ---: |"]
     for r in rows:
         same = "yes" if (r["states"] and r["pieces"] and r["reasons"]) else "NO"
         lines.append(f"| {r['part']} | {r['hull']} | {r['n_states']} | {r['n_pieces']} | {r['before']:.2f} | {r['after']:.2f} | "
-                     f"{r['before'] / r['after']:.1f}x | {same} | {'yes' if r['bitwise'] else 'no'} | {r['hausdorff']:.3g} |")
+                     f"{r['before'] / r['after']:.1f}x | {same} | {'yes' if r['bitwise'] else 'no'} | "
+                     f"{len(r['changed'])}{(': ' + ', '.join(r['changed'][:6]) + (' ...' if len(r['changed']) > 6 else '')) if r['changed'] else ''} | "
+                     f"{r['hausdorff']:.3g} |")
     if rows and "dense_regions_differing" in rows[0]:
         lines += ["", "Sampling check: regions() as it labels now (`LABEL_SPACING_DEG = 0`: every chord of every "
                   "boundary ring labelled with its own crossing outcome, 'dense') against the sampled labelling of "
