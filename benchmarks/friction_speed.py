@@ -37,7 +37,8 @@ RESULTS = ROOT / "benchmarks" / "results" / "friction_speed.md"
 PARTS = ["house", "kite", "pseudotriangle", "l-bracket", "hexagon"]
 KNOWN_START_DEG = (45.0, 50.0)
 #: planner functions timed (those present in the revision run; inclusive CPU s)
-PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "held_outcomes", "certify_transition"]
+PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "friction_held_many", "held_outcomes",
+          "certify_transition"]
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -112,9 +113,10 @@ def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
     def phase(record: dict, *names: str) -> float:
         return sum(record["phases"].get(n, 0.0) for n in names)
 
+    held = ("friction_held", "friction_held_many")
     return (f"| {case['part']} | {case['mu']:g} | {'known' if case['known'] else 'unknown'} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "
             f"{phase(ref, 'quick_reject', 'quick_rejects'):.2f} -> {phase(new, 'quick_reject', 'quick_rejects'):.2f} | "
-            f"{phase(ref, 'friction_held'):.2f} -> {phase(new, 'friction_held'):.2f} | "
+            f"{phase(ref, *held):.2f} -> {phase(new, *held):.2f} | "
             f"{c['same_carries']:,} of {c['carries']:,} | {c['same_held']:,} of {c['held']:,} | {'yes' if c['same_plan'] else 'NO'} |")
 
 
@@ -152,17 +154,32 @@ def _child(code: str, case_text: str, out: str) -> None:
                         for key, r in zip(keys, results))
         return results
 
+    def keep(config, mu_max, found) -> None:
+        held.append(((config.phi_left, config.phi_right, mu_max),
+                     tuple((h.label, h.kind, h.theta_deg, h.theta_range_deg, tuple(h.com.tolist()), h.potential) for h in found)))
+
     def recording(f):
         def recorded(part, device, config, mu_max):
             found = f(part, device, config, mu_max)
-            held.append(((config.phi_left, config.phi_right, mu_max),
-                         tuple((h.label, h.kind, h.theta_deg, h.theta_range_deg, tuple(h.com.tolist()), h.potential) for h in found)))
+            keep(config, mu_max, found)
+            return found
+        return recorded
+
+    def recording_many(f):  # friction_held at many configurations at once (recorded one by one)
+        def recorded(part, device, configs, mu_max):
+            found = f(part, device, configs, mu_max)
+            for config, answer in zip(configs, found):
+                keep(config, mu_max, answer)
             return found
         return recorded
 
     planner._Search._verdicts = recorded_verdicts
-    planner.friction_held = recording(planner.friction_held)
-    held_module.friction_held = recording(held_module.friction_held)
+    # the planner's calls, and held_beside's (through friction_held's module): each answer once
+    for module in (planner, held_module):
+        if hasattr(module, "friction_held"):
+            module.friction_held = recording(module.friction_held)
+    if hasattr(planner, "friction_held_many"):
+        planner.friction_held_many = recording_many(planner.friction_held_many)
     cpu = time.process_time()
     try:
         p = palmopt.plan(part, **kwargs)

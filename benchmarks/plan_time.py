@@ -80,12 +80,14 @@ def main(argv: Sequence[str] | None = None) -> None:
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
 
 
-#: (module, function) timed by --phases, those the revision has (quick_reject was called per crossing
-#: before the planner batched them in quick_rejects)
+#: (module, function) timed by --phases, those the revision has (quick_reject and friction_held were
+#: called per crossing and per configuration before the planner batched them in quick_rejects and
+#: friction_held_many)
 PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("palmopt.planner", "quick_reject"),
           ("palmopt.planner", "quick_rejects"),
           ("palmopt.planner", "certify_transition"), ("palmopt.planner", "follow"), ("palmopt.planner", "stable_states"),
-          ("palmopt.planner", "friction_held"), ("palmopt.planner", "verify_quasistatic")]
+          ("palmopt.planner", "friction_held"), ("palmopt.planner", "friction_held_many"),
+          ("palmopt.planner", "verify_quasistatic")]
 
 
 def _time_phases() -> dict[str, float]:

@@ -61,55 +61,59 @@ class HeldConfiguration:
 
 def _held(part: Part, config: Configuration, thetas: np.ndarray, supports: list[tuple[str, int]], mu: float) -> np.ndarray:
     """Which of the wedged poses at ``thetas`` are held with the given touching vertices."""
-    return _held_many(part, config, [(thetas, supports)], mu)[0]
+    return _held_many(part, [(config, thetas, supports)], mu)[0]
 
 
-def _held_many(part: Part, config: Configuration, groups: list[tuple[np.ndarray, list[tuple[str, int]]]],
-               mu: float) -> list[np.ndarray]:
-    """:func:`_held` of each group (thetas, touching vertices), the groups with as many touching
-    vertices judged in one vectorised closed-form call (row by row: the answers of one call per
-    group). The wedged poses of the groups of several orientations are computed in one
-    :func:`~palmopt.potential.wedged_hulls` call, those of a single orientation one by one, as
-    :func:`_held` computes them: LAPACK's solve of one right-hand side differs in the last bits
-    from that of several, which agree with each other whatever their number."""
+def _held_many(part: Part, groups: list[tuple[Configuration, np.ndarray, list[tuple[str, int]]]], mu: float) -> list[np.ndarray]:
+    """:func:`_held` of each group (configuration, thetas, touching vertices), the groups with as
+    many touching vertices judged in one vectorised closed-form call (row by row: the answers of
+    one call per group). The wedged poses of a configuration's groups of several orientations are
+    computed in one :func:`~palmopt.potential.wedged_hulls` call, those of a single orientation
+    one by one, as :func:`_held` computes them: LAPACK's solve of one right-hand side differs in
+    the last bits from that of several, which agree with each other whatever their number."""
     hulls: list[np.ndarray] = [np.empty((0, 0, 2))] * len(groups)
-    several = [n for n, (thetas, _) in enumerate(groups) if len(thetas) > 1]
-    if several:
-        together = wedged_hulls(part, config, np.concatenate([groups[n][0] for n in several]))
-        start = 0
-        for n in several:
-            hulls[n] = together[start:start + len(groups[n][0])]
-            start += len(groups[n][0])
-    for n, (thetas, _) in enumerate(groups):
-        if len(thetas) <= 1:
+    several: dict[Configuration, list[int]] = {}
+    for n, (config, thetas, _) in enumerate(groups):
+        if len(thetas) > 1:
+            several.setdefault(config, []).append(n)
+        else:
             hulls[n] = wedged_hulls(part, config, thetas)
-    poses = [_poses(part, config, hull, thetas, supports) for hull, (thetas, supports) in zip(hulls, groups)]
-    out: list[np.ndarray] = [np.empty(0, dtype=bool)] * len(groups)
-    by_size: dict[int, list[int]] = {}
-    for n, (_, supports) in enumerate(groups):
-        by_size.setdefault(len(supports), []).append(n)
-    for ns in by_size.values():
-        points, normals, com = (np.concatenate([poses[n][k] for n in ns]) for k in range(3))
-        status, _ = fm.equilibrium_batch(points, normals, np.full(len(points), mu), com, part.mass, length_scale=part.diameter)
+    for config, ns in several.items():
+        together = wedged_hulls(part, config, np.concatenate([groups[n][1] for n in ns]))
         start = 0
         for n in ns:
-            out[n] = status[start:start + len(groups[n][0])] != "infeasible"
-            start += len(groups[n][0])
+            hulls[n] = together[start:start + len(groups[n][1])]
+            start += len(groups[n][1])
+    out: list[np.ndarray] = [np.empty(0, dtype=bool)] * len(groups)
+    by_size: dict[int, list[int]] = {}
+    for n, (_, _, supports) in enumerate(groups):
+        by_size.setdefault(len(supports), []).append(n)
+    column = {int(k): n for n, k in enumerate(part.hull)}
+    normal: dict[tuple[Configuration, str], tuple[float, float]] = {}
+    com_part = part.center_of_mass - part.hull_points[0]
+    for ns in by_size.values():
+        counts = [len(groups[n][1]) for n in ns]
+        hull = np.concatenate([hulls[n] for n in ns])  # (rows, h, 2) world hull corners
+        thetas = np.concatenate([groups[n][1] for n in ns])
+        index = np.repeat(np.array([[column[v] for _, v in groups[n][2]] for n in ns], dtype=int), counts, axis=0)
+        normals = np.repeat(np.array([[_normal(normal, groups[n][0], p) for p, _ in groups[n][2]] for n in ns]), counts, axis=0)
+        points = hull[np.arange(len(hull))[:, None], index]  # the touching vertices
+        c, s = np.cos(thetas), np.sin(thetas)
+        com = hull[:, 0, :] + np.stack([c * com_part[0] - s * com_part[1], s * com_part[0] + c * com_part[1]], -1)
+        status, _ = fm.equilibrium_batch(points, normals, np.full(len(points), mu), com, part.mass, length_scale=part.diameter)
+        start = 0
+        for n, count in zip(ns, counts):
+            out[n] = status[start:start + count] != "infeasible"
+            start += count
     return out
 
 
-def _poses(part: Part, config: Configuration, hulls: np.ndarray, thetas: np.ndarray, supports: list[tuple[str, int]]
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(contact points (N, k, 2), inward normals (N, k, 2), centres of mass (N, 2)) of the wedged
-    poses at ``thetas`` (world hull corners ``hulls``, (N, h, 2)) with the touching vertices
-    ``supports`` ((palm, hull vertex) pairs)."""
-    index = {int(k): n for n, k in enumerate(part.hull)}
-    points = np.stack([hulls[:, index[v], :] for _, v in supports], axis=1)
-    normals = np.broadcast_to(np.array([config.palm_normal(p) for p, _ in supports]), points.shape).copy()
-    c, s = np.cos(thetas), np.sin(thetas)
-    com_part = part.center_of_mass - part.hull_points[0]
-    com = hulls[:, 0, :] + np.stack([c * com_part[0] - s * com_part[1], s * com_part[0] + c * com_part[1]], -1)
-    return points, normals, com
+def _normal(known: dict, config: Configuration, palm: str) -> tuple[float, float]:
+    """``config.palm_normal(palm)``, once per configuration and palm in ``known``."""
+    key = (config, palm)
+    if key not in known:
+        known[key] = tuple(config.palm_normal(palm))  # type: ignore[arg-type]
+    return known[key]
 
 
 def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
@@ -123,39 +127,57 @@ def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
 
 
 def friction_held(part: Part, device: Device, config: Configuration, mu_max: float) -> list[HeldConfiguration]:
-    """Every friction-held configuration at ``config`` that is not a frictionless state.
+    """Every friction-held configuration at ``config`` that is not a frictionless state (the
+    one-configuration case of :func:`friction_held_many`)."""
+    return friction_held_many(part, device, [config], mu_max)[0]
 
-    The closed-form calls are batched: the samples of every piece of U in one call, the
-    bisections of every held interval's ends side by side (:func:`_edges`), the flush edges in
-    one call; each answer is the one a call of its own gives."""
-    curve = PotentialCurve(part, config)
-    frictionless = {s.label for s in stable_states(part, device, config)}
+
+def friction_held_many(part: Part, device: Device, configs: list[Configuration], mu_max: float
+                       ) -> list[list[HeldConfiguration]]:
+    """:func:`friction_held` at each configuration of ``configs``, the closed-form calls batched
+    over all of them: the samples of every piece of U in one call, the bisections of every held
+    interval's ends side by side (:func:`_edges`), the flush edges in one call; each answer is
+    the one a call of its own gives.
+
+    >>> from palmopt.parts import default_part
+    >>> configs = [Device().configuration(35.0, 50.0), Device().configuration(60.0, 30.0)]
+    >>> both = [[h.to_dict() for h in found] for found in friction_held_many(default_part(), Device(), configs, 0.3)]
+    >>> both == [[h.to_dict() for h in friction_held(default_part(), Device(), c, 0.3)] for c in configs], [len(h) for h in both]
+    (True, [7, 7])
+    """
+    curves = [PotentialCurve(part, config) for config in configs]
+    frictionless = [{s.label for s in stable_states(part, device, config)} for config in configs]
     if mu_max <= 0:
-        return []
-    pieces = list(curve.pieces)  # vertex-vertex wedges
-    samples = [piece.start + np.linspace(0.0, piece.length, SAMPLES_PER_PIECE + 2)[1:-1] for piece in pieces]
-    supports = [[("L", piece.support[0]), ("R", piece.support[1])] for piece in pieces]
-    intervals = []  # (piece, touching vertices, (inside, outside) of its low end, of its high end)
-    for piece, ts, touching, ok in zip(pieces, samples, supports, _held_many(part, config, list(zip(samples, supports)), mu_max)):
+        return [[] for _ in configs]
+    pieces = [(n, piece) for n, curve in enumerate(curves) for piece in curve.pieces]  # vertex-vertex wedges
+    samples = [piece.start + np.linspace(0.0, piece.length, SAMPLES_PER_PIECE + 2)[1:-1] for _, piece in pieces]
+    supports = [[("L", piece.support[0]), ("R", piece.support[1])] for _, piece in pieces]
+    held = _held_many(part, [(configs[n], ts, touching) for (n, _), ts, touching in zip(pieces, samples, supports)], mu_max)
+    intervals = []  # (configuration's index, piece, touching vertices, (inside, outside) of its low end, of its high end)
+    for (n, piece), ts, touching, ok in zip(pieces, samples, supports, held):
         for first, last in _runs(ok):
-            intervals.append((piece, touching, (ts[first], ts[first - 1] if first > 0 else piece.start),
+            intervals.append((n, piece, touching, (ts[first], ts[first - 1] if first > 0 else piece.start),
                               (ts[last], ts[last + 1] if last + 1 < len(ts) else piece.end)))
-    ends = _edges(part, config, mu_max, [(touching, *end) for _, touching, low, high in intervals for end in (low, high)])
-    out = [_record(part, config, curve, f"L:{piece.support[0]}|R:{piece.support[1]}", "vertex_vertex", lo, hi, device)
-           for (piece, *_), lo, hi in zip(intervals, ends[::2], ends[1::2])]
+    ends = _edges(part, mu_max, [(configs[n], touching, *end) for n, _, touching, low, high in intervals for end in (low, high)])
+    out: list[list[HeldConfiguration | None]] = [[] for _ in configs]
+    for (n, piece, *_), lo, hi in zip(intervals, ends[::2], ends[1::2]):
+        out[n].append(_record(part, configs[n], curves[n], f"L:{piece.support[0]}|R:{piece.support[1]}", "vertex_vertex",
+                              lo, hi, device))
     flush = []  # flush edges held by friction outside their frictionless region
-    for bp in curve.breakpoints:
-        for palm, edge in bp.edges:
-            label = f"{palm}:{edge[0]}-{edge[1]}"
-            if label in frictionless or len(bp.edges) > 1:
-                continue
-            other = "R" if palm == "L" else "L"
-            flush.append((bp, palm, label, [(palm, edge[0]), (palm, edge[1]), (other, curve.support_vertex(other, bp.theta))]))
-    held = _held_many(part, config, [(np.array([bp.theta]), touching) for bp, _, _, touching in flush], mu_max)
-    for (bp, palm, label, _), ok in zip(flush, held):
+    for n, curve in enumerate(curves):
+        for bp in curve.breakpoints:
+            for palm, edge in bp.edges:
+                label = f"{palm}:{edge[0]}-{edge[1]}"
+                if label in frictionless[n] or len(bp.edges) > 1:
+                    continue
+                other = "R" if palm == "L" else "L"
+                flush.append((n, bp, palm, label, [(palm, edge[0]), (palm, edge[1]), (other, curve.support_vertex(other, bp.theta))]))
+    held = _held_many(part, [(configs[n], np.array([bp.theta]), touching) for n, bp, _, _, touching in flush], mu_max)
+    for (n, bp, palm, label, _), ok in zip(flush, held):
         if ok[0]:
-            out.append(_record(part, config, curve, label, "edge_left" if palm == "L" else "edge_right", bp.theta, bp.theta, device))
-    return [h for h in out if h is not None]
+            out[n].append(_record(part, configs[n], curves[n], label, "edge_left" if palm == "L" else "edge_right",
+                                  bp.theta, bp.theta, device))
+    return [[h for h in found if h is not None] for found in out]
 
 
 def held_beside(part: Part, device: Device, config: Configuration, mu_max: float, label: str,
@@ -191,25 +213,26 @@ def held_beside(part: Part, device: Device, config: Configuration, mu_max: float
     return out
 
 
-#: Levels of the bisection decided by one batched closed-form call (2**BISECTION_LEVELS_PER_CALL - 1 poses).
-BISECTION_LEVELS_PER_CALL = 4
+#: Levels of the bisection decided by one batched closed-form call (2**BISECTION_LEVELS_PER_CALL - 1 poses
+#: per interval end; all ends of all configurations share the call, so its cost is mostly per pose:
+#: 37 configurations of the house at mu 0.3 took 0.50 CPU s with 2 levels, 0.70 with 3, 0.81 with 4).
+BISECTION_LEVELS_PER_CALL = 2
 
 
-def _edges(part: Part, config: Configuration, mu: float, requests: list[tuple[list[tuple[str, int]], float, float]]
-           ) -> list[float]:
-    """The interval end of each request (touching vertices, a held orientation, a not-held one
-    or a piece end), bisections run side by side.
+def _edges(part: Part, mu: float, requests: list[tuple[Configuration, list[tuple[str, int]], float, float]]) -> list[float]:
+    """The interval end of each request (configuration, touching vertices, a held orientation, a
+    not-held one or a piece end), bisections run side by side.
 
     BISECTION_STEPS halvings each, the same as one pose at a time: every midpoint the next
     BISECTION_LEVELS_PER_CALL halvings may visit is judged, for all requests in one vectorised
     call (:func:`_held_many`), and the walk down each tree of midpoints picks the ones bisection
     would have visited."""
-    brackets = [(inside, outside) for _, inside, outside in requests]
+    brackets = [(inside, outside) for _, _, inside, outside in requests]
     steps = 0
     while steps < BISECTION_STEPS and requests:
         levels = min(BISECTION_LEVELS_PER_CALL, BISECTION_STEPS - steps)
         trees = [midpoint_tree(a, b, levels) for a, b in brackets]
-        helds = _held_many(part, config, [(np.array(tree), supports) for tree, (supports, _, _) in zip(trees, requests)], mu)
+        helds = _held_many(part, [(config, np.array(tree), supports) for tree, (config, supports, _, _) in zip(trees, requests)], mu)
         for n, (tree, held) in enumerate(zip(trees, helds)):
             a, b = brackets[n]
             node = 0  # the tree in heap order: node n has children 2n + 1 (towards a) and 2n + 2 (towards b)

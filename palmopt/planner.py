@@ -44,7 +44,7 @@ import formulations as fm
 from .certify import QuickCheck, TransitionCertificate, certify_transition, held_closed_form, quick_rejects
 from .continuation import follow
 from .forked import checked_workers, forked_batches
-from .friction_held import HeldConfiguration, friction_held, held_beside
+from .friction_held import HeldConfiguration, friction_held_many, held_beside
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
 from .errors import NoPlanError, PalmoptError, PlanningError
@@ -919,9 +919,10 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
 
 def _friction_held_at(part: Part, device: Device, configurations: list[tuple[float, float]], mu: float,
                       workers: int) -> list[tuple[HeldConfiguration, ...]]:
-    """:func:`palmopt.friction_held.friction_held` at each configuration (degrees), in ``workers``
-    forked processes when there are several (each configuration on its own: the same answers)."""
-    return forked_batches(lambda batch: [tuple(friction_held(part, device, device.configuration(*q), mu)) for q in batch],
+    """:func:`palmopt.friction_held.friction_held` at each configuration (degrees), each process's
+    share in one :func:`~palmopt.friction_held.friction_held_many` batch, in ``workers`` forked
+    processes when there are several (each answer is that of its configuration alone)."""
+    return forked_batches(lambda batch: [tuple(h) for h in friction_held_many(part, device, [device.configuration(*q) for q in batch], mu)],
                           configurations, workers)
 
 

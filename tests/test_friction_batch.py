@@ -8,7 +8,8 @@
   and its descent) says so too; and it decides most release samples, so the curve is rarely built;
 - the carries' verdicts computed in one batch (transitions screened in rounds across carries) are
   those of one carry per batch;
-- friction_held's bisections of interval ends run side by side end where each alone ends.
+- friction_held's bisections of interval ends run side by side end where each alone ends, and its
+  answers at many configurations at once are those at each alone.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import pytest
 from palmopt import certify
 from palmopt.certify import QuickCheck, held_spans, quick_reject, quick_rejects, release_landing
 from palmopt.device import Device
-from palmopt.friction_held import _edges, _held, _held_many, friction_held
+from palmopt.friction_held import _edges, _held, _held_many, friction_held, friction_held_many
 from palmopt.impact import released_into
 from palmopt.parts import default_part
 from palmopt.planner import _Search, _until, candidate_waypoints
@@ -109,13 +110,17 @@ def test_batched_carry_verdicts_are_those_of_single_carries(house):
 
 def test_side_by_side_bisections_end_where_each_alone_ends():
     part = default_part()
-    config = DEVICE.configuration(35.0, 50.0)
-    curve = PotentialCurve(part, config)
-    requests = [([("L", p.support[0]), ("R", p.support[1])], p.start + 0.25 * p.length, p.start + 0.75 * p.length)
-                for p in curve.pieces]
-    together = _edges(part, config, 0.5, requests)
-    assert together == [_edges(part, config, 0.5, [r])[0] for r in requests]
-    groups = [(np.array([p.start + 0.5 * p.length]), r[0]) for p, r in zip(curve.pieces, requests)]
-    assert [g.tolist() for g in _held_many(part, config, groups, 0.5)] == [_held(part, config, *g, 0.5).tolist() for g in groups]
-    found = friction_held(part, DEVICE, config, 0.5)
-    assert found and all(h.theta_range_deg[0] <= h.theta_deg <= h.theta_range_deg[1] for h in found)
+    configs = [DEVICE.configuration(35.0, 50.0), DEVICE.configuration(60.0, 30.0)]
+    curves = [PotentialCurve(part, config) for config in configs]
+    requests = [(config, [("L", p.support[0]), ("R", p.support[1])], p.start + 0.25 * p.length, p.start + 0.75 * p.length)
+                for config, curve in zip(configs, curves) for p in curve.pieces]
+    together = _edges(part, 0.5, requests)
+    assert together == [_edges(part, 0.5, [r])[0] for r in requests]
+    groups = [(config, np.array(thetas), touching) for config, touching, *ends in requests
+              for thetas in ([ends[0]], [ends[0], ends[1], 0.5 * (ends[0] + ends[1])])]
+    assert [g.tolist() for g in _held_many(part, groups, 0.5)] == [_held(part, *g, 0.5).tolist() for g in groups]
+    many = friction_held_many(part, DEVICE, configs, 0.5)
+    assert [[h.to_dict() for h in found] for found in many] == [[h.to_dict() for h in friction_held(part, DEVICE, c, 0.5)]
+                                                                 for c in configs]
+    assert all(found for found in many)
+    assert all(h.theta_range_deg[0] <= h.theta_deg <= h.theta_range_deg[1] for found in many for h in found)
