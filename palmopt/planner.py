@@ -308,21 +308,21 @@ class _Search:
         """Every test but the shifted walks' of each carry ``keys`` on its nominal walk: those of
         the walk itself (:meth:`_walk_verdict`), then the friction checks of its transitions
         (:meth:`_friction_verdicts`, batched over all carries)."""
-        self._judge_held(nominal, [b for _, _, b in keys])
+        transitions = [[(c, until) for c, until in _until(w.crossings, b) if c.piece.kind == "transition"]
+                       if w.outcome == "resting" else [] for (_, _, b), w in zip(keys, nominal)]
+        self._judge_held(transitions)
         sines = _crossing_sines(keys, nominal)
         verdicts = [self._walk_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
-        return self._friction_verdicts(keys, nominal, verdicts)
+        return self._friction_verdicts(keys, transitions, verdicts)
 
-    def _friction_verdicts(self, keys: list, nominal: list[Walk], verdicts: list) -> list[tuple[str | None, tuple, float, str]]:
-        """The carries' ``verdicts`` after the checks of their transitions, each carry's in order up
+    def _friction_verdicts(self, keys: list, transitions: list, verdicts: list) -> list[tuple[str | None, tuple, float, str]]:
+        """The carries' ``verdicts`` after the checks of their ``transitions`` (per carry, its walk's
+        transition crossings with the point each is relied on until), each carry's in order up
         to its first refusal (:meth:`_transition_reasons`): in rounds, the k-th transition of every
         carry still unrefused in round k, all of a round's screened by one
         :func:`palmopt.certify.quick_rejects` call. The same checks, and so the same verdicts, as
         one carry and one transition at a time."""
-        pending = {}
-        for n, ((label, a, b), w, verdict) in enumerate(zip(keys, nominal, verdicts)):
-            if verdict[0] is not None:
-                pending[n] = [(c, until) for c, until in _until(w.crossings, b) if c.piece.kind == "transition"]
+        pending = {n: list(todo) for n, (todo, verdict) in enumerate(zip(transitions, verdicts)) if verdict[0] is not None}
         while pending:
             firsts = {n: todo[0] for n, todo in pending.items() if todo}
             reasons = self._transition_reasons(list(firsts.values()))
@@ -427,16 +427,15 @@ class _Search:
             return None, (), margin, f"{label}: calibration margin below {self.calibration:g} deg ({margin:.3g} deg)"
         return w.final_label, tuple(w.crossings), margin, ""
 
-    def _judge_held(self, nominal: list[Walk], targets: list[tuple[float, float]]) -> None:
+    def _judge_held(self, transitions: list) -> None:
         """The closed form's status of holding the old formation with mu_max where each transition
-        of these walks is relied on until (:meth:`held_status`), for those not judged yet: one
-        vectorised call per state."""
+        crossing of ``transitions`` (lists of (crossing, until)) is relied on until
+        (:meth:`held_status`), for those not judged yet: one vectorised call per state."""
         need: dict[str, dict[tuple[float, float], None]] = {}
-        for b, w in zip(targets, nominal):
-            if w.outcome == "resting":
-                for c, until in _until(w.crossings, b):
-                    if c.piece.kind == "transition" and (c.from_label, until) not in self.held_statuses:
-                        need.setdefault(c.from_label, {})[until] = None
+        for todo in transitions:
+            for c, until in todo:
+                if (c.from_label, until) not in self.held_statuses:
+                    need.setdefault(c.from_label, {})[until] = None
         for label, points in need.items():
             qs = list(points)
             for q, status in zip(qs, held_closed_form(self.part, self.device, label, qs, self.mu_max)):
