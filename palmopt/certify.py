@@ -286,8 +286,8 @@ def _held_closed_form(part: Part, device: Device, label: str, q: np.ndarray, mu:
     return held_closed_form(part, device, label, [q], mu)[0]
 
 
-#: Rows of one vectorised closed-form call of :func:`held_closed_form` (a larger batch is split:
-#: the statuses are row by row, and up to this size a call's cost is mostly per call).
+#: Rows of one vectorised closed-form call of :func:`held_closed_form`: a larger batch is split (the
+#: statuses are row by row), which bounds the memory of the call's (rows, 28, 6) intermediate arrays.
 CLOSED_FORM_ROWS = 4096
 
 
