@@ -7,7 +7,12 @@ contours), evaluated at uniformly random configurations of the device (seeded). 
 to benchmarks/results/regions_quality.md, headed with the revision of the palmopt it imported, so runs of
 two revisions (e.g. one with ``PYTHONPATH`` at a worktree) can be compared.
 
-    python benchmarks/regions_quality.py [--samples N] [--parts NAME ...]
+``--scan STEP`` judges every configuration of a lattice of STEP degrees over the joint limits instead
+(0.1: 811,800 configurations per state, ~3 CPU s per state of the 30-gon), and counts the samples where
+map and rule disagree farther than the tolerance from the boundary, farther than the issue's 0.05
+degrees, and how far the worst lies; appended to benchmarks/results/regions_scan.md.
+
+    python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP]
 """
 
 from __future__ import annotations
@@ -31,6 +36,11 @@ from palmopt.regions import regions  # noqa: E402
 from pipeline import append_section, machine, polygon_30, revision  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "regions_quality.md"
+SCAN_RESULTS = ROOT / "benchmarks" / "results" / "regions_scan.md"
+#: The issue's accuracy target for the boundary (degrees); BOUNDARY_TOLERANCE_DEG is the refinement's.
+ISSUE_TOLERANCE_DEG = 0.05
+#: Configurations per call of the rule in a scan (bounds its (rows, hull) arrays).
+_SCAN_CHUNK = 100_000
 PARTS = ["house", "kite", "l-bracket", "pseudotriangle", "hexagon", "long-rectangle", "20-gon", "30-gon"]
 
 
@@ -64,12 +74,43 @@ def quality(part, device: Device, samples: int, seed: int = 1) -> dict:
     return row
 
 
+def scan(part, device: Device, step: float) -> dict:
+    """One part's map against the rule on a lattice of ``step`` degrees over the joint limits."""
+    t = time.process_time()
+    region_map = regions(part, device)
+    cpu = time.process_time() - t
+    (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
+    xs, ys = np.meshgrid(np.arange(l0, l1 + 1e-9, step), np.arange(r0, r1 + 1e-9, step))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    pts = pts[pts.sum(axis=1) < 180.0]
+    row = {"part": part.name, "cpu": cpu, "samples": len(pts) * len(region_map), "wrong": 0, "wrong_issue": 0,
+           "worst": 0.0, "regions_wrong": 0}
+    for region in region_map.values():
+        rule = FlushRule(part, region.palm, region.edge)
+        exists = np.concatenate([rule.exists(device, pts[k:k + _SCAN_CHUNK, 0], pts[k:k + _SCAN_CHUNK, 1])
+                                 for k in range(0, len(pts), _SCAN_CHUNK)])
+        differ = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
+        if not len(differ):
+            continue
+        distance = shapely.distance(region.geometry.boundary, shapely.points(pts[differ]))
+        far = distance > 0.01
+        row["wrong"] += int(far.sum())
+        row["wrong_issue"] += int((distance > ISSUE_TOLERANCE_DEG).sum())
+        row["regions_wrong"] += int(far.any())
+        row["worst"] = max(row["worst"], float(distance.max()))
+    return row
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=50000, help="random configurations per part (20,000 for the 30-gon)")
     parser.add_argument("--parts", nargs="+", default=PARTS)
+    parser.add_argument("--scan", type=float, metavar="STEP", help="judge a lattice of STEP degrees instead (regions_scan.md)")
     args = parser.parse_args(argv)
     device = Device()
+    if args.scan:
+        _scan_report(args, device)
+        return
     rows = []
     for name in args.parts:
         part = polygon_30() if name == "30-gon" else load_part(ROOT / "examples" / "parts" / f"{name}.json")
@@ -87,6 +128,27 @@ def main(argv: list[str] | None = None) -> None:
                      f"{100 * r['uncertain_length'] / max(r['length'], 1e-300):.3f} % | {r['samples']} | {r['wrong']} |")
     append_section(RESULTS, "# Region map quality per part\n\nAppended by `benchmarks/regions_quality.py`, one table per "
                             "run (module docstring: what is counted).\n\n", lines)
+
+
+def _scan_report(args: argparse.Namespace, device: Device) -> None:
+    rows = []
+    for name in args.parts:
+        part = polygon_30() if name == "30-gon" else load_part(ROOT / "examples" / "parts" / f"{name}.json")
+        rows.append(scan(part, device, args.scan))
+        print(rows[-1], flush=True)
+    m = machine()
+    lines = [f"## palmopt at {revision()} ({time.strftime('%Y-%m-%d %H:%M')})", "",
+             f"`python benchmarks/regions_quality.py {' '.join(sys.argv[1:])}`; {m['cpu']}, {m['cores']} cores, load average "
+             f"at the end {', '.join(f'{x:.2f}' for x in os.getloadavg())}.", "",
+             f"| part | regions CPU s | lattice samples x states | disagree > 0.01 deg from the boundary | > {ISSUE_TOLERANCE_DEG} deg "
+             "| regions with one > 0.01 deg | farthest disagreement (deg) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['part']} | {r['cpu']:.2f} | {r['samples']} | {r['wrong']} | {r['wrong_issue']} | {r['regions_wrong']} | "
+                     f"{r['worst']:.3f} |")
+    append_section(SCAN_RESULTS, "# Region maps against the existence rule on a lattice\n\nAppended by `benchmarks/regions_quality.py "
+                                 "--scan STEP`, one table per run: every configuration of a STEP-degree lattice over the joint "
+                                 "limits, for every state (module docstring).\n\n", lines)
 
 
 if __name__ == "__main__":
