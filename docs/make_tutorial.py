@@ -44,6 +44,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +53,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TUTORIAL = ROOT / "docs" / "tutorial.md"
 IMAGES = ROOT / "docs" / "images" / "tutorial"
 ELLIPSIS = "..."
+WIDTH = 100  # the tutorial's prose lines
 PROMPT = "$ "
 #: Output columns that hold a run's own timing, masked before comparing (``palmopt batch``'s table).
 TIMED_COLUMNS: dict[str, str] = {"palmopt batch": "seconds"}
@@ -167,7 +169,7 @@ def _mask_timed(command: str, lines: list[str]) -> list[str]:
         elif end is not None and re.match(r"\S", line) and len(line) >= end and line[end - 1] != " ":
             token_start = line.rfind(" ", 0, end) + 1
             if re.fullmatch(r"\d+(?:\.\d+)?", line[token_start:end]):
-                line = line[:token_start] + "#" + line[end:]
+                line = line[:token_start].rstrip() + " #" + line[end:]  # the width goes with the value
         out.append(line)
     return out
 
@@ -221,7 +223,8 @@ def retrim(pattern: list[str], output: list[str]) -> list[str] | None:
     Each kept run of the pattern is found again in ``output``: at the start (nothing trimmed
     before it) or at the output line most like its first line; it keeps its number of lines unless
     it ends inside an indented group (a header line and the lines indented under it), which is
-    then taken whole, however many lines it now has. Each kept line must have the indentation of
+    then taken whole, however many lines it now has (unless the pattern's next kept run resumes
+    the group). Each kept line must have the indentation of
     the pattern's line it replaces.
 
     Examples
@@ -236,7 +239,7 @@ def retrim(pattern: list[str], output: list[str]) -> list[str] | None:
     out: list[str] = []
     pos = 0
     segs = _segments(pattern)
-    for seg, before, after in segs:
+    for n, (seg, before, after) in enumerate(segs):
         if before:
             if pos >= len(output):
                 return None
@@ -252,7 +255,8 @@ def retrim(pattern: list[str], output: list[str]) -> list[str] | None:
             end = len(output)
         else:
             head = max(k for k, line in enumerate(seg) if _indent(line) <= _indent(seg[0]))
-            if head < len(seg) - 1:  # the run ends inside a group: take the group whole
+            resumes = n + 1 < len(segs) and _indent(segs[n + 1][0][0]) > _indent(seg[head])
+            if head < len(seg) - 1 and not resumes:  # the run ends inside a group (not kept further on): take it whole
                 g = start + head
                 if g >= len(output):
                     return None
@@ -406,13 +410,20 @@ def rewrite(markdown: str, results: list[Result], header: str) -> tuple[str, lis
     pieces, pos = [], 0
     for start, end, _ in recorded_times(text):
         group = text[start:end]
-        pieces += [text[pos:start], TIME_VALUE.sub(lambda _m: next(walls), group)]
+        pieces += [text[pos:start], TIME_VALUE.sub(lambda m: next(walls, m.group(0)), group)]
         pos = end
     text = "".join(pieces) + text[pos:]
-    text, n = HEADER.subn(header, text, count=1)
-    if n == 0:
+    m = HEADER.search(text)
+    if m is None:
         notes.append("the header's sentence 'at commit C, on the project's machine (...)' was not found; not updated")
-    return text, notes
+        return text, notes
+    start = text.rfind("\n\n", 0, m.start())  # the header's paragraph, wrapped again
+    start = 0 if start < 0 else start + 2
+    end = text.find("\n\n", m.end())
+    end = len(text) if end < 0 else end
+    paragraph = " ".join((text[start:m.start()] + header + text[m.end():end]).split())
+    wrapped = textwrap.fill(paragraph, width=WIDTH, break_long_words=False, break_on_hyphens=False)
+    return text[:start] + wrapped + text[end:], notes
 
 
 def prose_notes(markdown: str, results: list[Result]) -> list[str]:
