@@ -14,8 +14,9 @@ are CPU seconds (time.process_time) inside plan and inside the phases (inclusive
 ``--tree`` measures another checkout instead of this one (e.g. the reference plus only the files of
 the change, when the shared working tree holds others' unfinished edits).
 
-A known start is the first state (by label) at (45, 50) degrees, its goal the last. Results are
-appended to benchmarks/results/friction_speed.md.
+A known start is the first state (by label) at the first of KNOWN_START_DEG where every state lies
+calibration x sqrt 2 inside its region (as plan() requires of a start), its goal the last. Results
+are appended to benchmarks/results/friction_speed.md.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from typing import Sequence
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "friction_speed.md"
 PARTS = ["house", "kite", "pseudotriangle", "l-bracket", "hexagon"]
-KNOWN_START_DEG = (45.0, 50.0)
+KNOWN_START_DEG = [(45.0, 50.0), (50.0, 45.0), (40.0, 55.0), (55.0, 40.0), (45.0, 45.0), (40.0, 40.0), (50.0, 50.0)]
 #: planner functions timed (those present in the revision run; inclusive CPU s)
 PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "friction_held_many", "held_outcomes",
           "certify_transition"]
@@ -67,15 +68,20 @@ def main(argv: Sequence[str] | None = None) -> None:
                 rows.append((case, ref, new, _compare(ref, new)))
                 print(_row(*rows[-1]), flush=True)
     same = sum(1 for *_, c in rows if c["identical"])
+    carries, held = sum(c["carries"] for *_, c in rows), sum(c["held"] for *_, c in rows)
+    cpu = [sum(r[k]["cpu"] for r in rows) for k in (1, 2)]
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')}: {_revision(args.tree)} against {_revision(args.reference)}", "",
              f"`python benchmarks/friction_speed.py {' '.join(sys.argv[1:])}`; machine: "
              + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
              "CPU s, reference -> this tree (plan() with workers=1; phases inclusive). Identity: every carry's verdict "
              "(final, crossings, margin, reason), every friction_held answer and the plan (or no-plan message).", "",
-             "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical | friction_held identical | same plan |",
+             "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical | friction_held identical | same outcome |",
              "|---|---|---|---|---|---|---|---|---|"]
     lines += [_row(*r) for r in rows]
-    lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan."]
+    lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan "
+                  f"({sum(c['same_carries'] for *_, c in rows):,} of {carries:,} carry verdicts, "
+                  f"{sum(c['same_held'] for *_, c in rows):,} of {held:,} friction_held answers); "
+                  f"plan CPU over all cases {cpu[0]:.1f} -> {cpu[1]:.1f} s."]
     append_section(RESULTS, "# The planner's friction checks: speed and identity\n\nAppended by "
                             "`benchmarks/friction_speed.py`, one table per run.\n\n", lines)
 
@@ -114,10 +120,13 @@ def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
         return sum(record["phases"].get(n, 0.0) for n in names)
 
     held = ("friction_held", "friction_held_many")
-    return (f"| {case['part']} | {case['mu']:g} | {'known' if case['known'] else 'unknown'} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "
+    request = new["request"]
+    start = (f"{request['start']} at {request['start_deg']} -> {request['goal']}" if case["known"] else "unknown")
+    return (f"| {case['part']} | {case['mu']:g} | {start} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "
             f"{phase(ref, 'quick_reject', 'quick_rejects'):.2f} -> {phase(new, 'quick_reject', 'quick_rejects'):.2f} | "
             f"{phase(ref, *held):.2f} -> {phase(new, *held):.2f} | "
-            f"{c['same_carries']:,} of {c['carries']:,} | {c['same_held']:,} of {c['held']:,} | {'yes' if c['same_plan'] else 'NO'} |")
+            f"{c['same_carries']:,} of {c['carries']:,} | {c['same_held']:,} of {c['held']:,} | "
+            f"{'yes' if c['same_plan'] else 'NO'}: {new['outcome'].split()[0]} |")
 
 
 def _child(code: str, case_text: str, out: str) -> None:
@@ -138,8 +147,12 @@ def _child(code: str, case_text: str, out: str) -> None:
     graph = transition_graph(part, device, case["mu"], region_map, calibration_deg=planner.DEFAULT_CALIBRATION_DEG, workers=1)
     kwargs: dict = {"mu_max": case["mu"], "region_map": region_map, "graph": graph, "workers": 1}
     if case["known"]:
-        labels = sorted(s.label for s in stable_states(part, device, device.configuration(*KNOWN_START_DEG)))
-        kwargs.update(start=labels[0], goal=labels[-1], start_deg=KNOWN_START_DEG)
+        q = next((q for q in KNOWN_START_DEG if all(
+            s.label in region_map and region_map[s.label].depth(*q) >= planner.DEFAULT_CALIBRATION_DEG * 2 ** 0.5
+            for s in stable_states(part, device, device.configuration(*q)))), KNOWN_START_DEG[0])
+        labels = sorted(s.label for s in stable_states(part, device, device.configuration(*q)))
+        kwargs.update(start=labels[0], goal=labels[-1], start_deg=q)
+    case["request"] = {k: v for k, v in kwargs.items() if k in ("start", "goal", "start_deg")}
     phases: dict[str, float] = {}
     for name in PHASES:
         if hasattr(planner, name):
@@ -188,7 +201,8 @@ def _child(code: str, case_text: str, out: str) -> None:
         outcome = f"{type(exc).__name__} " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
     cpu = time.process_time() - cpu
     with open(out, "wb") as f:
-        pickle.dump({"cpu": cpu, "phases": phases, "verdicts": verdicts, "held": held, "outcome": outcome}, f)
+        pickle.dump({"cpu": cpu, "phases": phases, "verdicts": verdicts, "held": held, "outcome": outcome,
+                     "request": case["request"]}, f)
 
 
 def _timed(f, name: str, totals: dict[str, float]):
