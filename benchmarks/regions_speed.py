@@ -7,7 +7,8 @@ subprocess (``PYTHONPATH`` pointing at it), which writes the map and its CPU sec
 "After" is this tree, in this process. The maps are compared state by state: the same states, the
 same boundary pieces in the same order with the same kind, next state and reason; the geometry
 (region polygons and piece lines) bit for bit as WKB, and the largest Hausdorff distance between
-old and new (degrees).
+old and new region polygons (degrees; the piece lines only bit for bit: paired by position, a
+change in the pieces' order would read as a large distance).
 
 Sampling check: up to 3c99239 the labelling computed the outcome of crossing a region's boundary at
 least every 2 degrees of boundary and at every change between two samples (binary search), and gave
@@ -19,7 +20,12 @@ pieces, so what the sampling misses shows (and why the maps differ from 52f19e4'
 Writes benchmarks/results/regions_speed.md (``--quick``: the small parts only, printed).
 Times are CPU seconds (``time.process_time``) on a shared 2-core machine.
 
-    python benchmarks/regions_speed.py [--quick] [--baseline REV] [--no-dense]
+The maps are also compared up to order: the pieces' (kind, next state, reason) as a multiset per
+region, and each changed region's vertices once normalised (``shapely.normalize``; within
+``SAME_VERTEX_DEG``): a change in the order of shapely's overlay operations moves rings, their starts
+and the intersection points they compute, and so the order of the pieces.
+
+    python benchmarks/regions_speed.py [--quick] [--baseline REV] [--tree PATH] [--no-dense]
 """
 
 from __future__ import annotations
@@ -98,21 +104,34 @@ def _before(part: Part, tree: Path, work: Path, key: str) -> dict:
         return pickle.load(f)
 
 
+#: Vertices of two maps closer than this (degrees) count as the same vertex, once both are normalised
+#: (shapely.normalize: rings and parts in a canonical order and start): what two orders of the same
+#: shapely overlay operations move (their intersection points at a window's border, ~5e-8 deg).
+SAME_VERTEX_DEG = 1e-7
+
+
 def _compare(old: dict, new: dict) -> dict:
     """Differences between two maps (old: the pickled form, new: Region objects)."""
     same_states = list(old) == list(new)
-    pieces_same, reasons_same, bitwise = True, True, True
+    pieces_same, reasons_same, bitwise, unordered = True, True, True, True
     hausdorff = 0.0
     changed: list[str] = []
+    normalised_same: list[bool] = []
     for label, (geometry_wkb, old_pieces) in old.items():
         region = new.get(label)
         if region is None:
             same_states = False
             continue
         bitwise &= shapely.to_wkb(region.geometry) == geometry_wkb
+        old_geometry = shapely.from_wkb(geometry_wkb)
         if shapely.to_wkb(region.geometry) != geometry_wkb:
             changed.append(label)
-        hausdorff = max(hausdorff, shapely.from_wkb(geometry_wkb).hausdorff_distance(region.geometry))
+            normalised_same.append(shapely.get_num_coordinates(old_geometry) == shapely.get_num_coordinates(region.geometry)
+                                   and bool(shapely.equals_exact(shapely.normalize(old_geometry), shapely.normalize(region.geometry),
+                                                                 SAME_VERTEX_DEG)))
+        hausdorff = max(hausdorff, old_geometry.hausdorff_distance(region.geometry))
+        outcomes = sorted((kind, next_label or "", reason) for _, kind, next_label, reason in old_pieces)
+        unordered &= outcomes == sorted((p.kind, p.next_label or "", p.reason) for p in region.pieces)
         if len(old_pieces) != len(region.pieces):
             pieces_same = False
             continue
@@ -120,9 +139,8 @@ def _compare(old: dict, new: dict) -> dict:
             pieces_same &= (kind, next_label) == (piece.kind, piece.next_label)
             reasons_same &= reason == piece.reason
             bitwise &= shapely.to_wkb(piece.line) == line_wkb
-            hausdorff = max(hausdorff, shapely.from_wkb(line_wkb).hausdorff_distance(piece.line))
     return {"states": same_states, "pieces": pieces_same, "reasons": reasons_same, "bitwise": bitwise, "hausdorff": hausdorff,
-            "changed": changed}
+            "changed": changed, "normalised": sum(normalised_same), "unordered": unordered}
 
 
 SAMPLED_SPACING_DEG = 2.0  # the labelling's sample spacing up to 3c99239
@@ -146,9 +164,10 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="small parts only; print, do not write the report")
     ap.add_argument("--baseline", default="52f19e4", help="git revision of 'before' (default 52f19e4)")
     ap.add_argument("--no-dense", action="store_true", help="skip the check against the sampled labelling")
+    ap.add_argument("--tree", help="an existing checkout of the baseline to use (default: a worktree made for it)")
     args = ap.parse_args()
     device = Device()
-    tree = _baseline_tree(args.baseline)
+    tree = Path(args.tree) if args.tree else _baseline_tree(args.baseline)
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for k, part in enumerate(_parts(args.quick)):
@@ -190,14 +209,14 @@ def _report(rows: list[dict], args: argparse.Namespace, info: dict[str, str]) ->
              f"Produced by `benchmarks/regions_speed.py`; before = the code at {args.baseline} (a worktree, "
              "in a subprocess), after = this tree. CPU seconds of one `regions(part, Device())` call "
              "(`time.process_time`, one process, workers=1).", "",
-             "| part | hull corners | states | pieces | before CPU s | after CPU s | speed-up | same states, pieces, kinds, next states, reasons | geometry bit for bit | regions whose geometry changed | max Hausdorff (deg) |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- | ---: |"]
+             "| part | hull corners | states | pieces | before CPU s | after CPU s | speed-up | same states, pieces, kinds, next states, reasons | the same up to the pieces' order | geometry bit for bit | regions whose geometry changed | of them the same vertices once normalised | max Hausdorff (deg) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- | --- | ---: | ---: |"]
     for r in rows:
         same = "yes" if (r["states"] and r["pieces"] and r["reasons"]) else "NO"
         lines.append(f"| {r['part']} | {r['hull']} | {r['n_states']} | {r['n_pieces']} | {r['before']:.2f} | {r['after']:.2f} | "
-                     f"{r['before'] / r['after']:.1f}x | {same} | {'yes' if r['bitwise'] else 'no'} | "
+                     f"{r['before'] / r['after']:.1f}x | {same} | {'yes' if r['states'] and r['unordered'] else 'NO'} | {'yes' if r['bitwise'] else 'no'} | "
                      f"{len(r['changed'])}{(': ' + ', '.join(r['changed'][:6]) + (' ...' if len(r['changed']) > 6 else '')) if r['changed'] else ''} | "
-                     f"{r['hausdorff']:.3g} |")
+                     f"{r['normalised']} | {r['hausdorff']:.3g} |")
     if rows and "dense_regions_differing" in rows[0]:
         lines += ["", "Sampling check: regions() as it labels now (`LABEL_SPACING_DEG = 0`: every chord of every "
                   "boundary ring labelled with its own crossing outcome, 'dense') against the sampled labelling of "

@@ -311,6 +311,35 @@ def _bisect(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.n
     return a, b
 
 
+def _bisect_unless_near(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.ndarray, centre: np.ndarray,
+                        radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_bisect` for a question about its answer: does the boundary point it finds (the
+    middle of the final pair) lie farther than ``radius`` from ``centre``? Returns (point, far).
+
+    A row stops as soon as its whole bracket lies within ``radius`` of its centre (the point it
+    would find lies on the bracket, so it is near: far False, point NaN); the others run every step
+    and find the very point :func:`_bisect` finds (each row's steps depend on its own answers only).
+    """
+    a, b = inside.copy(), outside.copy()
+    live = np.arange(len(a))
+    within = radius * (1.0 - 1e-9)  # the final middle lies on the bracket to rounding (~1e-14 deg)
+    for _ in range(BISECTION_STEPS):
+        near = (np.hypot(*(a[live] - centre[live]).T) < within) & (np.hypot(*(b[live] - centre[live]).T) < within)
+        live = live[~near]
+        if not len(live):
+            break
+        mid = 0.5 * (a[live] + b[live])
+        e = exists(mid, which[live])[:, None]
+        a[live] = np.where(e, mid, a[live])
+        b[live] = np.where(e, b[live], mid)
+    point = np.full_like(a, np.nan)
+    far = np.zeros(len(a), dtype=bool)
+    if len(live):
+        point[live] = 0.5 * (a[live] + b[live])
+        far[live] = np.hypot(*(point[live] - centre[live]).T) > radius
+    return point, far
+
+
 #: Offsets (in units of the reach) at which a chord's normal line is searched for the boundary.
 _OFFSETS = np.array([-1.0, -0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0])
 
@@ -381,18 +410,17 @@ def _per_grid(grids: list[_Grid], of_row: np.ndarray, method: str, *arrays: np.n
     if len(grids) == 1:
         out = getattr(grids[0], method)(*arrays)
         return out if isinstance(out, tuple) else (out,)
-    parts = []
-    for g, grid in enumerate(grids):
-        rows = np.flatnonzero(of_row == g)
-        out = getattr(grid, method)(*(a[rows] for a in arrays))
-        parts.append((rows, out if isinstance(out, tuple) else (out,)))
-    result = []
-    for k in range(len(parts[0][1])):
-        first = parts[0][1][k]
-        column = np.empty((len(of_row),) + first.shape[1:], dtype=first.dtype)
-        for rows, out in parts:
-            column[rows] = out[k]
-        result.append(column)
+    order = np.argsort(of_row, kind="stable")
+    bounds = np.searchsorted(of_row[order], np.arange(len(grids) + 1))
+    result: list[np.ndarray] = []
+    for g in np.flatnonzero(np.diff(bounds)).tolist():
+        rows = order[bounds[g]:bounds[g + 1]]
+        out = getattr(grids[g], method)(*(a[rows] for a in arrays))
+        out = out if isinstance(out, tuple) else (out,)
+        if not result:
+            result = [np.empty((len(of_row),) + o.shape[1:], dtype=o.dtype) for o in out]
+        for column, o in zip(result, out):
+            column[rows] = o
     return tuple(result)
 
 
@@ -430,14 +458,16 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
     at once in each step. ``samples``, if given, keeps the points sampled along chord normals
     (it changes nothing in the rings).
     """
+    if not rings:
+        return []
     grids, of_ring = ring_grids if ring_grids is not None else ([grid], [0] * len(rings))
-    pts = [np.array(r[:-1], dtype=float) for r in rings]
+    sizes = [len(r) - 1 for r in rings]
+    allp = np.concatenate([np.asarray(r[:-1], dtype=float) for r in rings])
+    ring = np.repeat(np.arange(len(rings)), sizes)  # the ring of each vertex (rings one after another)
     tag = np.array(owners, dtype=int)
     ring_grid = np.array(of_ring, dtype=int)
     # 1. vertices on grid edges: bisection between the edge's two nodes
-    allp = np.concatenate(pts) if pts else np.empty((0, 2))
-    point_owner = np.repeat(tag, [len(p) for p in pts]) if pts else np.empty(0, dtype=int)
-    point_grid = np.repeat(ring_grid, [len(p) for p in pts]) if pts else np.empty(0, dtype=int)
+    point_owner, point_grid = tag[ring], ring_grid[ring]
     on_edge, node_a, node_b = _per_grid(grids, point_grid, "cell_edges", allp)
     idx = np.flatnonzero(on_edge)
     if len(idx):
@@ -450,47 +480,50 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
         if len(idx):
             a, b = _bisect(exists, point_owner[idx], inside, outside)
             allp[idx] = 0.5 * (a + b)
-    starts = np.cumsum([0] + [len(p) for p in pts])
-    pts = [allp[starts[r]:starts[r + 1]].copy() for r in range(len(pts))]
     # 2. chords: insert the true boundary point near each chord's midpoint while it is too far
-    check = [np.ones(len(p), dtype=bool) for p in pts]  # check[r][k]: chord pts[k] -> pts[k + 1] to examine
+    # (every ring on its own terms; the chords of all rings, in ring order, in one batch per round)
+    borders = np.array([g.border for g in grids], dtype=float)
+    check = np.ones(len(allp), dtype=bool)  # check[k]: the chord from vertex k to the next of its ring, to examine
     for _ in range(MAX_REFINEMENT_DEPTH):
-        chords = [np.flatnonzero(c) for c in check]
-        counts = [len(c) for c in chords]
-        if not sum(counts):
+        c = np.flatnonzero(check)
+        if not len(c):
             break
-        p = np.concatenate([pts[r][c] for r, c in enumerate(chords)])
-        q = np.concatenate([pts[r][(c + 1) % len(pts[r])] for r, c in enumerate(chords)])
-        chord_owner = np.repeat(tag, counts)
-        chord_grid = np.repeat(ring_grid, counts)
+        first = np.searchsorted(ring, np.arange(len(rings)))  # each ring's first vertex
+        nxt = c + 1
+        wraps = (nxt == len(allp)) | (ring[np.minimum(nxt, len(allp) - 1)] != ring[c])
+        nxt[wraps] = first[ring[c[wraps]]]
+        p, q = allp[c], allp[nxt]
+        chord_owner = tag[ring[c]]
         d = q - p
         lengths = np.hypot(d[:, 0], d[:, 1])
         normals = np.stack([d[:, 1], -d[:, 0]], -1) / np.where(lengths > 0, lengths, 1.0)[:, None]
         mids = 0.5 * (p + q)
-        usable = (lengths > 2 * BOUNDARY_TOLERANCE_DEG) & ~_per_grid(grids, chord_grid, "chord_on_border", p, q)[0]
+        usable = (lengths > 2 * BOUNDARY_TOLERANCE_DEG) & ~_on_border(borders[ring_grid[ring[c]]], p, q)
         found = np.full_like(mids, np.nan)
         rows = np.flatnonzero(usable)
         if len(rows):
             ins, outs, ok = _straddle(samples or exists, chord_owner[rows], mids[rows], normals[rows], 2 * lengths[rows] + 4 * BOUNDARY_TOLERANCE_DEG)
-            usable[rows] = ok
             rows = rows[ok]
-        if len(rows):
-            a_, b_ = _bisect(exists, chord_owner[rows], ins[ok], outs[ok])
-            found[rows] = 0.5 * (a_ + b_)
         far = np.zeros(len(mids), dtype=bool)
-        far[usable] = np.hypot(*(found[usable] - mids[usable]).T) > BOUNDARY_TOLERANCE_DEG
-        offset = 0
-        for r, c in enumerate(chords):
-            here = slice(offset, offset + len(c))
-            offset += len(c)
-            k = c[far[here]]
-            if len(k):
-                pts[r] = np.insert(pts[r], k + 1, found[here][far[here]], axis=0)
-                check[r] = np.insert(np.zeros(len(check[r]), dtype=bool), k + 1, True)
-                check[r][k + np.arange(len(k))] = True
-            else:
-                check[r] = np.zeros(len(check[r]), dtype=bool)
-    return [np.vstack([p, p[:1]]) for p in pts]
+        if len(rows):
+            found[rows], far[rows] = _bisect_unless_near(exists, chord_owner[rows], ins[ok], outs[ok], mids[rows], BOUNDARY_TOLERANCE_DEG)
+        k = c[far]
+        allp = np.insert(allp, k + 1, found[far], axis=0)
+        ring = np.insert(ring, k + 1, ring[k])
+        check = np.insert(np.zeros(len(check), dtype=bool), k + 1, True)
+        check[k + np.arange(len(k))] = True
+    starts = np.searchsorted(ring, np.arange(len(rings) + 1))
+    return [np.vstack([allp[starts[r]:starts[r + 1]], allp[starts[r]:starts[r] + 1]]) for r in range(len(rings))]
+
+
+def _on_border(border: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """:meth:`_Grid.chord_on_border` with each chord's own border (rows of (l0, l1, r0, r1))."""
+    eps = 1e-9
+    on = [(np.abs(p[:, 0] - border[:, 0]) < eps) & (np.abs(q[:, 0] - border[:, 0]) < eps),
+          (np.abs(p[:, 0] - border[:, 1]) < eps) & (np.abs(q[:, 0] - border[:, 1]) < eps),
+          (np.abs(p[:, 1] - border[:, 2]) < eps) & (np.abs(q[:, 1] - border[:, 2]) < eps),
+          (np.abs(p[:, 1] - border[:, 3]) < eps) & (np.abs(q[:, 1] - border[:, 3]) < eps)]
+    return on[0] | on[1] | on[2] | on[3]
 
 
 def _contoured(grids: list[_Grid], z_all: list[np.ndarray], owners: list[int], exists: _Rules,
@@ -549,21 +582,30 @@ WINDOW_MARGIN_CELLS = 0
 MAX_WINDOW_DEPTH = 2
 
 
-def _failed_cells(geometries: list[BaseGeometry], owners: list[int], grids: list[_Grid], samples: _Samples) -> list[set[tuple[int, int]]]:
-    """Per geometry, the cells (ix, iy) of ``grids[m]`` holding a point of ``samples`` of state
-    ``owners[m]`` where the map and the rule disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from
-    the map's boundary."""
+def _failed_cells(geometries: list[BaseGeometry], level: list[tuple[int, _Grid]], samples: _Samples) -> list[set[tuple[int, int]]]:
+    """Per entry (m, grid) of ``level``, the cells (ix, iy) of the grid holding a point of
+    ``samples`` of state m where the map ``geometries[m]`` and the rule disagree farther than
+    ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary (each map is tested once for all its entries)."""
     points, which, values = samples.arrays()
-    failed: list[set[tuple[int, int]]] = []
-    for geometry, owner, grid in zip(geometries, owners, grids):
-        l0, l1, r0, r1 = grid.border
-        mine = np.flatnonzero((which == owner) & (points[:, 0] >= l0) & (points[:, 0] <= l1) & (points[:, 1] >= r0) & (points[:, 1] <= r1))
+    order = np.argsort(which, kind="stable")
+    owners = which[order]
+    wrong_of: dict[int, np.ndarray] = {}
+    for m in sorted({m for m, _ in level}):
+        mine = order[np.searchsorted(owners, m, side="left"):np.searchsorted(owners, m, side="right")]
         pts = points[mine]
-        wrong = np.flatnonzero(values[mine] != shapely.contains_xy(geometry, pts[:, 0], pts[:, 1]))
+        wrong = np.flatnonzero(values[mine] != shapely.contains_xy(geometries[m], pts[:, 0], pts[:, 1]))
         if len(wrong):
-            wrong = wrong[shapely.distance(geometry.boundary, shapely.points(pts[wrong])) > BOUNDARY_TOLERANCE_DEG]
-        ix = np.clip(np.searchsorted(grid.xs, pts[wrong, 0], side="right") - 1, 0, len(grid.xs) - 2)
-        iy = np.clip(np.searchsorted(grid.ys, pts[wrong, 1], side="right") - 1, 0, len(grid.ys) - 2)
+            boundary = geometries[m].boundary
+            shapely.prepare(boundary)
+            wrong = wrong[~shapely.dwithin(boundary, shapely.points(pts[wrong]), BOUNDARY_TOLERANCE_DEG)]
+        wrong_of[m] = pts[wrong]
+    failed: list[set[tuple[int, int]]] = []
+    for m, grid in level:
+        l0, l1, r0, r1 = grid.border
+        pts = wrong_of[m]
+        pts = pts[(pts[:, 0] >= l0) & (pts[:, 0] <= l1) & (pts[:, 1] >= r0) & (pts[:, 1] <= r1)]
+        ix = np.clip(np.searchsorted(grid.xs, pts[:, 0], side="right") - 1, 0, len(grid.xs) - 2)
+        iy = np.clip(np.searchsorted(grid.ys, pts[:, 1], side="right") - 1, 0, len(grid.ys) - 2)
         failed.append({(int(i), int(j)) for i, j in zip(ix, iy)})
     return failed
 
@@ -612,7 +654,7 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
     for _ in range(MAX_WINDOW_DEPTH):
         if not level:
             break
-        failures = _failed_cells([out[m] for m, _ in level], [m for m, _ in level], [g for _, g in level], samples)
+        failures = _failed_cells(out, level, samples)
         windows: list[tuple[int, _Grid, Polygon]] = []
         for (m, g), cells in zip(level, failures):
             for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
@@ -627,8 +669,14 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
         samples = _Samples(exists)  # the next level checks the windows' own samples
         inner = _contoured([f for _, f, _ in windows], [zk.reshape(len(f.ys), len(f.xs)) for zk, (_, f, _) in zip(z, windows)],
                            [m for m, _, _ in windows], exists, samples)
+        spliced: dict[int, tuple[list[Polygon], list[BaseGeometry]]] = {}
         for (m, _, box), geometry in zip(windows, inner):
-            out[m] = _polygonal(shapely.union(shapely.difference(out[m], box), shapely.intersection(geometry, box)).intersection(area))
+            boxes, pieces = spliced.setdefault(m, ([], []))
+            boxes.append(box)
+            pieces.append(shapely.intersection(geometry, box if area.contains(box) else box.intersection(area)))
+        for m, (boxes, pieces) in spliced.items():
+            # the windows of one region at one level are disjoint (merged where they touch)
+            out[m] = _polygonal(shapely.union(shapely.difference(out[m], shapely.union_all(boxes)), shapely.union_all(pieces)))
             repaired.add(m)
         level = [(m, f) for m, f, _ in windows]
     for m in repaired:
