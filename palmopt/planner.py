@@ -337,21 +337,19 @@ class _Search:
 
     def _transition_reasons(self, crossings: list) -> list[str]:
         """Why each transition crossing (crossing, until) cannot be relied on ("" if it may be):
-        :func:`palmopt.certify.quick_rejects` (memoised per crossing: a pure function of it) and,
-        without friction, the part must move by ``until`` in closed form."""
+        with friction, :func:`palmopt.certify.quick_rejects` (memoised per crossing: a pure function
+        of it); without (where quick_rejects passes everything), certification's first test in
+        closed form: the part must move by ``until`` (else it is refused there, after a search
+        that relied on it)."""
+        if self.mu_max <= 0:
+            return ["" if self.held_status(c.from_label, until) == "infeasible" else
+                    f"friction up to mu_max = 0 may hold {c.from_label} at {tuple(round(v, 3) for v in until)}"
+                    for c, until in crossings]
         checks = [QuickCheck(c.from_label, c.at, until, c.to_label, self.held_status(c.from_label, until)) for c, until in crossings]
         todo = list(dict.fromkeys(check for check in checks if check not in self.quick))
         for check, why in zip(todo, quick_rejects(self.part, self.device, self.mu_max, todo, self.calibration, self.region_map)):
             self.quick[check] = why
-        reasons = []
-        for check in checks:
-            why = self.quick[check]
-            if not why and self.mu_max <= 0 and check.held_at_until != "infeasible":
-                # certification's first test, in closed form: the part must move by the end (else it is
-                # refused there, after a search that relied on it)
-                why = f"friction up to mu_max = 0 may hold {check.label} at {tuple(round(v, 3) for v in check.until_deg)}"
-            reasons.append(why)
-        return reasons
+        return [self.quick[check] for check in checks]
 
     def _verdicts_in_workers(self, keys: list) -> list[tuple[str | None, float, str]]:
         """(final label or None, margin, reason) of each carry ``keys``, the tests run in
