@@ -106,6 +106,8 @@ class TransitionCertificate:
     impact_energy_margin_j: float | None = None
     impact_kinetic_energy_j: float | None = None
     overshoot_beyond: str | None = None
+    #: (label, mu_max) while the friction margin is still to be computed (:func:`add_friction_margin`)
+    margin_due: tuple[str, float] | None = field(default=None, repr=False, compare=False)
 
     @property
     def energy_margin_j(self) -> float | None:
@@ -570,9 +572,14 @@ def is_modelled_motion(mode: tuple[str, ...], labels: tuple[str, ...], support: 
 
 def certify_transition(part: Part, device: Device, mu_max: float, label: str, expected: str,
                        crossing_deg: tuple[float, float], end_deg: tuple[float, float],
-                       calibration_deg: float = 0.0, region_map: dict | None = None) -> TransitionCertificate:
+                       calibration_deg: float = 0.0, region_map: dict | None = None,
+                       friction_margin: bool = True) -> TransitionCertificate:
     """Certify that state ``label``, crossing its boundary at ``crossing_deg`` on the way to
-    ``end_deg``, ends in ``expected`` for every mu in [0, mu_max] (see the module docstring)."""
+    ``end_deg``, ends in ``expected`` for every mu in [0, mu_max] (see the module docstring).
+
+    With ``friction_margin`` false the certificate's ``friction_margin`` (a number reported, not
+    a test: clarabel's root search for mu_min, most of a frictionless certification) is left for
+    :func:`add_friction_margin`; every other field, and the verdict, are the same."""
     x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
     palm, edge = _palm_edge(label)
     cert = TransitionCertificate(False, end_deg=(float(b[0]), float(b[1])))
@@ -585,9 +592,10 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         return cert
     if at_end.certificate is not None and at_end.certificate.wrench is not None:
         cert.farkas_wrench = [float(v) for v in at_end.certificate.wrench]
-    mu_min = fm.min_friction(end_formation)
-    if mu_min.status == "feasible" and mu_min.value is not None and math.isfinite(mu_min.value):
-        cert.friction_margin = float(mu_min.value) - mu_max
+    if friction_margin:
+        cert.friction_margin = _friction_margin(end_formation, mu_max)
+    else:
+        cert.margin_due = (label, mu_max)
     # 2. the release stretch [X, X_mu]
     if mu_max > 0:
         x_mu = x + release_fraction(part, device, label, x, b, mu_max) * (b - x)
@@ -657,6 +665,26 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
                        + (f" (past the barrier it reaches {cert.overshoot_beyond})" if cert.overshoot_beyond else ""))
         return cert
     cert.certified = True
+    return cert
+
+
+def _friction_margin(end_formation: fm.ContactFormation, mu_max: float) -> float | None:
+    """mu_min - mu_max of the end formation (clarabel's :func:`formulations.min_friction`), None
+    without a finite mu_min."""
+    mu_min = fm.min_friction(end_formation)
+    if mu_min.status == "feasible" and mu_min.value is not None and math.isfinite(mu_min.value):
+        return float(mu_min.value) - mu_max
+    return None
+
+
+def add_friction_margin(part: Part, device: Device, cert: TransitionCertificate) -> TransitionCertificate:
+    """``cert`` with the friction margin :func:`certify_transition` left out when asked to
+    (``friction_margin=False``) computed now, as it would have been (the same end formation:
+    :func:`end_hold`); ``cert`` itself when none is due."""
+    if cert.margin_due is not None:
+        label, mu_max = cert.margin_due
+        cert.friction_margin = _friction_margin(end_hold(part, device, label, np.asarray(cert.end_deg), mu_max)[0], mu_max)
+        cert.margin_due = None
     return cert
 
 

@@ -41,7 +41,7 @@ import shapely
 
 import formulations as fm
 
-from .certify import QuickCheck, TransitionCertificate, certify_transition, held_closed_form, quick_rejects
+from .certify import QuickCheck, TransitionCertificate, add_friction_margin, certify_transition, held_closed_form, quick_rejects
 from .continuation import follow
 from .forked import checked_workers, forked_batches
 from .friction_held import HeldConfiguration, friction_held_many, held_beside
@@ -1258,8 +1258,11 @@ def _quasistatic_agrees(search: _Search, start_states: list[State], q0: tuple[fl
 def _certificate(search: _Search, from_label: str, to_label: str, at, until) -> TransitionCertificate:
     key = (from_label, tuple(at), until)
     if key not in search.certificates:
+        # the friction margin is a number the plan reports, not a test: computed for the plan's own transitions
+        # only (:func:`_with_certificates`; most of a frictionless certification's time is its root search)
         search.certificates[key] = certify_transition(search.part, search.device, search.mu_max, from_label, to_label,
-                                                      tuple(at), until, search.calibration, search.region_map)
+                                                      tuple(at), until, search.calibration, search.region_map,
+                                                      friction_margin=False)
     return search.certificates[key]
 
 
@@ -1285,7 +1288,8 @@ def _until(records, b):
 def _with_certificates(search: _Search, mv: _Move, a, b) -> _Move:
     records = tuple(
         TransitionRecord(r.start_label, r.move_label, r.from_label, r.to_label, r.kind, r.at_deg, r.calibration_margin_deg,
-                         search.certificates[(r.from_label, r.at_deg, until)].to_dict() if r.kind == "transition" else {})
+                         add_friction_margin(search.part, search.device, search.certificates[(r.from_label, r.at_deg, until)]).to_dict()
+                         if r.kind == "transition" else {})
         for r, until in _until(mv.records, b))
     return _Move(mv.final, mv.margin, records=records)
 
