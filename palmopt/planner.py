@@ -306,13 +306,13 @@ class _Search:
 
     def _verdicts(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, tuple, float, str]]:
         """Every test but the shifted walks' of each carry ``keys`` on its nominal walk: those of
-        the walk itself (:meth:`_walk_verdict`), then the friction checks of its transitions
-        (:meth:`_friction_verdicts`, batched over all carries)."""
-        transitions = [[(c, until) for c, until in _until(w.crossings, b) if c.piece.kind == "transition"]
-                       if w.outcome == "resting" else [] for (_, _, b), w in zip(keys, nominal)]
+        the walk itself (:meth:`_walk_verdicts`), then the friction checks of its transitions
+        (:meth:`_friction_verdicts`, batched over all carries; only for the carries the walk's tests
+        pass, the others' are never looked at)."""
+        verdicts = self._walk_verdicts(keys, nominal, _crossing_sines(keys, nominal))
+        transitions = [_transition_untils(w.crossings, b) if verdict[0] is not None else []
+                       for (_, _, b), w, verdict in zip(keys, nominal, verdicts)]
         self._judge_held(transitions)
-        sines = _crossing_sines(keys, nominal)
-        verdicts = [self._walk_verdict(label, a, b, w, s) for (label, a, b), w, s in zip(keys, nominal, sines)]
         return self._friction_verdicts(keys, transitions, verdicts)
 
     def _friction_verdicts(self, keys: list, transitions: list, verdicts: list) -> list[tuple[str | None, tuple, float, str]]:
@@ -402,28 +402,45 @@ class _Search:
         touched = {quiet[i] for i in near[0].tolist()}
         return [k for k in keys if self.cache[k][1] or k in touched]
 
-    def _walk_verdict(self, label: str, a: tuple[float, float], b: tuple[float, float], w: Walk, sines: list[float]
-                      ) -> tuple[str | None, tuple, float, str]:
-        """The tests of one carry on its nominal walk ``w`` but its transitions' friction checks and
-        the shifted motions' (``sines``: of the angle between the motion and the boundary at each
-        crossing, :func:`_crossing_sines`)."""
-        if w.outcome != "resting" or w.final_label is None:
-            return None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"
+    def _walk_verdicts(self, keys: list, nominal: list[Walk], sines: list[list[float]]) -> list[tuple[str | None, tuple, float, str]]:
+        """The tests of each carry ``keys`` on its nominal walk but its transitions' friction checks
+        and the shifted motions' (``sines``: per walk, of the angle between the motion and the
+        boundary at each crossing, :func:`_crossing_sines`): it must rest in a state, cross only
+        transitions and formation changes (with friction, no formation change where a palm is
+        flatter than atan(mu_max) + calibration), and keep the calibration margin at its end and
+        along each crossed piece."""
         steep = math.degrees(math.atan(self.mu_max)) + self.calibration
-        for c in w.crossings:
-            if c.piece.kind not in ("transition", "formation change"):
-                return None, (), 0.0, f"{label}: crosses a {c.piece.kind} piece"
-            if c.piece.kind == "formation change" and self.mu_max > 0 and min(c.at) < steep:
-                # the part turns relative to a palm there: on a palm flatter than atan(mu_max) friction may stop it
-                # (an L-bracket plan failed 127 of 200 simulated trials so: docs/experiments.md, benchmarks/experiments.py)
-                return None, (), 0.0, f"{label}: a formation change where a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg"
-        # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
-        margin = self.depth(w.final_label, b) / math.sqrt(2.0)
-        for c, sine in zip(w.crossings, sines):
-            margin = min(margin, c.piece_clearance_deg * sine / math.sqrt(2.0))
-        if margin < self.calibration:
-            return None, (), margin, f"{label}: calibration margin below {self.calibration:g} deg ({margin:.3g} deg)"
-        return w.final_label, tuple(w.crossings), margin, ""
+        friction = self.mu_max > 0
+        root2 = math.sqrt(2.0)
+        depth, calibration = self.depth, self.calibration
+        out: list[tuple[str | None, tuple, float, str]] = []
+        for (label, _, b), w, sine in zip(keys, nominal, sines):
+            if w.outcome != "resting" or w.final_label is None:
+                out.append((None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"))
+                continue
+            why = ""
+            for c in w.crossings:
+                kind = c.piece.kind
+                if kind != "transition" and kind != "formation change":
+                    why = f"{label}: crosses a {kind} piece"
+                    break
+                if kind == "formation change" and friction and min(c.at) < steep:
+                    # the part turns relative to a palm there: on a palm flatter than atan(mu_max) friction may stop it
+                    # (an L-bracket plan failed 127 of 200 simulated trials so: docs/experiments.md, benchmarks/experiments.py)
+                    why = f"{label}: a formation change where a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg"
+                    break
+            if why:
+                out.append((None, (), 0.0, why))
+                continue
+            # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
+            margin = depth(w.final_label, b) / root2
+            for c, value in zip(w.crossings, sine):
+                margin = min(margin, c.piece_clearance_deg * value / root2)
+            if margin < calibration:
+                out.append((None, (), margin, f"{label}: calibration margin below {calibration:g} deg ({margin:.3g} deg)"))
+            else:
+                out.append((w.final_label, tuple(w.crossings), margin, ""))
+        return out
 
     def _judge_held(self, transitions: list) -> None:
         """The closed form's status of holding the old formation with mu_max where each transition
@@ -630,12 +647,17 @@ def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, floa
     1e-3 before to 1e-3 after the crossing along its piece (for resting walks; [] for others).
     Computed for all crossings at once with shapely's vectorised functions."""
     out: list[list[float]] = [[] for _ in nominal]
-    owners = [k for k, w in enumerate(nominal) if w.outcome == "resting" and w.final_label is not None for _ in w.crossings]
+    owners, lines, points = [], [], []
+    for k, w in enumerate(nominal):
+        if w.outcome == "resting" and w.final_label is not None:
+            for c in w.crossings:
+                owners.append(k)
+                lines.append(c.piece.line)
+                points.append(c.at)
     if not owners:
         return out
-    crossings = [c for k, w in enumerate(nominal) if w.outcome == "resting" and w.final_label is not None for c in w.crossings]
-    lines = np.array([c.piece.line for c in crossings], dtype=object)
-    s = shapely.line_locate_point(lines, shapely.points(np.array([c.at for c in crossings], dtype=float)))
+    lines = np.array(lines, dtype=object)
+    s = shapely.line_locate_point(lines, shapely.points(np.array(points, dtype=float)))
     p = shapely.get_coordinates(shapely.line_interpolate_point(lines, np.maximum(0.0, s - 1e-3)))
     q = shapely.get_coordinates(shapely.line_interpolate_point(lines, np.minimum(shapely.length(lines), s + 1e-3)))
     tangent = q - p
@@ -1268,6 +1290,23 @@ def _certificate(search: _Search, from_label: str, to_label: str, at, until) -> 
 
 def _at(record) -> tuple[float, float]:
     return record.at_deg if hasattr(record, "at_deg") else record.at
+
+
+def _transition_untils(crossings, b) -> list:
+    """The transition crossings of one walk (``crossings``, in order, to ``b``) with the point each
+    is relied on until (:func:`_until` for one chain, the same numbers: the next crossing backed
+    off by a millionth of the stretch, or ``b``)."""
+    out = []
+    last = len(crossings) - 1
+    for k, c in enumerate(crossings):
+        if c.piece.kind != "transition":
+            continue
+        if k == last:
+            out.append((c, tuple(b)))
+        else:
+            (x0, x1), (y0, y1) = c.at, crossings[k + 1].at
+            out.append((c, (float(y0 - 1e-6 * (y0 - x0)), float(y1 - 1e-6 * (y1 - x1)))))
+    return out
 
 
 def _until(records, b):
