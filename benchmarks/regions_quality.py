@@ -10,14 +10,16 @@ two revisions (e.g. one with ``PYTHONPATH`` at a worktree) can be compared.
 ``--scan STEP`` judges every configuration of a lattice of STEP degrees over the joint limits instead
 (0.1: 811,800 configurations per state, ~3 CPU s per state of the 30-gon), and counts the samples where
 map and rule disagree farther than the tolerance from the boundary, farther than the issue's 0.05
-degrees, and how far the worst lies; appended to benchmarks/results/regions_scan.md.
+degrees, and how far the worst lies; appended to benchmarks/results/regions_scan.md. ``--seam-rounds N``
+sets ``palmopt.regions.MAX_SEAM_ROUNDS`` (the sub-grid repair's seam windows) for the run.
 
-    python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP]
+    python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP] [--seam-rounds N]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import time
@@ -106,8 +108,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--samples", type=int, default=50000, help="random configurations per part (20,000 for the 30-gon)")
     parser.add_argument("--parts", nargs="+", default=PARTS)
     parser.add_argument("--scan", type=float, metavar="STEP", help="judge a lattice of STEP degrees instead (regions_scan.md)")
+    parser.add_argument("--seam-rounds", type=int, default=None, metavar="N",
+                        help="palmopt.regions.MAX_SEAM_ROUNDS for this run (default: the module's own)")
     args = parser.parse_args(argv)
     device = Device()
+    if args.seam_rounds is not None:
+        importlib.import_module("palmopt.regions").MAX_SEAM_ROUNDS = args.seam_rounds
     if args.scan:
         _scan_report(args, device)
         return

@@ -299,15 +299,57 @@ class _Rules:
                 & (far <= length) & (dist_w >= -slack) & (dist_w <= length))
 
 
+#: Rows per call below which a bisection's call to the rule takes several steps at once
+#: (:func:`_advance`): a call costs ~0.1 ms plus ~0.3 us per row, so with few rows evaluating the
+#: 3 (or 7) points that the next 2 (or 3) steps could ask about costs less than 2 (or 3) calls.
+_TWO_STEPS_BELOW_ROWS = 160
+_THREE_STEPS_BELOW_ROWS = 40
+
+
+def _advance(exists: _Rules, which: np.ndarray, a: np.ndarray, b: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """``steps`` steps of bisection between ``a`` (inside) and ``b`` (outside) in one call to the
+    rule: every midpoint the steps could ask about, computed as the steps compute it, is evaluated
+    at once and the steps then follow their answers, so the pairs are bitwise those of one call per step."""
+    tree = [(a[:, None, :], b[:, None, :])]  # depth d: the 2^d pairs the first d steps can lead to
+    for _ in range(steps - 1):
+        lo, hi = tree[-1]
+        mid = 0.5 * (lo + hi)
+        tree.append((np.stack([lo, mid], 2).reshape(len(a), -1, 2), np.stack([mid, hi], 2).reshape(len(a), -1, 2)))
+    mids = [0.5 * (lo + hi) for lo, hi in tree]
+    flat = np.concatenate(mids, axis=1)  # (n, 2^steps - 1, 2)
+    e = exists(flat.reshape(-1, 2), np.repeat(which, flat.shape[1])).reshape(len(a), -1)
+    rows = np.arange(len(a))
+    k = np.zeros(len(a), dtype=int)  # the pair reached at each depth
+    offset = 0
+    for d, mid in enumerate(mids):
+        inside = e[rows, offset + k]
+        m = mid[rows, k]
+        a = np.where(inside[:, None], m, a)
+        b = np.where(inside[:, None], b, m)
+        k = 2 * k + inside  # inside: the pair (mid, hi), the second child
+        offset += 1 << d
+    return a, b
+
+
+def _steps_per_call(rows: int) -> int:
+    return 3 if rows < _THREE_STEPS_BELOW_ROWS else (2 if rows < _TWO_STEPS_BELOW_ROWS else 1)
+
+
 def _bisect(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Batched bisection between points known inside and outside (row r: state ``which[r]``);
-    returns the final pairs."""
+    returns the final pairs (``BISECTION_STEPS`` steps, several per call when the rows are few)."""
     a, b = inside.copy(), outside.copy()
-    for _ in range(BISECTION_STEPS):
-        mid = 0.5 * (a + b)
-        e = exists(mid, which)[:, None]
-        a = np.where(e, mid, a)
-        b = np.where(e, b, mid)
+    done = 0
+    while done < BISECTION_STEPS:
+        k = min(_steps_per_call(len(a)), BISECTION_STEPS - done)
+        if k == 1:
+            mid = 0.5 * (a + b)
+            e = exists(mid, which)[:, None]
+            a = np.where(e, mid, a)
+            b = np.where(e, b, mid)
+        else:
+            a, b = _advance(exists, which, a, b, k)
+        done += k
     return a, b
 
 
@@ -323,15 +365,15 @@ def _bisect_unless_near(exists: _Rules, which: np.ndarray, inside: np.ndarray, o
     a, b = inside.copy(), outside.copy()
     live = np.arange(len(a))
     within = radius * (1.0 - 1e-9)  # the final middle lies on the bracket to rounding (~1e-14 deg)
-    for _ in range(BISECTION_STEPS):
+    done = 0
+    while done < BISECTION_STEPS:
         near = (np.hypot(*(a[live] - centre[live]).T) < within) & (np.hypot(*(b[live] - centre[live]).T) < within)
         live = live[~near]
         if not len(live):
             break
-        mid = 0.5 * (a[live] + b[live])
-        e = exists(mid, which[live])[:, None]
-        a[live] = np.where(e, mid, a[live])
-        b[live] = np.where(e, b[live], mid)
+        k = min(_steps_per_call(len(live)), BISECTION_STEPS - done)
+        a[live], b[live] = _advance(exists, which[live], a[live], b[live], k)
+        done += k
     point = np.full_like(a, np.nan)
     far = np.zeros(len(a), dtype=bool)
     if len(live):
@@ -645,7 +687,14 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
     contoured again on a grid ``WINDOW_REFINEMENT`` times finer (neighbouring cells together, as
     one window), refined the same way, and put in place of the map inside the window; the
     window's own samples are checked the same way, down to ``MAX_WINDOW_DEPTH`` levels. A region
-    whose samples all agree is returned untouched (bit for bit).
+    whose samples all agree is returned untouched (bit for bit). All windows of a level are
+    contoured in one batch and spliced in with one shapely difference and union per region.
+
+    ``MAX_SEAM_ROUNDS`` > 1 also windows, round after round, the cells next to a window whose
+    border became a seam of the map (:func:`_seams`: a wedge running on past the window). Off by
+    default: on the 30-gon it brings the 0.1-degree lattice samples that disagree with the rule
+    farther than the tolerance from 11,371 to 4,766, but costs ~3 CPU s more (5.5 -> 9 s; the
+    20-gon 3,313 -> 1,513 for ~0.5 s): benchmarks/regions_quality.py --scan 0.1 --seam-rounds 8.
     """
     out = list(geometries)
     area = domain(device)
@@ -654,34 +703,118 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
     for _ in range(MAX_WINDOW_DEPTH):
         if not level:
             break
-        failures = _failed_cells(out, level, samples)
-        windows: list[tuple[int, _Grid, Polygon]] = []
-        for (m, g), cells in zip(level, failures):
-            for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
-                box = (float(g.xs[i0]), float(g.xs[i1 + 1]), float(g.ys[j0]), float(g.ys[j1 + 1]))
-                fine = _Grid(device, float(g.xs[1] - g.xs[0]) / WINDOW_REFINEMENT, box)
-                windows.append((m, fine, shapely.box(box[0], box[2], box[1], box[3])))
-        if not windows:
-            break
-        nodes = [np.stack([a.ravel(), b.ravel()], -1) for a, b in (np.meshgrid(f.xs, f.ys) for _, f, _ in windows)]
-        z = np.split(exists(np.concatenate(nodes), np.concatenate([np.full(len(n), m) for (m, _, _), n in zip(windows, nodes)])),
-                     np.cumsum([len(n) for n in nodes])[:-1])
+        pending = list(zip(level, _failed_cells(out, level, samples)))
         samples = _Samples(exists)  # the next level checks the windows' own samples
-        inner = _contoured([f for _, f, _ in windows], [zk.reshape(len(f.ys), len(f.xs)) for zk, (_, f, _) in zip(z, windows)],
-                           [m for m, _, _ in windows], exists, samples)
-        spliced: dict[int, tuple[list[Polygon], list[BaseGeometry]]] = {}
-        for (m, _, box), geometry in zip(windows, inner):
-            boxes, pieces = spliced.setdefault(m, ([], []))
-            boxes.append(box)
-            pieces.append(shapely.intersection(geometry, box if area.contains(box) else box.intersection(area)))
-        for m, (boxes, pieces) in spliced.items():
-            # the windows of one region at one level are disjoint (merged where they touch)
-            out[m] = _polygonal(shapely.union(shapely.difference(out[m], shapely.union_all(boxes)), shapely.union_all(pieces)))
-            repaired.add(m)
-        level = [(m, f) for m, f, _ in windows]
+        done: dict[tuple[int, int], set[tuple[int, int]]] = {}
+        level = []
+        for _ in range(MAX_SEAM_ROUNDS):
+            windows: list[_Window] = []
+            for (m, g), cells in pending:
+                cells = cells - done.setdefault((m, id(g)), set())
+                done[(m, id(g))] |= cells
+                for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
+                    box = (float(g.xs[i0]), float(g.xs[i1 + 1]), float(g.ys[j0]), float(g.ys[j1 + 1]))
+                    fine = _Grid(device, float(g.xs[1] - g.xs[0]) / WINDOW_REFINEMENT, box)
+                    windows.append(_Window(m, g, (i0, i1, j0, j1), fine, shapely.box(box[0], box[2], box[1], box[3])))
+            if not windows:
+                break
+            _splice(out, windows, exists, samples, area)
+            repaired |= {w.owner for w in windows}
+            level += [(w.owner, w.fine) for w in windows]
+            pending = _seams(out, windows)
     for m in repaired:
         out[m] = _without_seams(out[m])
     return out
+
+
+#: Rounds of windows per level: the first windows the failed cells, each further round the cells
+#: next to the last round's windows whose border became a seam (:func:`_seams`). 1: no seam windows
+#: (the default; :func:`_repair` says what more rounds cost and fix).
+MAX_SEAM_ROUNDS = 1
+#: How far either side of a window's border the map is compared (degrees): well above the seams'
+#: gaps (~1e-8) and well below a fine grid step.
+_SEAM_SIDE_DEG = 1e-5
+
+
+@dataclass(frozen=True)
+class _Window:
+    """A box of cells ``cells`` = (ix0, ix1, iy0, iy1) of ``grid`` contoured again on ``fine`` for the region of state ``owner``."""
+
+    owner: int
+    grid: _Grid
+    cells: tuple[int, int, int, int]
+    fine: _Grid
+    box: Polygon
+
+
+def _splice(out: list[BaseGeometry], windows: list[_Window], exists: _Rules, samples: _Samples, area: BaseGeometry) -> None:
+    """Contour the windows (all in one batch) and put each in place of ``out[owner]`` inside its box."""
+    nodes = [np.stack([a.ravel(), b.ravel()], -1) for a, b in (np.meshgrid(w.fine.xs, w.fine.ys) for w in windows)]
+    z = np.split(exists(np.concatenate(nodes), np.concatenate([np.full(len(n), w.owner) for w, n in zip(windows, nodes)])),
+                 np.cumsum([len(n) for n in nodes])[:-1])
+    inner = _contoured([w.fine for w in windows], [zk.reshape(len(w.fine.ys), len(w.fine.xs)) for zk, w in zip(z, windows)],
+                       [w.owner for w in windows], exists, samples)
+    spliced: dict[int, tuple[list[Polygon], list[BaseGeometry]]] = {}
+    for w, geometry in zip(windows, inner):
+        boxes, pieces = spliced.setdefault(w.owner, ([], []))
+        boxes.append(w.box)
+        pieces.append(shapely.intersection(geometry, w.box if area.contains(w.box) else w.box.intersection(area)))
+    for m, (boxes, pieces) in spliced.items():
+        # the windows of one region in one batch are disjoint (merged where they touch)
+        out[m] = _polygonal(shapely.union(shapely.difference(out[m], shapely.union_all(boxes)), shapely.union_all(pieces)))
+
+
+def _seams(out: list[BaseGeometry], windows: list[_Window]) -> list[tuple[tuple[int, _Grid], set[tuple[int, int]]]]:
+    """Per window's (owner, grid), the cells of the grid next to a window where the map has a
+    boundary along the window's border: the fine contour met the border where the map outside
+    does not continue it (the far tip of a wedge whose coarse contour ended at a grid line the
+    window lies along; a bridge the window removed, whose rest outside ends at the border). The
+    true boundary does not run along a grid line, so those cells are windowed too.
+
+    Tested at the middle of every fine grid step along each side, ``_SEAM_SIDE_DEG`` either side
+    of it; sides on the grid's own border are not tested (the neighbour lies outside the grid).
+    """
+    points: list[np.ndarray] = []
+    cells: list[np.ndarray] = []
+    of_window: list[np.ndarray] = []
+    for k, w in enumerate(windows):
+        i0, i1, j0, j1 = w.cells
+        g, f = w.grid, w.fine
+        nx, ny = len(g.xs) - 1, len(g.ys) - 1
+        mx, my = 0.5 * (f.xs[:-1] + f.xs[1:]), 0.5 * (f.ys[:-1] + f.ys[1:])
+        cx = np.clip(np.searchsorted(g.xs, mx) - 1, 0, nx - 1)
+        cy = np.clip(np.searchsorted(g.ys, my) - 1, 0, ny - 1)
+        e = _SEAM_SIDE_DEG
+        for along, fixed, inward, cell, neighbour, vertical in ((mx, f.ys[0], e, cx, j0 - 1, False), (mx, f.ys[-1], -e, cx, j1 + 1, False),
+                                                                (my, f.xs[0], e, cy, i0 - 1, True), (my, f.xs[-1], -e, cy, i1 + 1, True)):
+            if not 0 <= neighbour < (nx if vertical else ny):
+                continue
+            across = np.full(len(along), float(fixed))
+            inside = np.stack([across + inward, along], -1) if vertical else np.stack([along, across + inward], -1)
+            outside = np.stack([across - inward, along], -1) if vertical else np.stack([along, across - inward], -1)
+            points += [inside, outside]
+            cells.append(np.stack([np.full(len(along), neighbour), cell], -1) if vertical else np.stack([cell, np.full(len(along), neighbour)], -1))
+            of_window.append(np.full(len(along), k))
+    if not points:
+        return []
+    n = [len(c) for c in cells]
+    pairs = [(points[2 * t], points[2 * t + 1]) for t in range(len(cells))]
+    inside_pts = np.concatenate([p for p, _ in pairs])
+    outside_pts = np.concatenate([q for _, q in pairs])
+    cell_rows, window_rows = np.concatenate(cells), np.concatenate(of_window)
+    owner = np.array([windows[k].owner for k in window_rows])
+    seam = np.zeros(sum(n), dtype=bool)
+    for m in np.unique(owner).tolist():
+        rows = np.flatnonzero(owner == m)
+        a = shapely.contains_xy(out[m], inside_pts[rows, 0], inside_pts[rows, 1])
+        b = shapely.contains_xy(out[m], outside_pts[rows, 0], outside_pts[rows, 1])
+        seam[rows] = a != b
+    found: dict[tuple[int, int], tuple[tuple[int, _Grid], set[tuple[int, int]]]] = {}
+    for r in np.flatnonzero(seam).tolist():
+        w = windows[window_rows[r]]
+        entry = found.setdefault((w.owner, id(w.grid)), ((w.owner, w.grid), set()))
+        entry[1].add((int(cell_rows[r, 0]), int(cell_rows[r, 1])))
+    return list(found.values())
 
 
 #: Points closer than this (degrees) are one point where windows meet (:func:`_without_seams`): a

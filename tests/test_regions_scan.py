@@ -4,8 +4,9 @@ The judge is each state's :class:`palmopt.flush.FlushRule` (the rule palmopt.reg
 sample where the map and the rule disagree counts only if it lies farther than
 ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary (nearer, either answer is within tolerance).
 To keep the suite fast (under ~10 s) the samples are a lattice of ``LATTICE_DEG`` = 0.25 degrees
-over the joint limits, 0.5 for the 20-gon (a 0.1-degree lattice takes ~3 s a part; the same check
-with random samples is benchmarks/regions_quality.py). Known limits are strict xfails naming the
+over the joint limits, 0.5 for three of the 20-gon's states (a 0.1-degree lattice takes ~3 s a
+part; every state of every part on it: ``benchmarks/regions_quality.py --scan 0.1``, the same check
+with random samples: regions_quality.py). Known limits are strict xfails naming the
 points; at 0.1 degrees the L-bracket also disagrees near (9.2, 80.8) (L:4-5, R:5-0, 0.018 deg from
 the boundary), another wedge tip.
 """
@@ -30,15 +31,16 @@ DEVICE = Device()
 LATTICE_DEG = 0.25
 
 
-def _disagreements(part, step: float) -> dict[str, np.ndarray]:
-    """Per state, the lattice points where the map and the rule disagree farther than the tolerance
-    from the map's boundary."""
+def _disagreements(part, step: float, states=None) -> dict[str, np.ndarray]:
+    """Per state (every state of the part, or the (palm, edge) pairs ``states``), the lattice points
+    where the map and the rule disagree farther than the tolerance from the map's boundary."""
     (l0, l1), (r0, r1) = DEVICE.left_limits_deg, DEVICE.right_limits_deg
     xs, ys = np.meshgrid(np.arange(l0, l1 + 1e-9, step), np.arange(r0, r1 + 1e-9, step))
     pts = np.stack([xs.ravel(), ys.ravel()], -1)
     pts = pts[pts.sum(axis=1) < 180.0]
     out = {}
-    for label, region in R.regions(part, DEVICE).items():
+    maps = R.regions(part, DEVICE) if states is None else {f"{p}:{i}-{j}": R.region(part, DEVICE, p, (i, j)) for p, (i, j) in states}
+    for label, region in maps.items():
         exists = FlushRule(part, region.palm, region.edge).exists(DEVICE, pts[:, 0], pts[:, 1])
         wrong = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
         wrong = wrong[shapely.distance(region.geometry.boundary, shapely.points(pts[wrong])) > R.BOUNDARY_TOLERANCE_DEG]
@@ -67,11 +69,42 @@ def test_the_l_bracket_follows_the_rule_on_a_lattice_over_the_device():
 
 @pytest.mark.xfail(strict=True, reason="known limit: the 20-gon's regions are crossed by strips and wedges of "
                                        "(non-)existence thinner than the grid on most states; the repair leaves "
-                                       "~1,800 of 0.1-degree samples wrong (14,900 before it)")
+                                       "3,313 of its 32.5M 0.1-degree samples x states wrong (14,919 before it; "
+                                       "benchmarks/results/regions_scan.md)")
 def test_the_20_gon_follows_the_rule_on_a_coarse_lattice():
-    # a 0.5-degree lattice: the 20-gon's 40 states take long to sample finer
-    wrong = _disagreements(load_part(f"{EXAMPLES}/20-gon.json"), 0.5)
+    # three of its 40 states on a 0.5-degree lattice (all 40 took ~3 s; at 0.5 degrees these three
+    # had the most wrong samples: 14, 23 and 14)
+    wrong = _disagreements(load_part(f"{EXAMPLES}/20-gon.json"), 0.5, [("L", (15, 16)), ("R", (15, 16)), ("R", (17, 18))])
     assert not wrong, {k: v[:3].tolist() for k, v in wrong.items()}
+
+
+def test_seam_windows_follow_a_wedge_past_the_window_border(monkeypatch):
+    # the 30-gon's L:24-25 narrows to a wedge ending near (85.76, 0): the 1-degree contour stops at
+    # phi_R = 1, a repair window above it ends the map along its border there; with seam rounds the
+    # cells below are windowed too and the map follows the wedge down to where it is thinner than the
+    # finest window grid (phi_R ~0.33)
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from pipeline import polygon_30
+
+    part = polygon_30()
+    edge = next(e for e in part.hull_edges() if e[0] == 24)
+    xs, ys = np.meshgrid(np.arange(84.8, 85.8, 0.01), np.arange(0.0, 1.2, 0.01))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    exists = FlushRule(part, "L", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+    assert exists.sum() > 1000  # the physics: the wedge is there
+
+    def wrong() -> np.ndarray:
+        region = R.region(part, DEVICE, "L", edge)
+        w = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
+        return pts[w[shapely.distance(region.geometry.boundary, shapely.points(pts[w])) > R.BOUNDARY_TOLERANCE_DEG]]
+
+    assert len(wrong()) > 900  # by default (no seam rounds) the map ends at phi_R = 1
+    monkeypatch.setattr(R, "MAX_SEAM_ROUNDS", 8)
+    left = wrong()
+    assert len(left) < 150 and left[:, 1].max() < 0.35, (len(left), left[:, 1].max())
 
 
 #: Tips of notches and wedges thinner than 0.05 degrees whose last stretch the map cuts off: the
