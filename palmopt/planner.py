@@ -77,9 +77,13 @@ MAX_FRICTION_STARTS = 16  # with friction: the start configurations with the few
 MAX_CERTIFICATION_ROUNDS = 80
 #: Candidate plans of one search checked before the search is run again with what the checks refused.
 MAX_CANDIDATES_PER_ROUND = 1000
-#: With friction and ``workers`` > 1, batches of at least this many carries have their tests run in
-#: forked processes (each test is a function of its carry: the same answers).
+#: With friction, ``workers`` > 1 and FORK_CARRY_TESTS, batches of at least this many carries have their
+#: tests run in forked processes (each test is a function of its carry: the same answers).
 PARALLEL_CARRIES_MIN = 400
+#: Off: since the friction checks are batched and memoised (quick_rejects, the hold statuses), forked
+#: workers lose more to their lost memos than they gain (benchmarks/pipeline.py --plan-workers 1 vs 2,
+#: benchmarks/results/mu0_speed.md: house, kite and pseudotriangle at mu 0.3 plan 0.4-0.8 s slower with 2).
+FORK_CARRY_TESTS = False
 
 
 @dataclass(frozen=True)
@@ -295,9 +299,9 @@ class _Search:
         and the search asks for far more of them than it keeps. The keys still to be checked are
         kept in ``unshifted``."""
         nominal = walks_from(self.region_map, keys)
-        if self.workers > 1 and self.mu_max > 0 and len(keys) >= PARALLEL_CARRIES_MIN:
+        if FORK_CARRY_TESTS and self.workers > 1 and self.mu_max > 0 and len(keys) >= PARALLEL_CARRIES_MIN:
             results = [(final, tuple(w.crossings) if final is not None else (), margin, why)
-                       for (final, margin, why), w in zip(self._verdicts_in_workers(keys), nominal)]
+                       for (final, margin, why), w in zip(self._verdicts_in_workers(keys, nominal), nominal)]
         else:
             results = self._verdicts(keys, nominal)
         if self.calibration > 0:
@@ -351,13 +355,13 @@ class _Search:
             self.quick[check] = why
         return [self.quick[check] for check in checks]
 
-    def _verdicts_in_workers(self, keys: list) -> list[tuple[str | None, float, str]]:
-        """(final label or None, margin, reason) of each carry ``keys``, the tests run in
-        ``workers`` forked processes (each walks its share again: the same walks; the closed-form
-        checks with friction are what costs). The answers are those of this process: every test
-        is a function of the carry alone."""
-        return forked_batches(lambda batch: [(r[0], r[2], r[3]) for r in self._verdicts(batch, walks_from(self.region_map, batch))],
-                              keys, self.workers)
+    def _verdicts_in_workers(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, float, str]]:
+        """(final label or None, margin, reason) of each carry ``keys`` on its walk ``nominal``, the
+        tests run in ``workers`` forked processes (each finds the walks in the memory it was forked
+        with: only the carries' indices and answers pass between processes). The answers are those
+        of this process: every test is a function of the carry alone."""
+        return forked_batches(lambda batch: [(r[0], r[2], r[3]) for r in self._verdicts([keys[n] for n in batch], [nominal[n] for n in batch])],
+                              range(len(keys)), self.workers)
 
     def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
         """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
