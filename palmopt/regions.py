@@ -342,13 +342,7 @@ def _bisect(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.n
     done = 0
     while done < BISECTION_STEPS:
         k = min(_steps_per_call(len(a)), BISECTION_STEPS - done)
-        if k == 1:
-            mid = 0.5 * (a + b)
-            e = exists(mid, which)[:, None]
-            a = np.where(e, mid, a)
-            b = np.where(e, b, mid)
-        else:
-            a, b = _advance(exists, which, a, b, k)
+        a, b = _advance(exists, which, a, b, k)
         done += k
     return a, b
 
