@@ -1440,6 +1440,8 @@ def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers
     checked_workers(workers)
     states = [(palm, edge) for palm in PALMS for edge in part.hull_edges()]
     per_group = STATES_PER_BATCH if workers <= 1 else max(1, min(STATES_PER_BATCH, math.ceil(len(states) / (2 * workers))))
+    if workers > 1:  # as many groups for each process (60 states, 2 workers: 6 of 10, not 5 of 12)
+        per_group = math.ceil(len(states) / (workers * math.ceil(math.ceil(len(states) / per_group) / workers)))
     groups = [(part, device, states[k:k + per_group], step_deg) for k in range(0, len(states), per_group)]
     found: list[Region] = []
     if workers > 1 and len(groups) > 1:
