@@ -115,7 +115,8 @@ def _cmd_states(args: argparse.Namespace) -> int:
 
 def _add_workers_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=1, metavar="W",
-                   help="processes for the friction checks (default 1; the same plan with any number)")
+                   help="processes for the region map, the transition graph and the friction-held start "
+                        "configurations (default 1; the same plan with any number)")
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:

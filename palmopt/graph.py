@@ -147,11 +147,11 @@ def transition_graph(part: Part, device: Device | None = None, mu_max: float | N
 
     ``workers`` > 1 labels the states' edges in that many forked processes (the same graph: each
     state's edges are labelled on their own, and formulations' answers do not depend on what a
-    process solved before)."""
+    process solved before), and computes the region map so when it is not given."""
     device = device or Device()
     checked_workers(workers)
     mu = part.mu_max if mu_max is None else float(mu_max)
-    region_map = region_map if region_map is not None else regions(part, device)
+    region_map = region_map if region_map is not None else regions(part, device, workers=workers)
     g = nx.DiGraph(part=part.name, mu_max=mu, calibration_deg=float(calibration_deg))
     for label, region in region_map.items():
         g.add_node(label, region=region, area_deg2=float(region.geometry.area))

@@ -825,7 +825,9 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
         Precomputed :func:`palmopt.graph.transition_graph` of the part on ``region_map`` with the
         same ``mu_max`` and ``calibration_deg`` (built when needed, with friction, if omitted).
     workers
-        Processes (forked) for the friction checks of large batches of carries; the same plan.
+        Processes (forked) for the region map and the transition graph when the plan builds them,
+        and with friction for the friction-held configurations at the candidate start
+        configurations; the same plan with any number.
 
     Raises
     ------
@@ -882,7 +884,7 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
            region_map: dict[str, Region] | None, start_deg: tuple[float, float] | None, start: str | None,
            graph=None, workers: int = 1) -> _Context:
     """The region map, candidate waypoints, start configuration and start belief of a request."""
-    region_map = region_map if region_map is not None else regions(part, device)
+    region_map = region_map if region_map is not None else regions(part, device, workers=workers)
     search = _Search(part, device, region_map, mu, calibration_deg)
     search.workers = workers
     waypoints = candidate_waypoints(device, calibration_deg, grid_step_deg)
