@@ -126,7 +126,7 @@ def _compare(old: dict, new: dict) -> dict:
         old_geometry = shapely.from_wkb(geometry_wkb)
         if shapely.to_wkb(region.geometry) != geometry_wkb:
             changed.append(label)
-            normalised_same.append(shapely.get_num_coordinates(old_geometry) == shapely.get_num_coordinates(region.geometry)
+            normalised_same.append(bool(shapely.get_num_coordinates(old_geometry) == shapely.get_num_coordinates(region.geometry))
                                    and bool(shapely.equals_exact(shapely.normalize(old_geometry), shapely.normalize(region.geometry),
                                                                  SAME_VERTEX_DEG)))
         hausdorff = max(hausdorff, old_geometry.hausdorff_distance(region.geometry))
