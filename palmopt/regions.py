@@ -51,7 +51,7 @@ from shapely.geometry.polygon import orient
 from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device, Palm
 from .flush import FlushRule, kink_terms, wedged_translation
-from .forked import checked_workers
+from .forked import checked_workers, forked_pool
 from .part import Part
 from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, Breakpoint, PotentialCurve, wrap
 from .states import SLOPE_TOLERANCE, State, is_kink_minimum, kink_state
@@ -1445,10 +1445,7 @@ def regions(part: Part, device: Device, step_deg: float = GRID_STEP_DEG, workers
     groups = [(part, device, states[k:k + per_group], step_deg) for k in range(0, len(states), per_group)]
     found: list[Region] = []
     if workers > 1 and len(groups) > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        with forked_pool(workers) as pool:  # Ctrl-C: one line, the workers ended at once
             done = pool.map(_group_task, groups)  # in order, each group as soon as it and those before are done
             for group in done:
                 for r in group:

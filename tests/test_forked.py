@@ -82,3 +82,27 @@ def test_ctrl_c_to_the_process_group_gives_one_line_and_ends_at_once(tmp_path):
     assert proc.returncode == 130
     assert err.decode().strip() == "interrupted"  # no worker's traceback
     assert time.perf_counter() - started < 10.0
+
+
+
+def test_the_region_maps_pool_is_forked_pool(monkeypatch):
+    # regions() streams its groups from the same pool (what Ctrl-C does there is what the tests above check)
+    import importlib
+
+    from palmopt.device import Device
+    from palmopt.part_io import load_part
+
+    regions_module = importlib.import_module("palmopt.regions")  # palmopt.regions is also the function
+    opened = []
+
+    def spy(workers):
+        opened.append(workers)
+        return forked_pool(workers)
+
+    monkeypatch.setattr(regions_module, "forked_pool", spy)
+    part = load_part(str(ROOT / "examples" / "parts" / "kite.json"))
+    two = regions_module.regions(part, Device(), workers=2)
+    assert opened == [2]
+    one = regions_module.regions(part, Device(), workers=1)
+    assert opened == [2]  # one process: no pool
+    assert {k: r.geometry.wkb for k, r in two.items()} == {k: r.geometry.wkb for k, r in one.items()}
