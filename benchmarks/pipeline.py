@@ -200,17 +200,22 @@ def main() -> None:
     lines += ["", "## Known limitations", "",
               "- Regions: the states are computed in groups (2 processes); every chord of every boundary ring is",
               "  labelled by its own crossing outcome, in numpy batches with the scalar rule near its thresholds",
-              "  (benchmarks/results/regions_speed.md); shapely's validity repair and unions are most of the rest.",
+              "  (benchmarks/results/regions_speed.md); cells where the refinement's samples contradict the map are",
+              "  contoured again at 1/8 and 1/64 degree (most of the 30-gon's extra region time). Thin strips no grid",
+              "  node sees are still missing from the 20-gon's and 30-gon's maps (benchmarks/results/regions_scan.md).",
               "- The graph is labelled once, with the plan's calibration (1 degree), in 2 forked processes (states",
               "  shared out), and the plan reuses it (with friction it takes its forcing waypoints from it).",
               "- The plan search carries every state of every belief from each candidate waypoint to every other,",
               "  one walks_from() batch per search depth (benchmarks/results/plan_time.md counts the carries); the",
               "  four calibration-shifted copies are walked only for the moves the search keeps. The candidate plans",
               "  are then certified through clarabel and re-run with the quasistatic model. With friction the",
-              "  closed-form checks of each transition (quick_reject) and the held start configurations add the rest;",
-              "  the plan runs them in 2 forked processes (plan(..., workers=2)).",
+              "  closed-form checks of the transitions (quick_rejects, batched over each depth's carries and",
+              "  memoised) and the held start configurations add the rest; plan(..., workers=2) finds the held",
+              "  configurations in 2 processes, the carries' checks run in one (forked workers lost their memos:",
+              "  benchmarks/results/mu0_speed.md).",
               "- Each part and mu_max runs in a new Python process (as a user's run would).",
-              "- Timings move with the load of the shared 2-core machine (+-30 % between runs seen here)."]
+              "- Timings move with the load of the shared 2-core machine (+-30 % between runs seen here; the",
+              "  30-gon's regions and graph took 5.2 and 5.9 s in one pipeline.quick.md run, 2.8 and 3.4 s in the next)."]
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
 
