@@ -11,9 +11,12 @@ two revisions (e.g. one with ``PYTHONPATH`` at a worktree) can be compared.
 (0.1: 811,800 configurations per state, ~3 CPU s per state of the 30-gon), and counts the samples where
 map and rule disagree farther than the tolerance from the boundary, farther than the issue's 0.05
 degrees, and how far the worst lies; appended to benchmarks/results/regions_scan.md. ``--seam-rounds N``
-sets ``palmopt.regions.MAX_SEAM_ROUNDS`` (the sub-grid repair's seam windows) for the run.
+sets ``palmopt.regions.MAX_SEAM_ROUNDS`` (the sub-grid repair's seam windows) for the run,
+``--switch-seeds STEP`` ``palmopt.regions.SEED_STEP_DEG`` (the repair also checks samples every STEP
+degrees of phi_L along the openings where the corner on the other palm changes; 0, the default, off).
 
     python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP] [--seam-rounds N]
+                                         [--switch-seeds STEP]
 """
 
 from __future__ import annotations
@@ -110,10 +113,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scan", type=float, metavar="STEP", help="judge a lattice of STEP degrees instead (regions_scan.md)")
     parser.add_argument("--seam-rounds", type=int, default=None, metavar="N",
                         help="palmopt.regions.MAX_SEAM_ROUNDS for this run (default: the module's own)")
+    parser.add_argument("--switch-seeds", type=float, default=None, metavar="STEP",
+                        help="palmopt.regions.SEED_STEP_DEG for this run (default: the module's own)")
     args = parser.parse_args(argv)
     device = Device()
     if args.seam_rounds is not None:
         importlib.import_module("palmopt.regions").MAX_SEAM_ROUNDS = args.seam_rounds
+    if args.switch_seeds is not None:
+        importlib.import_module("palmopt.regions").SEED_STEP_DEG = args.switch_seeds
     if args.scan:
         _scan_report(args, device)
         return

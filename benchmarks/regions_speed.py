@@ -25,7 +25,11 @@ region, and each changed region's vertices once normalised (``shapely.normalize`
 ``SAME_VERTEX_DEG``): a change in the order of shapely's overlay operations moves rings, their starts
 and the intersection points they compute, and so the order of the pieces.
 
-    python benchmarks/regions_speed.py [--quick] [--baseline REV] [--tree PATH] [--no-dense]
+``--switch-seeds STEP`` sets ``palmopt.regions.SEED_STEP_DEG`` for "after" (the repair's samples
+along the openings where the corner on the other palm changes; off by default) and writes the
+report to regions_speed_switch_seeds.md instead (regions_speed.md records the default).
+
+    python benchmarks/regions_speed.py [--quick] [--baseline REV] [--tree PATH] [--no-dense] [--switch-seeds STEP]
 """
 
 from __future__ import annotations
@@ -165,7 +169,11 @@ def main() -> int:
     ap.add_argument("--baseline", default="52f19e4", help="git revision of 'before' (default 52f19e4)")
     ap.add_argument("--no-dense", action="store_true", help="skip the check against the sampled labelling")
     ap.add_argument("--tree", help="an existing checkout of the baseline to use (default: a worktree made for it)")
+    ap.add_argument("--switch-seeds", type=float, default=None, metavar="STEP",
+                    help="palmopt.regions.SEED_STEP_DEG for 'after' (report: regions_speed_switch_seeds.md)")
     args = ap.parse_args()
+    if args.switch_seeds is not None:
+        regions_module.SEED_STEP_DEG = args.switch_seeds
     device = Device()
     tree = Path(args.tree) if args.tree else _baseline_tree(args.baseline)
     rows = []
@@ -200,15 +208,16 @@ def main() -> int:
     print(report)
     if not args.quick:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "regions_speed.md").write_text(report)
+        (RESULTS / ("regions_speed.md" if args.switch_seeds is None else "regions_speed_switch_seeds.md")).write_text(report)
     return 0
 
 
 def _report(rows: list[dict], args: argparse.Namespace, info: dict[str, str]) -> str:
     lines = ["# regions() speed: before and after, and the same maps", "",
              f"Produced by `benchmarks/regions_speed.py`; before = the code at {args.baseline} (a worktree, "
-             "in a subprocess), after = this tree. CPU seconds of one `regions(part, Device())` call "
-             "(`time.process_time`, one process, workers=1).", "",
+             "in a subprocess), after = this tree" + ("" if args.switch_seeds is None else
+                                                        f" with `SEED_STEP_DEG = {args.switch_seeds}` (--switch-seeds)")
+             + ". CPU seconds of one `regions(part, Device())` call (`time.process_time`, one process, workers=1).", "",
              "| part | hull corners | states | pieces | before CPU s | after CPU s | speed-up | same states, pieces, kinds, next states, reasons | the same up to the pieces' order | geometry bit for bit | regions whose geometry changed | of them the same vertices once normalised | max Hausdorff (deg) |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- | --- | --- | ---: | ---: |"]
     for r in rows:

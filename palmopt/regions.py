@@ -16,7 +16,9 @@ with the map; those cells are contoured again on a grid 8 and then 64 times fine
 (:func:`_repair`). Features that no grid node and no refinement sample sees (a region thinner
 than a grid cell everywhere and away from any boundary, the far tip of a wedge thinner than the
 finest window grid) can still be missed; that is the stated resolution
-(tests/test_regions_scan.py names the known cases).
+(tests/test_regions_scan.py names the known cases). ``SEED_STEP_DEG`` > 0 (off by default: its
+cost) also checks samples along the openings where the corner on the other palm changes, next
+to which most of the many-vertex parts' missed strips lie (:func:`_switch_seeds`).
 
 Boundary pieces: the outcome of crossing the boundary is computed for every chord of the
 boundary (``LABEL_SPACING_DEG = 0``; a positive spacing samples the boundary that often and
@@ -606,7 +608,53 @@ def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tupl
     area = domain(device)
     samples = _Samples(exists)
     out = [g if g.is_empty else _polygonal(g.intersection(area)) for g in _contoured([grid], list(z_all), list(range(len(states))), exists, samples)]
+    if SEED_STEP_DEG > 0:  # checked with the refinement's samples: the cells where they disagree are windowed
+        samples(*_switch_seeds(device, exists, list(range(len(states)))))
     return _repair(device, out, grid, exists, samples)
+
+
+#: Step in phi_L (degrees) of :func:`_switch_seeds`' samples along each line of constant
+#: phi_L + phi_R; 0: no such samples (the default, the maps as without them, bit for bit). On the
+#: 30-gon 0.25 brings the 0.1-degree lattice samples x states where map and rule disagree farther
+#: than the tolerance from 11,371 to 2,119, the farthest 8.7 -> 3.2 degrees from the boundary (the
+#: 20-gon 3,313 -> 1,091, 70.4 -> 3.9: benchmarks/regions_quality.py --scan 0.1 --switch-seeds 0.25),
+#: but costs the 30-gon 5.0 -> 7.4 CPU s and the 20-gon 2.1 -> 2.6 (the windows' contours and the
+#: strips' new boundary to label; the small parts' cost and their maps without misses unchanged:
+#: benchmarks/regions_speed.py --switch-seeds 0.25).
+SEED_STEP_DEG = 0.0
+#: Offset (degrees of phi_L + phi_R) either side of an opening where the corner touching the other
+#: palm changes, at which :func:`_switch_seeds` samples the rule.
+SEED_OFFSET_DEG = 0.02
+
+
+def _switch_seeds(device: Device, exists: _Rules, states: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Configurations of states ``states`` of ``exists`` just either side of every opening where the
+    corner lowest on the other palm changes, and their states.
+
+    There the wedged pose jumps, and the state's existence can change with it along a strip of
+    nearly constant phi_L + phi_R, often thinner than a grid cell's diagonal and so between the
+    grid's nodes (whose phi_L + phi_R are whole degrees): the 30-gon's and the 20-gon's strips
+    found on a 0.1-degree lattice lie within ~1 degree of such an opening. Sampled on the lines
+    phi_L + phi_R = s* -/+ ``SEED_OFFSET_DEG`` every ``SEED_STEP_DEG`` of phi_L. The corner changes
+    where the direction -R(-theta) n_Q (:class:`_Rules`) is an edge's outward normal:
+    s* = cone_k - (outward - outward_0) (P = L) or (outward - outward_0) - cone_k (P = R), mod 360.
+    """
+    (l0, l1), (r0, r1) = device.left_limits_deg, device.right_limits_deg
+    cone = np.degrees(exists.cone)
+    points: list[np.ndarray] = []
+    which: list[np.ndarray] = []
+    for m in states:
+        shift = math.degrees(float(exists.outward[m]) - exists.outward_first)
+        turns = np.mod(cone - shift if exists.is_left[m] else shift - cone, 360.0)
+        sums = np.concatenate([turns - SEED_OFFSET_DEG, turns + SEED_OFFSET_DEG])
+        for s in np.sort(sums[(sums > max(0.0, l0 + r0)) & (sums < min(180.0, l1 + r1))]).tolist():
+            lo, hi = max(l0, s - r1), min(l1, s - r0)
+            xs = np.arange(lo, hi, SEED_STEP_DEG)
+            points.append(np.stack([xs, s - xs], -1))
+            which.append(np.full(len(xs), m))
+    if not points:
+        return np.empty((0, 2)), np.empty(0, dtype=int)
+    return np.concatenate(points), np.concatenate(which)
 
 
 #: A window of cells where the check failed (:func:`_repair`) is contoured again on a grid this

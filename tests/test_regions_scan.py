@@ -83,6 +83,31 @@ def test_seam_windows_follow_a_wedge_past_the_window_border(monkeypatch):
     # phi_R = 1, a repair window above it ends the map along its border there; with seam rounds the
     # cells below are windowed too and the map follows the wedge down to where it is thinner than the
     # finest window grid (phi_R ~0.33)
+    xs, ys = np.meshgrid(np.arange(84.8, 85.8, 0.01), np.arange(0.0, 1.2, 0.01))
+    part, edge, pts, exists = _l_24_25_of_the_30_gon(np.stack([xs.ravel(), ys.ravel()], -1))
+    assert exists.sum() > 1000  # the physics: the wedge is there
+    assert len(_wrong(part, edge, pts, exists)) > 900  # by default (no seam rounds) the map ends at phi_R = 1
+    monkeypatch.setattr(R, "MAX_SEAM_ROUNDS", 8)
+    left = _wrong(part, edge, pts, exists)
+    assert len(left) < 150 and left[:, 1].max() < 0.35, (len(left), left[:, 1].max())
+
+
+def test_switch_seeds_find_a_strip_along_an_opening_between_the_grid_nodes(monkeypatch):
+    # the 30-gon's L:24-25 also exists on a strip phi_L + phi_R in ~(162.3, 162.6), |phi_L - phi_R| < 17,
+    # next to the opening 17.32 deg where the corner on the right palm changes: no node of the
+    # 1-degree grid (whole-degree sums) lies in it, so by default the map misses it; samples along
+    # that opening (SEED_STEP_DEG) find it and the repair windows contour it
+    s, d = np.meshgrid(np.arange(162.25, 162.65, 0.02), np.arange(-16.0, 16.0, 0.1))
+    part, edge, pts, exists = _l_24_25_of_the_30_gon(np.stack([(s + d).ravel() / 2, (s - d).ravel() / 2], -1))
+    assert exists.sum() > 2000  # the physics: the strip is there
+    assert len(_wrong(part, edge, pts, exists)) > 2000  # by default the map misses it
+    monkeypatch.setattr(R, "SEED_STEP_DEG", 0.25)
+    left = _wrong(part, edge, pts, exists)
+    assert len(left) < 100, len(left)
+
+
+def _l_24_25_of_the_30_gon(pts: np.ndarray):
+    """The 30-gon (benchmarks/pipeline.py), its edge 24-25, the points and the rule of L:24-25 at them."""
     import sys
     from pathlib import Path
 
@@ -91,20 +116,14 @@ def test_seam_windows_follow_a_wedge_past_the_window_border(monkeypatch):
 
     part = polygon_30()
     edge = next(e for e in part.hull_edges() if e[0] == 24)
-    xs, ys = np.meshgrid(np.arange(84.8, 85.8, 0.01), np.arange(0.0, 1.2, 0.01))
-    pts = np.stack([xs.ravel(), ys.ravel()], -1)
-    exists = FlushRule(part, "L", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
-    assert exists.sum() > 1000  # the physics: the wedge is there
+    return part, edge, pts, FlushRule(part, "L", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
 
-    def wrong() -> np.ndarray:
-        region = R.region(part, DEVICE, "L", edge)
-        w = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
-        return pts[w[shapely.distance(region.geometry.boundary, shapely.points(pts[w])) > R.BOUNDARY_TOLERANCE_DEG]]
 
-    assert len(wrong()) > 900  # by default (no seam rounds) the map ends at phi_R = 1
-    monkeypatch.setattr(R, "MAX_SEAM_ROUNDS", 8)
-    left = wrong()
-    assert len(left) < 150 and left[:, 1].max() < 0.35, (len(left), left[:, 1].max())
+def _wrong(part, edge, pts: np.ndarray, exists: np.ndarray) -> np.ndarray:
+    """The points where the map of L:``edge`` and ``exists`` disagree farther than the tolerance from the map's boundary."""
+    region = R.region(part, DEVICE, "L", edge)
+    w = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
+    return pts[w[shapely.distance(region.geometry.boundary, shapely.points(pts[w])) > R.BOUNDARY_TOLERANCE_DEG]]
 
 
 #: Tips of notches and wedges thinner than 0.05 degrees whose last stretch the map cuts off: the
