@@ -16,9 +16,10 @@ with the map; those cells are contoured again on a grid 8 and then 64 times fine
 (:func:`_repair`). Features that no grid node and no refinement sample sees (a region thinner
 than a grid cell everywhere and away from any boundary, the far tip of a wedge thinner than the
 finest window grid) can still be missed; that is the stated resolution
-(tests/test_regions_scan.py names the known cases). ``SEED_STEP_DEG`` > 0 (off by default: its
-cost) also checks samples along the openings where the corner on the other palm changes, next
-to which most of the many-vertex parts' missed strips lie (:func:`_switch_seeds`).
+(tests/test_regions_scan.py names the known cases). The repair also checks samples along the
+openings where the corner on the other palm changes (every ``SEED_STEP_DEG``, 0.25 degrees; 0
+turns it off), next to which most of the many-vertex parts' strips thinner than the grid lie
+(:func:`_switch_seeds`).
 
 Boundary pieces: the outcome of crossing the boundary is computed for every chord of the
 boundary (``LABEL_SPACING_DEG = 0``; a positive spacing samples the boundary that often and
@@ -614,14 +615,15 @@ def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tupl
 
 
 #: Step in phi_L (degrees) of :func:`_switch_seeds`' samples along each line of constant
-#: phi_L + phi_R; 0: no such samples (the default, the maps as without them, bit for bit). On the
+#: phi_L + phi_R; 0: no such samples (the maps as before them, bit for bit). On by default (correct
+#: maps before speed; the 30-gon's pipeline stays under its 10 s: benchmarks/results/pipeline.md). On the
 #: 30-gon 0.25 brings the 0.1-degree lattice samples x states where map and rule disagree farther
 #: than the tolerance from 11,371 to 2,119, the farthest 8.7 -> 3.2 degrees from the boundary (the
 #: 20-gon 3,313 -> 1,091, 70.4 -> 3.9: benchmarks/regions_quality.py --scan 0.1 --switch-seeds 0.25),
 #: but costs the 30-gon 5.0 -> 7.4 CPU s and the 20-gon 2.1 -> 2.6 (the windows' contours and the
 #: strips' new boundary to label; the small parts' cost and their maps without misses unchanged:
 #: benchmarks/regions_speed.py --switch-seeds 0.25).
-SEED_STEP_DEG = 0.0
+SEED_STEP_DEG = 0.25
 #: Offset (degrees of phi_L + phi_R) either side of an opening where the corner touching the other
 #: palm changes, at which :func:`_switch_seeds` samples the rule.
 SEED_OFFSET_DEG = 0.02

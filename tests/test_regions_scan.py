@@ -49,7 +49,7 @@ def _disagreements(part, step: float, states=None) -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("name", ["house", "kite", "pseudotriangle", "hexagon", "long-rectangle"])
+@pytest.mark.parametrize("name", ["house", "kite", "pseudotriangle", "hexagon", "long-rectangle", "l-bracket"])
 def test_every_region_follows_the_rule_on_a_lattice_over_the_device(name):
     part = load_part(f"{EXAMPLES}/{name}.json")
     wrong = _disagreements(part, LATTICE_DEG)
@@ -58,13 +58,6 @@ def test_every_region_follows_the_rule_on_a_lattice_over_the_device(name):
     unexplained = {label: [p for p in points if not any(label == t and np.hypot(*(p - q)) <= 0.05 for t, q in tips)]
                    for label, points in wrong.items()}
     assert not any(unexplained.values()), {k: np.array(v)[:3].tolist() for k, v in unexplained.items() if v}
-
-
-@pytest.mark.xfail(strict=True, reason="known limit: three notch and wedge tips of the L-bracket thinner than "
-                                       "0.05 deg, L:0-1 near (76.25, 68.25) and L:1-2 near (73.5, 16.5)")
-def test_the_l_bracket_follows_the_rule_on_a_lattice_over_the_device():
-    wrong = _disagreements(load_part(f"{EXAMPLES}/l-bracket.json"), LATTICE_DEG)
-    assert not wrong, {k: v[:3].tolist() for k, v in wrong.items()}
 
 
 @pytest.mark.xfail(strict=True, reason="known limit: the 20-gon's regions are crossed by strips and wedges of "
@@ -95,15 +88,16 @@ def test_seam_windows_follow_a_wedge_past_the_window_border(monkeypatch):
 def test_switch_seeds_find_a_strip_along_an_opening_between_the_grid_nodes(monkeypatch):
     # the 30-gon's L:24-25 also exists on a strip phi_L + phi_R in ~(162.3, 162.6), |phi_L - phi_R| < 17,
     # next to the opening 17.32 deg where the corner on the right palm changes: no node of the
-    # 1-degree grid (whole-degree sums) lies in it, so by default the map misses it; samples along
-    # that opening (SEED_STEP_DEG) find it and the repair windows contour it
+    # 1-degree grid (whole-degree sums) lies in it, so without seeds the map misses it; samples along
+    # that opening (SEED_STEP_DEG, on by default) find it and the repair windows contour it
     s, d = np.meshgrid(np.arange(162.25, 162.65, 0.02), np.arange(-16.0, 16.0, 0.1))
     part, edge, pts, exists = _l_24_25_of_the_30_gon(np.stack([(s + d).ravel() / 2, (s - d).ravel() / 2], -1))
     assert exists.sum() > 2000  # the physics: the strip is there
-    assert len(_wrong(part, edge, pts, exists)) > 2000  # by default the map misses it
-    monkeypatch.setattr(R, "SEED_STEP_DEG", 0.25)
+    assert R.SEED_STEP_DEG > 0
     left = _wrong(part, edge, pts, exists)
     assert len(left) < 100, len(left)
+    monkeypatch.setattr(R, "SEED_STEP_DEG", 0.0)
+    assert len(_wrong(part, edge, pts, exists)) > 2000  # without the seeds the map misses it
 
 
 def _l_24_25_of_the_30_gon(pts: np.ndarray):
@@ -129,18 +123,28 @@ def _wrong(part, edge, pts: np.ndarray, exists: np.ndarray) -> np.ndarray:
 #: Tips of notches and wedges thinner than 0.05 degrees whose last stretch the map cuts off: the
 #: refinement puts the boundary within tolerance at chord midpoints, and the chord across the tip
 #: has its midpoint near the truth. (part, palm, edge, a point where the map is wrong, the rule's answer)
-TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("l-bracket", "L", (0, 1), (76.25, 68.25), False),
-        ("l-bracket", "L", (1, 2), (73.5, 16.5), True), ("l-bracket", "R", (4, 5), (0.3, 88.0), True),
+TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("l-bracket", "R", (4, 5), (0.3, 88.0), True),
         ("house", "R", (0, 1), (81.25, 53.75), False)]
+#: Tips the map had cut off before the switch seeds (SEED_STEP_DEG) and now has as the rule has them.
+MENDED_TIPS = [("l-bracket", "L", (0, 1), (76.25, 68.25), False), ("l-bracket", "L", (1, 2), (73.5, 16.5), True)]
+
+
+@pytest.mark.parametrize("name, palm, edge, phi, exists", MENDED_TIPS)
+def test_mended_tips_are_in_the_map_as_the_rule_has_them(name, palm, edge, phi, exists):
+    _tip_in_map(name, palm, edge, phi, exists)
+
+
+def _tip_in_map(name, palm, edge, phi, exists):
+    part = load_part(f"{EXAMPLES}/{name}.json")
+    assert bool(FlushRule(part, palm, edge).exists(DEVICE, *phi)) is exists  # the physics
+    region = R.region(part, DEVICE, palm, edge)
+    assert region.contains(*phi) is exists or region.boundary.distance(shapely.Point(phi)) <= R.BOUNDARY_TOLERANCE_DEG
 
 
 @pytest.mark.parametrize("name, palm, edge, phi, exists", TIPS)
 @pytest.mark.xfail(strict=True, reason="known limit: the far tip of a notch or wedge thinner than 0.05 deg is cut off")
 def test_thin_tips_are_in_the_map_as_the_rule_has_them(name, palm, edge, phi, exists):
-    part = load_part(f"{EXAMPLES}/{name}.json")
-    assert bool(FlushRule(part, palm, edge).exists(DEVICE, *phi)) is exists  # the physics, so the xfail is about the map
-    region = R.region(part, DEVICE, palm, edge)
-    assert region.contains(*phi) is exists or region.boundary.distance(shapely.Point(phi)) <= R.BOUNDARY_TOLERANCE_DEG
+    _tip_in_map(name, palm, edge, phi, exists)  # its physics assertion first, so the xfail is about the map
 
 
 @pytest.mark.parametrize("workers", [0, -1])
