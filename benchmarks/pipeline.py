@@ -203,8 +203,9 @@ def main() -> None:
               "- Regions: the states are computed in groups (2 processes); every chord of every boundary ring is",
               "  labelled by its own crossing outcome, in numpy batches with the scalar rule near its thresholds",
               "  (benchmarks/results/regions_speed.md); cells where the refinement's samples contradict the map are",
-              "  contoured again at 1/8 and 1/64 degree (most of the 30-gon's extra region time). Thin strips no grid",
-              "  node sees are still missing from the 20-gon's and 30-gon's maps (benchmarks/results/regions_scan.md).",
+              "  contoured again at 1/8 and 1/64 degree, and so are those where samples along the openings where the",
+              "  corner on the other palm changes do (switch seeds: most of the 30-gon's region time). Some strips",
+              "  thinner than the grid are still missing from the 20-gon's and 30-gon's maps (regions_scan.md).",
               "- The graph is labelled once, with the plan's calibration (1 degree), in 2 forked processes (states",
               "  shared out), and the plan reuses it (with friction it takes its forcing waypoints from it).",
               "- The plan search carries every state of every belief from each candidate waypoint to every other,",
@@ -217,7 +218,7 @@ def main() -> None:
               "  benchmarks/results/mu0_speed.md).",
               "- Each part and mu_max runs in a new Python process (as a user's run would).",
               "- Timings move with the load of the shared 2-core machine (+-30 % between runs seen here; the",
-              "  30-gon's regions and graph took 5.2 and 5.9 s in one pipeline.quick.md run, 2.8 and 3.4 s in the next)."]
+              "  30-gon's regions and graph took 5.2 and 5.9 s in one run, 2.8 and 3.4 s in the next: pipeline.quick.084f2a6.md)."]
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
 
