@@ -31,7 +31,7 @@ _BATCH: Callable | None = None  # the function of the forked_batches call in pro
 
 def forked_batches(function: Callable[[list[T]], list[R]], items: Sequence[T], workers: int) -> list[R]:
     """``function(list(items))`` computed in batches by ``workers`` forked processes (in this
-    process when ``workers`` <= 1 or there is at most one item); ``function`` maps a batch of
+    process when ``workers`` is 1 or there is at most one item); ``function`` maps a batch of
     items to one result per item, each result depending on its item alone."""
     items = list(items)
     if checked_workers(workers) == 1 or len(items) < 2:
