@@ -157,10 +157,12 @@ ImpactRequest = tuple
 
 
 def _impact_events(part: Part, requests: list[ImpactRequest]) -> list[ImpactEvent | MechanicsError]:
-    """:func:`_impact` of each request (curves of one part), the same numbers to the bit: the poses
-    come from each curve, the rest (contact rows, tangents, speeds, the impacts' numpy work) is
-    computed for all requests at once in stacked numpy operations that compute each request as
-    :func:`_impact` does (stacked matrix products and solves run the same kernels per item).
+    """The impact of each request (curves of one part): at breakpoint k, the part arriving on the
+    arriving piece with the given joules (the pre-impact velocity along that piece's
+    :func:`_tangent`, the contacts of :func:`_touching`). The poses come from each curve, the rest
+    (contact rows, tangents, speeds, the impacts' numpy work) is computed for all requests at once
+    in stacked numpy operations that give each request the numbers it would get alone, to the bit
+    (stacked matrix products and solves run the same kernels per item; tests/test_graph_batched.py).
     An impact the solver cannot answer gives its MechanicsError in place of the event."""
     count = len(requests)
     if not count:
@@ -257,16 +259,6 @@ def _tangents(rot: np.ndarray, palm_normals: np.ndarray, com_turn: np.ndarray, s
     dt = -np.linalg.solve(palm_normals, rhs[:, :, None])[..., 0]
     dcom = dt + com_turn
     return np.concatenate([dcom, np.ones((len(dcom), 1))], axis=1)
-
-
-def _impact(curve: PotentialCurve, k: int, arriving: Piece, leaving: Piece, direction: float,
-            kinetic: float, kind: ImpactKind) -> ImpactEvent:
-    """The impact at breakpoint k of the part arriving on ``arriving`` with ``kinetic`` joules (the
-    pre-impact velocity along the arriving piece's :func:`_tangent`, the contacts of :func:`_touching`)."""
-    event = _impact_events(curve.part, [(curve, k, arriving, leaving, direction, kinetic, kind)])[0]
-    if isinstance(event, MechanicsError):
-        raise event
-    return event
 
 
 def _pieces_at(curve: PotentialCurve, k: int, direction: float) -> tuple[Piece, Piece]:

@@ -77,13 +77,6 @@ MAX_FRICTION_STARTS = 16  # with friction: the start configurations with the few
 MAX_CERTIFICATION_ROUNDS = 80
 #: Candidate plans of one search checked before the search is run again with what the checks refused.
 MAX_CANDIDATES_PER_ROUND = 1000
-#: With friction, ``workers`` > 1 and FORK_CARRY_TESTS, batches of at least this many carries have their
-#: tests run in forked processes (each test is a function of its carry: the same answers).
-PARALLEL_CARRIES_MIN = 400
-#: Off: since the friction checks are batched and memoised (quick_rejects, the hold statuses), forked
-#: workers lose more to their lost memos than they gain (benchmarks/pipeline.py --plan-workers 1 vs 2,
-#: benchmarks/results/mu0_speed.md: house, kite and pseudotriangle at mu 0.3 plan 0.4-0.8 s slower with 2).
-FORK_CARRY_TESTS = False
 
 
 @dataclass(frozen=True)
@@ -221,7 +214,6 @@ class _Search:
     def __init__(self, part: Part, device: Device, region_map: dict[str, Region], mu_max: float, calibration: float) -> None:
         self.part, self.device, self.region_map = part, device, region_map
         self.mu_max, self.calibration = mu_max, calibration
-        self.workers = 1  # processes for the tests of large batches of carries with friction (see plan)
         self.cache: dict[tuple[str, tuple[float, float], tuple[float, float]], tuple[str | None, tuple, float, str]] = {}
         self.rejections: dict[str, int] = {}
         self.uncertified: dict[tuple[str, tuple[float, float], tuple[float, float]], str] = {}
@@ -293,17 +285,14 @@ class _Search:
 
     def _carries(self, keys: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[tuple[str | None, tuple, float, str]]:
         """The carries ``keys`` ((label, from, to)) on their nominal motions, walked together
-        (:func:`palmopt.walk.walks_from`); with friction, large batches are tested in ``workers``
-        processes. The motions shifted by the corners of the calibration box are walked later, only
+        (:func:`palmopt.walk.walks_from`), and tested in this process (the friction checks are
+        batched and memoised: forked workers lost more to their lost memos than they gained,
+        benchmarks/results/mu0_speed.md). The motions shifted by the corners of the calibration box are walked later, only
         for the moves the search keeps (:meth:`check_shifts`): nearly all carries pass that test,
         and the search asks for far more of them than it keeps. The keys still to be checked are
         kept in ``unshifted``."""
         nominal = walks_from(self.region_map, keys)
-        if FORK_CARRY_TESTS and self.workers > 1 and self.mu_max > 0 and len(keys) >= PARALLEL_CARRIES_MIN:
-            results = [(final, tuple(w.crossings) if final is not None else (), margin, why)
-                       for (final, margin, why), w in zip(self._verdicts_in_workers(keys, nominal), nominal)]
-        else:
-            results = self._verdicts(keys, nominal)
+        results = self._verdicts(keys, nominal)
         if self.calibration > 0:
             self.unshifted.update(key for key, r in zip(keys, results) if r[0] is not None)
         return results
@@ -354,14 +343,6 @@ class _Search:
         for check, why in zip(todo, quick_rejects(self.part, self.device, self.mu_max, todo, self.calibration, self.region_map)):
             self.quick[check] = why
         return [self.quick[check] for check in checks]
-
-    def _verdicts_in_workers(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, float, str]]:
-        """(final label or None, margin, reason) of each carry ``keys`` on its walk ``nominal``, the
-        tests run in ``workers`` forked processes (each finds the walks in the memory it was forked
-        with: only the carries' indices and answers pass between processes). The answers are those
-        of this process: every test is a function of the carry alone."""
-        return forked_batches(lambda batch: [(r[0], r[2], r[3]) for r in self._verdicts([keys[n] for n in batch], [nominal[n] for n in batch])],
-                              range(len(keys)), self.workers)
 
     def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
         """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
@@ -886,7 +867,6 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
     """The region map, candidate waypoints, start configuration and start belief of a request."""
     region_map = region_map if region_map is not None else regions(part, device, workers=workers)
     search = _Search(part, device, region_map, mu, calibration_deg)
-    search.workers = workers
     waypoints = candidate_waypoints(device, calibration_deg, grid_step_deg)
     if mu > 0:
         waypoints = waypoints + _forcing_waypoints(part, device, mu, region_map, calibration_deg, waypoints, graph, workers)

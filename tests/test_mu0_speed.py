@@ -3,16 +3,13 @@
 - a certification without its friction margin (``certify_transition(friction_margin=False)``, as
   the planner asks for its candidates' transitions) has every other field and the verdict of the
   full one, and :func:`palmopt.certify.add_friction_margin` then gives the full certificate;
-- the transitions' 'until' points of one walk (``planner._transition_untils``) are :func:`_until`'s;
-- the carries' verdicts with their tests run in forked workers (which use the walks of the
-  process they were forked from) are those of one process, with friction.
+- the transitions' 'until' points of one walk (``planner._transition_untils``) are :func:`_until`'s.
 """
 
 from __future__ import annotations
 
 import pytest
 
-from palmopt import planner
 from palmopt.certify import add_friction_margin, certify_transition
 from palmopt.device import Device
 from palmopt.parts import default_part
@@ -63,13 +60,3 @@ def test_the_until_points_of_one_walk_are_those_of_the_chain_search(house_map):
         assert [(c, u) for c, u in got] == expected  # the same crossings and the same floats
         compared += len(got) > 0 and len(w.crossings) > 1
     assert compared > 20  # walks with a transition and another crossing after it
-
-
-def test_verdicts_in_forked_workers_are_those_of_one_process(house_map):
-    s = _search(house_map, 0.3)
-    keys = [(label, (30.0, 40.0), b) for label in ("L:1-2", "R:0-1") for b in s.waypoints if b != (30.0, 40.0)]
-    nominal = walks_from(house_map, keys)
-    alone = [(r[0], r[2], r[3]) for r in _search(house_map, 0.3)._verdicts(keys, nominal)]
-    s.workers = 2
-    assert s._verdicts_in_workers(keys, nominal) == alone
-    assert sum(r[0] is None for r in alone) and sum(r[0] is not None for r in alone)  # both kinds of verdict

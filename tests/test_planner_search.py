@@ -142,23 +142,10 @@ def test_the_array_search_finds_what_a_plain_search_finds(house_context, goal):
     assert ctx.search.claimed and all(ctx.search.move(b, q, q2) is not None for b, q, q2 in ctx.search.claimed[:200])
 
 
-@pytest.mark.parametrize("fork_carry_tests", [False, True])
-def test_carries_and_held_configurations_judged_in_workers_are_those_judged_here(house_map, monkeypatch, fork_carry_tests):
+def test_friction_held_start_configurations_found_in_workers_are_those_found_here():
     """With friction and workers > 1 the start configurations' friction-held configurations are
-    found in forked processes, and (with FORK_CARRY_TESTS, off by default since the checks are
-    memoised) a large batch of carries has its tests run there: the same answers as in one process."""
-    monkeypatch.setattr(planner, "FORK_CARRY_TESTS", fork_carry_tests)
-    forked = []
-    real = planner.forked_batches
-    monkeypatch.setattr(planner, "forked_batches", lambda f, items, workers: forked.append(workers) or real(f, items, workers))
-    one, two = _search(house_map, mu=0.3), _search(house_map, mu=0.3)
-    two.workers = 2
-    keys = [(label, a, b) for label in ["L:1-2", "R:0-1", "L:0-1"] for a in [(30.0, 40.0), (60.0, 60.0), (10.0, 30.0), (50.0, 70.0)]
-            if one.depth(label, a) > 0 for b in one.waypoints if b != a]
-    assert len(keys) >= planner.PARALLEL_CARRIES_MIN
-    here, there = one._carries(keys), two._carries(keys)
-    assert there == here and any(r[0] is None for r in here) and any(r[0] is not None and r[1] for r in here)
-    assert forked == ([2] if fork_carry_tests else [])  # the carries' tests went to the workers, or stayed here
+    found in forked processes: the same answers as in one process (the carries' tests always run
+    in the calling process)."""
     qs = [(45.0, 50.0), (60.0, 40.0), (30.0, 70.0)]
     held_here = planner._friction_held_at(default_part(), DEVICE, qs, 0.3, 1)
     held_there = planner._friction_held_at(default_part(), DEVICE, qs, 0.3, 2)
