@@ -751,7 +751,7 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
         samples = _Samples(exists)  # the next level checks the windows' own samples
         done: dict[tuple[int, int], set[tuple[int, int]]] = {}
         level = []
-        for _ in range(MAX_SEAM_ROUNDS):
+        for seam_round in range(MAX_SEAM_ROUNDS):
             windows: list[_Window] = []
             for (m, g), cells in pending:
                 cells = cells - done.setdefault((m, id(g)), set())
@@ -765,7 +765,8 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
             _splice(out, windows, exists, samples, area)
             repaired |= {w.owner for w in windows}
             level += [(w.owner, w.fine) for w in windows]
-            pending = _seams(out, windows)
+            if seam_round + 1 < MAX_SEAM_ROUNDS:  # the next round's cells (none after the last)
+                pending = _seams(out, windows)
     for m in repaired:
         out[m] = _without_seams(out[m])
     return out

@@ -1142,15 +1142,14 @@ class _Run:
 
     __slots__ = ("result", "label", "fraction", "a0", "a1", "b0", "b1", "d0", "d1", "length", "big", "err", "tol", "line", "done")
 
-    def __init__(self, label: str, start_deg: tuple[float, float], end_deg: tuple[float, float], measure: bool = True) -> None:
+    def __init__(self, label: str, start_deg: tuple[float, float], end_deg: tuple[float, float]) -> None:
         self.result = Walk(label)
         self.label: str | None = label
         self.fraction = 0.0
         self.a0, self.a1 = float(start_deg[0]), float(start_deg[1])
         self.b0, self.b1 = float(end_deg[0]), float(end_deg[1])
         self.d0, self.d1 = self.b0 - self.a0, self.b1 - self.a1
-        # np.hypot, elementwise the same on arrays (walks() measures many runs in one call)
-        self.length = float(np.hypot(self.d0, self.d1)) if measure else math.nan
+        self.length = math.nan  # np.hypot(d0, d1), set for many runs in one call by their maker
         self.big = self.err = self.tol = 0.0  # set per region in _step
         self.line: tuple[int, int, int, int] | None = None
         self.done = False
@@ -1475,7 +1474,7 @@ def walks_from(region_map: dict[str, Region],
 def _walks_one_by_one(region_map: dict[str, Region],
                       motions: Sequence[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[Walk]:
     """:func:`walks_from` for a few motions: :func:`_step` on :class:`_Run` objects, per state."""
-    runs = [_Run(start_label, a, b, measure=False) for start_label, a, b in motions]
+    runs = [_Run(start_label, a, b) for start_label, a, b in motions]
     if runs:
         for r, length in zip(runs, np.hypot([r.d0 for r in runs], [r.d1 for r in runs]).tolist()):
             r.length = length
