@@ -70,6 +70,24 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _squares(v: np.ndarray) -> np.ndarray:
+    """``(v * v).sum(axis=-1)`` of 3-vectors, to the bit (numpy adds the three squares in order),
+    without a reduction over a short axis."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return x * x + y * y + z * z
+
+
+def _extremes(products: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(products.min(axis=-1), products.max(axis=-1))`` (exact either way) by elementwise minima
+    and maxima over the last axis' columns: a reduction over a short last axis is slower."""
+    low, high = products[..., 0].copy(), products[..., 0].copy()
+    for j in range(1, products.shape[-1]):
+        column = products[..., j]
+        np.minimum(low, column, out=low)
+        np.maximum(high, column, out=high)
+    return low, high
+
+
 def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
                  cap: float = MARGIN_CAP) -> tuple[np.ndarray, np.ndarray]:
     """Exact margins m* (N,) and separating wrenches y (N, 3) for N instances.
@@ -97,13 +115,13 @@ def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
     pool = np.concatenate([generators, vectors_t[:, :2]], axis=1)  # gens + two least eigvecs
     ia, ib = _pairs(size + 2)
     ys = _cross(pool[:, ia], pool[:, ib])
-    norms = np.sqrt((ys * ys).sum(axis=2))
-    pool_norms = np.sqrt((pool * pool).sum(axis=2))
+    norms = np.sqrt(_squares(ys))
+    pool_norms = np.sqrt(_squares(pool))
     usable = norms > 1e-12 * pool_norms[:, ia] * pool_norms[:, ib]
     ys = ys / np.where(usable, norms, 1.0)[..., None]
-    unit_generators = generators / np.sqrt((generators * generators).sum(axis=2))[..., None]
+    unit_generators = generators / np.sqrt(_squares(generators))[..., None]
     products = ys @ np.swapaxes(unit_generators, 1, 2)
-    low, high = products.min(axis=2), products.max(axis=2)
+    low, high = _extremes(products)
     sign = np.where(low >= -VALIDITY_TOLERANCE, 1.0, np.where(high <= VALIDITY_TOLERANCE, -1.0, 0.0))
     ys = ys * sign[..., None]
     yd = (ys @ d[:, :, None])[..., 0]

@@ -33,13 +33,28 @@ class DenseLP:
     in_rhs: np.ndarray
 
 
+_INDICES: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _indices(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The row and column index of every entry of a dense matrix of ``shape``, row-major
+    (``np.indices(shape)`` flattened; read-only, computed once per shape)."""
+    found = _INDICES.get(shape)
+    if found is None:
+        found = tuple(a.ravel() for a in np.indices(shape))
+        for a in found:
+            a.flags.writeable = False
+        _INDICES[shape] = found  # type: ignore[assignment]
+    return found
+
+
 def _program(lp: DenseLP, tag: str) -> ConeProgram:
-    matrix = np.vstack([lp.eq_matrix, lp.in_matrix])
-    rows, cols = np.indices(matrix.shape)
+    matrix = np.concatenate([lp.eq_matrix, lp.in_matrix])
+    rows, cols = _indices(matrix.shape)
     eq, ineq = lp.eq_matrix.shape[0], lp.in_matrix.shape[0]
     cones = tuple(c for c in (("zero", eq), ("nonneg", ineq)) if c[1])
-    return ConeProgram((tag, matrix.shape, eq), -lp.objective, rows.ravel(), cols.ravel(),
-                       matrix.ravel(), np.r_[lp.eq_rhs, lp.in_rhs], cones)
+    return ConeProgram((tag, matrix.shape, eq), -lp.objective, rows, cols,
+                       matrix.ravel(), np.concatenate([lp.eq_rhs, lp.in_rhs]), cones)
 
 
 def _cvxpy_model(p: dict):

@@ -101,58 +101,71 @@ def _directions(formation, mode, mu_lo, mu_hi):
     return columns
 
 
-def _mode_lp(formation, mode, mu_lo, mu_hi, env):
+def _mode_lp(formation, mode, mu_lo, mu_hi, env, context: _Context | None = None):
+    """The mode's LP (maximise eps) and its force columns; ``context`` the formation's and
+    environment's :class:`_Context` if the caller has it."""
     if formation.inertia is None:
         raise FormulationError("inertia is required for mode analysis, got None")
+    context = _Context(formation, env) if context is None else context
     columns = _directions(formation, mode, mu_lo, mu_hi)
     nv = len(columns) + 1
     e = nv - 1
     dirs = np.array([c[1] for c in columns]).reshape(-1, 2)
     arms = formation.arms[[c[0] for c in columns]] if columns else np.zeros((0, 2))
     torque = arms[:, 0] * dirs[:, 1] - arms[:, 1] * dirs[:, 0]
-    rotation = formation.mass * formation.length_scale ** 2 / formation.inertia
-    r = formation.arms                                        # (k, 2) in units of L
-    # relative acceleration of contact i, in units of W/m: J_i x + r0_i
-    load = -formation.load_scaled
+    rotation, turned, along = context.accelerations
+    # relative acceleration of contact i, in units of W/m: J_i x + r0_i (r0 along n and t: along[i])
     J = np.zeros((formation.k, 2, nv))
-    J[:, :, :e] = dirs.T[None] + rotation * perpendicular(r)[:, :, None] * torque[None, None]
-    r0 = load[:2][None] + rotation * load[2] * perpendicular(r) - env * formation.mass / formation.force_unit
-    eq, ineq = [], []                                           # rows (coeffs, rhs); ineq: <=
+    J[:, :, :e] = dirs.T[None] + rotation * turned[:, :, None] * torque[None, None]
+    # rows in order: per contact its equalities (stick: n and t; slide: n), its strict inequality
+    # (separate: n; slide: t), then per contact its force bounds, then eps <= 1; ineq: <=
+    eq_count = sum(2 if m == "stick" else 1 if m != "separate" else 0 for m in mode)
+    in_count = sum((m != "stick") + (4 if m == "stick" else 0 if m == "separate" else 2 + (1 if mu_hi == mu_lo else 2))
+                   for m in mode) + 1
+    A_eq, b_eq = np.zeros((eq_count, nv)), np.zeros(eq_count)
+    A_in, h_in = np.zeros((in_count, nv)), np.zeros(in_count)
+    q, r_in = 0, 0
     for i, m in enumerate(mode):
         n, t = formation.normals[i], formation.tangents[i]
         Jn, Jt = n @ J[i], t @ J[i]
+        r0n, r0t = along[i]
         if m == "stick":
-            eq += [(Jn, -(n @ r0[i])), (Jt, -(t @ r0[i]))]
+            A_eq[q], b_eq[q], A_eq[q + 1], b_eq[q + 1] = Jn, -r0n, Jt, -r0t
+            q += 2
         elif m == "separate":
-            row = -Jn.copy(); row[e] += 1.0
-            ineq.append((row, n @ r0[i]))
+            row = -Jn; row[e] += 1.0
+            A_in[r_in], h_in[r_in] = row, r0n
+            r_in += 1
         else:
-            eq.append((Jn, -(n @ r0[i])))
+            A_eq[q], b_eq[q] = Jn, -r0n
+            q += 1
             sign = 1.0 if m == "slide+" else -1.0
             row = -sign * Jt; row[e] += 1.0
-            ineq.append((row, sign * (t @ r0[i])))
-    mu_stick = formation.mu if mu_lo is None else None
-    for i, m in enumerate(mode):
-        idx = [c for c, col in enumerate(columns) if col[0] == i]
+            A_in[r_in], h_in[r_in] = row, sign * r0t
+            r_in += 1
+    c = 0                                                       # the columns are in contact order
+    for m in mode:
         if m == "stick":
-            fn, ft = idx
+            fn, ft = c, c + 1
+            c += 2
             mu = mu_hi
             for sign in (1.0, -1.0):                         # mu (fn - eps) +- ft >= 0
-                row = np.zeros(nv); row[fn] = -mu; row[ft] = -sign; row[e] = mu
-                ineq.append((row, 0.0))
-            row = np.zeros(nv); row[fn] = -1.0; row[e] = 1.0; ineq.append((row, 0.0))
-            row = np.zeros(nv); row[fn] = 1.0; ineq.append((row, FORCE_CAP))
+                A_in[r_in, fn], A_in[r_in, ft], A_in[r_in, e] = -mu, -sign, mu
+                r_in += 1
+            A_in[r_in, fn], A_in[r_in, e] = -1.0, 1.0
+            A_in[r_in + 1, fn], h_in[r_in + 1] = 1.0, FORCE_CAP
+            r_in += 2
         elif m in ("slide+", "slide-"):
-            row = np.zeros(nv); row[idx] = -1.0; row[e] = 1.0; ineq.append((row, 0.0))
-            row = np.zeros(nv); row[idx] = 1.0; ineq.append((row, FORCE_CAP))
-            for c in idx:
-                row = np.zeros(nv); row[c] = -1.0; ineq.append((row, 0.0))
-    del mu_stick
-    row = np.zeros(nv); row[e] = 1.0; ineq.append((row, 1.0))
+            idx = [c] if mu_hi == mu_lo else [c, c + 1]
+            c += len(idx)
+            A_in[r_in, idx], A_in[r_in, e] = -1.0, 1.0
+            A_in[r_in + 1, idx], h_in[r_in + 1] = 1.0, FORCE_CAP
+            r_in += 2
+            for col in idx:
+                A_in[r_in, col] = -1.0
+                r_in += 1
+    A_in[r_in, e], h_in[r_in] = 1.0, 1.0
     objective = np.zeros(nv); objective[e] = 1.0
-    stack = lambda rows: (np.array([r for r, _ in rows]).reshape(-1, nv), np.array([h for _, h in rows]))
-    A_eq, b_eq = stack(eq)
-    A_in, h_in = stack(ineq)
     return DenseLP(objective, A_eq, b_eq, A_in, h_in), columns
 
 
@@ -216,43 +229,94 @@ def kinematically_blocked(formation: ContactFormation, mode, env: np.ndarray | N
     """
     mode = normalise_mode(formation, mode)
     env = np.zeros((formation.k, 2)) if env is None else env
-    rows, rhs, strict, strict_rhs = [], [], [], []
-    for i, m in enumerate(mode):
-        n, t = formation.normals[i], formation.tangents[i]
-        arm = perpendicular(formation.arms[i])
-        Jn, Jt = np.r_[n, n @ arm], np.r_[t, t @ arm]        # acceleration of contact i along n, t
-        if m == "stick":
-            rows += [Jn, Jt]; rhs += [n @ env[i], t @ env[i]]
-        elif m == "separate":
-            strict.append(Jn); strict_rhs.append(n @ env[i])
-        else:
-            sign = 1.0 if m == "slide+" else -1.0
-            rows.append(Jn); rhs.append(n @ env[i])
-            strict.append(sign * Jt); strict_rhs.append(sign * (t @ env[i]))
-    if not strict:
-        return False
-    scale = 1.0 + float(np.abs(env).max()) * formation.mass / formation.force_unit
-    if rows:
-        K, k = np.array(rows), np.array(rhs)
-        q0, *_ = np.linalg.lstsq(K, k, rcond=None)
-        if np.abs(K @ q0 - k).max() > 1e-9 * scale:
+    return _Context(formation, env).blocked(mode)
+
+
+class _Context:
+    """What the modes of one formation and environment share, each computed once, exactly as a
+    call of its own computes it: for :func:`kinematically_blocked` each contact's acceleration
+    rows along n and t, and the affine set the equalities leave per set of equalities (the
+    contacts that stick, slide or separate: slide+ and slide- share it); for :func:`_mode_lp`
+    the terms of the contact accelerations that do not depend on the mode."""
+
+    def __init__(self, formation: ContactFormation, env: np.ndarray) -> None:
+        self.formation, self.env = formation, env
+        self._contacts: list | None = None
+        self._accelerations: tuple | None = None
+        self.scale = 1.0 + float(np.abs(env).max()) * formation.mass / formation.force_unit
+        self.solved: dict[tuple[str, ...], tuple[bool, np.ndarray, np.ndarray]] = {}
+
+    @property
+    def contacts(self) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+        """Per contact: its acceleration rows along n and t, (n, n . arm) and (t, t . arm), and
+        the environment's acceleration along them."""
+        if self._contacts is None:
+            f, env = self.formation, self.env
+            self._contacts = []
+            for i in range(f.k):
+                n, t = f.normals[i], f.tangents[i]
+                arm = perpendicular(f.arms[i])
+                self._contacts.append((np.concatenate([n, [n @ arm]]), np.concatenate([t, [t @ arm]]), n @ env[i], t @ env[i]))
+        return self._contacts
+
+    @property
+    def accelerations(self) -> tuple[float, np.ndarray, list[tuple[float, float]]]:
+        """(m L^2 / I, the arms turned by 90 degrees (k, 2), per contact the acceleration the load
+        and the environment give it from rest along n and t, in W/m)."""
+        if self._accelerations is None:
+            f = self.formation
+            rotation = f.mass * f.length_scale ** 2 / f.inertia
+            turned = perpendicular(f.arms)                    # (k, 2), the arms in units of L
+            load = -f.load_scaled
+            r0 = load[:2][None] + rotation * load[2] * turned - self.env * f.mass / f.force_unit
+            self._accelerations = (rotation, turned, [(f.normals[i] @ r0[i], f.tangents[i] @ r0[i]) for i in range(f.k)])
+        return self._accelerations
+
+    def _affine(self, kinds: tuple[str, ...], rows: list, rhs: list) -> tuple[bool, np.ndarray, np.ndarray]:
+        """(whether the equalities contradict, a particular solution q0, a basis of their null space)."""
+        if kinds not in self.solved:
+            if rows:
+                K, k = np.array(rows), np.array(rhs)
+                q0, *_ = np.linalg.lstsq(K, k, rcond=None)
+                if np.abs(K @ q0 - k).max() > 1e-9 * self.scale:
+                    self.solved[kinds] = (True, q0, np.zeros((3, 0)))
+                else:
+                    _, sv, vt = np.linalg.svd(K)
+                    rank = int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
+                    self.solved[kinds] = (False, q0, vt[rank:].T)
+            else:
+                self.solved[kinds] = (False, np.zeros(3), np.eye(3))
+        return self.solved[kinds]
+
+    def blocked(self, mode: tuple[str, ...]) -> bool:
+        """:func:`kinematically_blocked` of a normalised ``mode``."""
+        rows, rhs, strict, strict_rhs = [], [], [], []
+        for (Jn, Jt, en, et), m in zip(self.contacts, mode):
+            if m == "stick":
+                rows += [Jn, Jt]; rhs += [en, et]
+            elif m == "separate":
+                strict.append(Jn); strict_rhs.append(en)
+            else:
+                sign = 1.0 if m == "slide+" else -1.0
+                rows.append(Jn); rhs.append(en)
+                strict.append(sign * Jt); strict_rhs.append(sign * et)
+        if not strict:
+            return False
+        kinds = tuple("slide" if m.startswith("slide") else m for m in mode)
+        contradict, q0, free = self._affine(kinds, rows, rhs)
+        if contradict:
             return True                                      # the equalities contradict
-        _, sv, vt = np.linalg.svd(K)
-        rank = int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
-        free = vt[rank:].T
-    else:
-        q0, free = np.zeros(3), np.eye(3)
-    for row, value in zip(strict, strict_rhs):
-        if free.shape[1] == 0 or np.abs(row @ free).max() <= 1e-10:
-            if row @ q0 - value <= 1e-9 * scale:
-                return True
-    return False
+        for row, value in zip(strict, strict_rhs):
+            if free.shape[1] == 0 or np.abs(row @ free).max() <= 1e-10:
+                if row @ q0 - value <= 1e-9 * self.scale:
+                    return True
+        return False
 
 
-def _exact(formation, mode, mu, env, backend, band, blocked=None):
+def _exact(formation, mode, mu, env, backend, band, blocked=None, context=None):
     if kinematically_blocked(formation, mode, env) if blocked is None else blocked:
         return "infeasible", -np.inf, None
-    lp, columns = _mode_lp(formation, mode, mu, mu, env)
+    lp, columns = _mode_lp(formation, mode, mu, mu, env, context)
     raw, x = solve_dense_lp(lp, backend, "mode")
     if raw.outcome == "primal_infeasible":
         return "infeasible", -np.inf, None
@@ -267,10 +331,10 @@ def _exact(formation, mode, mu, env, backend, band, blocked=None):
     return "uncertain", eps, None
 
 
-def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked=None):
+def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked=None, context=None):
     if kinematically_blocked(formation, mode, env) if blocked is None else blocked:
         return False, []
-    lp, columns = _mode_lp(formation, mode, lo, hi, env)
+    lp, columns = _mode_lp(formation, mode, lo, hi, env, context)
     raw, x = solve_dense_lp(lp, backend, "mode-relaxed")
     if raw.outcome == "primal_infeasible" or (x is not None and x[-1] < -band):
         return False, []
@@ -287,17 +351,18 @@ def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked=None)
 def _some(formation, mode, lo, hi, env, backend, band, depth=0, memo=None):
     """Consistent for some mu in [lo, hi]: the relaxation, exact witnesses at the ends, the middle
     and the relaxation's implied mu, then the halves. ``memo`` keeps, within one call tree, whether
-    the mode is kinematically blocked and each exact answer per mu (the halves share their ends)."""
+    the mode is kinematically blocked, each exact answer per mu (the halves share their ends) and
+    the formation's :class:`_Context` (under ``"context"``, if the caller gives it)."""
     memo = {} if memo is None else memo
     if "blocked" not in memo:
         memo["blocked"] = kinematically_blocked(formation, mode, env)
-    possible, implied = _relaxed_possible(formation, mode, lo, hi, env, backend, band, memo["blocked"])
+    possible, implied = _relaxed_possible(formation, mode, lo, hi, env, backend, band, memo["blocked"], memo.get("context"))
     if not possible:
         return "infeasible", None, None
     for mu in [lo, hi, 0.5 * (lo + hi)] + implied:
         key = float(mu)
         if key not in memo:
-            memo[key] = _exact(formation, mode, key, env, backend, band, memo["blocked"])
+            memo[key] = _exact(formation, mode, key, env, backend, band, memo["blocked"], memo.get("context"))
         status, eps, certificate = memo[key]
         if status == "feasible":
             return status, eps, certificate
@@ -339,6 +404,13 @@ def mode_consistency(formation: ContactFormation, mode, mu: float | tuple[float,
     >>> mode_consistency(box, "--", mu=(0.3, 1.0)).status    # never with mu >= 0.3
     'infeasible'
     """
+    return _mode_consistency(formation, mode, mu, quantifier, env_acceleration, backend, band)
+
+
+def _mode_consistency(formation: ContactFormation, mode, mu, quantifier: str, env_acceleration, backend: str, band: float,
+                      context: _Context | None = None) -> Result:
+    """:func:`mode_consistency` with ``context`` (the formation's and environment's
+    :class:`_Context`, shared by the modes of :func:`enumerate_modes`) if given."""
     start = time.perf_counter()
     mode = normalise_mode(formation, mode)
     if quantifier not in ("some", "all"):
@@ -354,18 +426,21 @@ def mode_consistency(formation: ContactFormation, mode, mu: float | tuple[float,
         raise FormulationError(f"mu must be >= 0 (an interval lo <= hi), got {mu!r}")
     sliding = any(m in ("slide+", "slide-") for m in mode)
     message = ""
+    context = _Context(formation, env) if context is None else context
+    blocked = context.blocked(mode)
     if lo == hi:
-        status, eps, certificate = _exact(formation, mode, lo, env, backend, band)
+        status, eps, certificate = _exact(formation, mode, lo, env, backend, band, blocked, context)
     elif not sliding:
         status, eps, certificate = _exact(formation, mode, hi if quantifier == "some" else lo, env,
-                                          backend, band)
+                                          backend, band, blocked, context)
     elif quantifier == "some":
-        status, eps, certificate = _some(formation, mode, lo, hi, env, backend, band)
+        status, eps, certificate = _some(formation, mode, lo, hi, env, backend, band,
+                                         memo={"blocked": blocked, "context": context})
         message = "relaxation (per-contact mu) + exact witnesses"
     else:
         status, eps, certificate = "uncertain", None, None
         for sample in np.linspace(lo, hi, 9):
-            s, e, _ = _exact(formation, mode, float(sample), env, backend, band)
+            s, e, _ = _exact(formation, mode, float(sample), env, backend, band, blocked, context)
             if s == "infeasible":
                 status, eps, message = "infeasible", e, f"fails at mu = {sample:.6g}"
                 break
@@ -396,7 +471,8 @@ def enumerate_modes(formation: ContactFormation, mu: float | tuple[float, float]
     """Every mode consistent for some mu (or the interval); decides stick, slide, pivot, lift-off.
 
     Modes with sticking contacts at two distinct points fix the body, so they are consistent only
-    if every contact sticks; those are skipped without an LP.
+    if every contact sticks; those are skipped without an LP. The modes share the formation's
+    kinematic tests and load terms (:class:`_Context`): the same answers as one :func:`mode_consistency` each.
 
     Examples
     --------
@@ -407,11 +483,14 @@ def enumerate_modes(formation: ContactFormation, mu: float | tuple[float, float]
     'pivot'
     """
     possible, doubtful = [], []
+    env = np.zeros((formation.k, 2)) if env_acceleration is None else np.asarray(env_acceleration, float)
+    valid = env.shape == (formation.k, 2) and bool(np.all(np.isfinite(env)))  # else mode_consistency says why not
+    context = _Context(formation, env) if valid else None
     for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
         sticking = {tuple(formation.points[i]) for i, m in enumerate(mode) if m == "stick"}
         if len(sticking) >= 2 and any(m != "stick" for m in mode):
             continue
-        status = mode_consistency(formation, mode, mu, "some", env_acceleration, backend, band).status
+        status = _mode_consistency(formation, mode, mu, "some", env_acceleration, backend, band, context).status
         if status == "feasible":
             possible.append(mode)
         elif status == "uncertain":

@@ -134,3 +134,15 @@ def test_reused_clarabel_solver_answers_like_a_fresh_one():
         assert reused.status == fresh.status
         assert reused.value == fresh.value  # bit for bit: a refilled solver keeps nothing of earlier data
         assert fresh.solver_time is not None and reused.solver_time is None
+
+
+def test_margin_batch_short_axis_helpers_are_numpys_reductions_bit_for_bit():
+    from formulations.closed_form import _extremes, _squares
+    rng = np.random.default_rng(11)
+    v = rng.normal(size=(500, 28, 3)) * 10.0 ** rng.integers(-8, 8, size=(500, 28, 1))
+    assert _squares(v).tobytes() == (v * v).sum(axis=2).tobytes()
+    products = rng.normal(size=(500, 28, 6))
+    products[0, 0, 3] = np.nan
+    low, high = _extremes(products)
+    assert np.array_equal(low, products.min(axis=2), equal_nan=True)
+    assert np.array_equal(high, products.max(axis=2), equal_nan=True)

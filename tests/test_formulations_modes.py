@@ -75,3 +75,32 @@ def test_clarabel_and_cvxpy_agree_on_mode_sets():
     for formation in (box(0.2 * 9.81, 0.5), box(0.4 * 9.81, 0.3, height=0.25)):
         assert fm.enumerate_modes(formation).possible == \
             fm.enumerate_modes(formation, backend="cvxpy").possible
+
+
+def test_enumeration_shares_its_formation_context_without_changing_an_answer():
+    # enumerate_modes computes the kinematic tests and load terms once per formation (_Context);
+    # every mode's status and eps must be those of a mode_consistency call of its own, and the
+    # shared context must build the very LP a fresh one builds
+    import itertools
+
+    from formulations.modes import CONTACT_MODES, _Context, _mode_lp, kinematically_blocked
+    rng = np.random.default_rng(3)
+    wedged = fm.ContactFormation([(-0.5, 0), (0.5, 0), (0.5, 0.3)], [(0, 1), (0, 1), (-1, 0)], 0.3, (0.1, 0.4), 1.0,
+                                 inertia=0.2, external_wrench=(3.0, 0, 0))    # on a floor, against a wall
+    for formation in [wedged] + [box(push=rng.uniform(0.1, 0.6) * 9.81, mu=0.3, height=rng.uniform(0.2, 0.6))
+                                 for _ in range(2)]:
+        analysis = fm.enumerate_modes(formation, mu=(0.0, 0.3))
+        env = np.zeros((formation.k, 2))
+        shared = _Context(formation, env)
+        for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
+            alone = _mode_lp(formation, mode, 0.0, 0.3, env)[0]
+            with_context = _mode_lp(formation, mode, 0.0, 0.3, env, shared)[0]
+            for a, b in zip((alone.objective, alone.eq_matrix, alone.eq_rhs, alone.in_matrix, alone.in_rhs),
+                            (with_context.objective, with_context.eq_matrix, with_context.eq_rhs,
+                             with_context.in_matrix, with_context.in_rhs)):
+                assert a.shape == b.shape and a.tobytes() == b.tobytes()
+            assert shared.blocked(mode) == kinematically_blocked(formation, mode)
+        for mode in analysis.possible:
+            assert fm.mode_consistency(formation, mode, mu=(0.0, 0.3)).status == "feasible"
+        for mode in analysis.doubtful:
+            assert fm.mode_consistency(formation, mode, mu=(0.0, 0.3)).status == "uncertain"
