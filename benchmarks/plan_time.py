@@ -82,12 +82,15 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 #: (module, function) timed by --phases, those the revision has (quick_reject and friction_held were
 #: called per crossing and per configuration before the planner batched them in quick_rejects and
-#: friction_held_many)
+#: friction_held_many); _breadth_first is every search, _children and _claim the search's levels
+#: (inside it), _quasistatic_agrees the candidates' follow() re-runs
 PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("palmopt.planner", "quick_reject"),
           ("palmopt.planner", "quick_rejects"),
           ("palmopt.planner", "certify_transition"), ("palmopt.planner", "follow"), ("palmopt.planner", "stable_states"),
           ("palmopt.planner", "friction_held"), ("palmopt.planner", "friction_held_many"),
-          ("palmopt.planner", "verify_quasistatic")]
+          ("palmopt.planner", "verify_quasistatic"), ("palmopt.planner", "_crossing_sines"),
+          ("palmopt.planner", "_children"), ("palmopt.planner", "_claim"), ("palmopt.planner", "_breadth_first"),
+          ("palmopt.planner", "_quasistatic_agrees")]
 
 
 def _time_phases() -> dict[str, float]:

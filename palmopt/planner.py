@@ -51,7 +51,7 @@ from .errors import NoPlanError, PalmoptError, PlanningError
 from .part import Part
 from .regions import Region, regions
 from .states import State, stable_states
-from .walk import Walk, walks_from
+from .walk import Walk, _segment_distances, walks_from
 
 DEFAULT_CALIBRATION_DEG = 1.0
 DEFAULT_GRID_STEP_DEG = 10.0
@@ -236,6 +236,7 @@ class _Search:
         self.words = 1  # uint64 words per mask
         self.waypoint_index: dict[tuple[float, float], int] = {}
         self.causes: dict[str, int] = {"": 0}  # rejection cause -> id in the rows
+        self.piece_chords: dict[int, tuple] = {}  # boundary pieces' chords as arrays (see _crossing_sines)
         # per (waypoint, belief): the targets whose refused move is counted in ``rejections`` (each once)
         self.counted: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
         self.claimed: list[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = []  # moves of the last search's nodes
@@ -302,7 +303,7 @@ class _Search:
         the walk itself (:meth:`_walk_verdicts`), then the friction checks of its transitions
         (:meth:`_friction_verdicts`, batched over all carries; only for the carries the walk's tests
         pass, the others' are never looked at)."""
-        verdicts = self._walk_verdicts(keys, nominal, _crossing_sines(keys, nominal))
+        verdicts = self._walk_verdicts(keys, nominal)
         transitions = [_transition_untils(w.crossings, b) if verdict[0] is not None else []
                        for (_, _, b), w, verdict in zip(keys, nominal, verdicts)]
         self._judge_held(transitions)
@@ -387,19 +388,19 @@ class _Search:
         touched = {quiet[i] for i in near[0].tolist()}
         return [k for k in keys if self.cache[k][1] or k in touched]
 
-    def _walk_verdicts(self, keys: list, nominal: list[Walk], sines: list[list[float]]) -> list[tuple[str | None, tuple, float, str]]:
+    def _walk_verdicts(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, tuple, float, str]]:
         """The tests of each carry ``keys`` on its nominal walk but its transitions' friction checks
-        and the shifted motions' (``sines``: per walk, of the angle between the motion and the
-        boundary at each crossing, :func:`_crossing_sines`): it must rest in a state, cross only
-        transitions and formation changes (with friction, no formation change where a palm is
-        flatter than atan(mu_max) + calibration), and keep the calibration margin at its end and
-        along each crossed piece."""
+        and the shifted motions': it must rest in a state, cross only transitions and formation
+        changes (with friction, no formation change where a palm is flatter than atan(mu_max) +
+        calibration), and keep the calibration margin at its end and along each crossed piece (the
+        clearance along the piece times the sine of the angle between the motion and the boundary
+        there, :func:`_crossing_sines`, computed for the walks that pass the other tests)."""
         steep = math.degrees(math.atan(self.mu_max)) + self.calibration
         friction = self.mu_max > 0
         root2 = math.sqrt(2.0)
         depth, calibration = self.depth, self.calibration
-        out: list[tuple[str | None, tuple, float, str]] = []
-        for (label, _, b), w, sine in zip(keys, nominal, sines):
+        out: list[tuple[str | None, tuple, float, str] | None] = []
+        for (label, _, b), w in zip(keys, nominal):
             if w.outcome != "resting" or w.final_label is None:
                 out.append((None, (), 0.0, f"{label}: {w.outcome} ({w.reason})"))
                 continue
@@ -414,18 +415,20 @@ class _Search:
                     # (an L-bracket plan failed 127 of 200 simulated trials so: docs/experiments.md, benchmarks/experiments.py)
                     why = f"{label}: a formation change where a palm is flatter than atan(mu_max) + calibration = {steep:.3g} deg"
                     break
-            if why:
-                out.append((None, (), 0.0, why))
-                continue
+            out.append((None, (), 0.0, why) if why else None)
+        todo = [n for n, v in enumerate(out) if v is None]
+        sines = _crossing_sines([keys[n] for n in todo], [nominal[n] for n in todo], self.piece_chords)
+        for n, sine in zip(todo, sines):
+            (label, _, b), w = keys[n], nominal[n]
             # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
-            margin = depth(w.final_label, b) / root2
+            margin = depth(w.final_label, b) / root2  # type: ignore[arg-type]
             for c, value in zip(w.crossings, sine):
                 margin = min(margin, c.piece_clearance_deg * value / root2)
             if margin < calibration:
-                out.append((None, (), margin, f"{label}: calibration margin below {calibration:g} deg ({margin:.3g} deg)"))
+                out[n] = (None, (), margin, f"{label}: calibration margin below {calibration:g} deg ({margin:.3g} deg)")
             else:
-                out.append((w.final_label, tuple(w.crossings), margin, ""))
-        return out
+                out[n] = (w.final_label, tuple(w.crossings), margin, "")
+        return out  # type: ignore[return-value]
 
     def _judge_held(self, transitions: list) -> None:
         """The closed form's status of holding the old formation with mu_max where each transition
@@ -626,36 +629,89 @@ class _Search:
         return _Move(finals, margin, tuple(carried)), ""
 
 
-def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk]) -> list[list[float]]:
+def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk],
+                    pieces: dict[int, tuple] | None = None) -> list[list[float]]:
     """Per walk (of each motion ``(label, from, to)`` of ``keys``), |sin| of the angle between the
     motion and the boundary at each of its crossings: the boundary's direction is the chord from
     1e-3 before to 1e-3 after the crossing along its piece (for resting walks; [] for others).
-    Computed for all crossings at once with shapely's vectorised functions."""
-    out: list[list[float]] = [[] for _ in nominal]
-    owners, lines, points = [], [], []
-    for k, w in enumerate(nominal):
-        if w.outcome == "resting" and w.final_label is not None:
-            for c in w.crossings:
-                owners.append(k)
-                lines.append(c.piece.line)
-                points.append(c.at)
-    if not owners:
-        return out
-    lines = np.array(lines, dtype=object)
-    s = shapely.line_locate_point(lines, shapely.points(np.array(points, dtype=float)))
-    p = shapely.get_coordinates(shapely.line_interpolate_point(lines, np.maximum(0.0, s - 1e-3)))
-    q = shapely.get_coordinates(shapely.line_interpolate_point(lines, np.minimum(shapely.length(lines), s + 1e-3)))
+
+    The points along the piece are those of ``shapely.line_locate_point`` and
+    ``line_interpolate_point`` (GEOS's LengthIndexedLine), computed with the same floating-point
+    operations as numpy arrays, piece by piece (:func:`_piece_tangents`; ``pieces`` memoises each
+    piece's chords), so the same doubles (tests/test_planner_sines.py compares them with shapely's)."""
+    counts = [len(w.crossings) if w.outcome == "resting" and w.final_label is not None else 0 for w in nominal]
+    total = sum(counts)
+    if not total:
+        return [[] for _ in nominal]
+    crossings = [c for w, n in zip(nominal, counts) if n for c in w.crossings]
+    p, q = _piece_tangents([c.piece for c in crossings], np.array([c.at for c in crossings], dtype=float),
+                           {} if pieces is None else pieces)
     tangent = q - p
     norm = np.hypot(tangent[:, 0], tangent[:, 1])
-    own = np.array(owners)
-    direction = np.array([keys[k][2] for k in owners], dtype=float) - np.array([keys[k][1] for k in owners], dtype=float)
-    direction /= np.maximum(np.hypot(direction[:, 0], direction[:, 1]), 1e-12)[:, None]
+    motion = np.array([(b[0] - a[0], b[1] - a[1]) for (_, a, b), n in zip(keys, counts) if n], dtype=float)
+    motion /= np.maximum(np.hypot(motion[:, 0], motion[:, 1]), 1e-12)[:, None]
+    direction = np.repeat(motion, [n for n in counts if n], axis=0)
     safe = np.where(norm == 0.0, 1.0, norm)[:, None]
     tangent = tangent / safe
-    sine = np.where(norm == 0.0, 1.0, np.abs(tangent[:, 0] * direction[:, 1] - tangent[:, 1] * direction[:, 0]))
-    for k, value in zip(own.tolist(), sine.tolist()):
-        out[k].append(value)
+    sine = np.where(norm == 0.0, 1.0, np.abs(tangent[:, 0] * direction[:, 1] - tangent[:, 1] * direction[:, 0])).tolist()
+    out: list[list[float]] = []
+    k = 0
+    for n in counts:
+        out.append(sine[k:k + n])
+        k += n
     return out
+
+
+def _piece_chords(piece, memo: dict[int, tuple]) -> tuple:
+    """(piece, vertices, x0, y0, x1, y1, chord lengths, length along the piece at each vertex) of a
+    boundary piece, memoised in ``memo`` by id (the entry keeps the piece, so the id stays its own).
+    The lengths add up chord by chord, as GEOS measures along a line."""
+    got = memo.get(id(piece))
+    if got is None:
+        xy = shapely.get_coordinates(piece.line)
+        x0, y0, x1, y1 = xy[:-1, 0], xy[:-1, 1], xy[1:, 0], xy[1:, 1]
+        dx, dy = x1 - x0, y1 - y0
+        lengths = np.sqrt(dx * dx + dy * dy)
+        got = memo[id(piece)] = (piece, xy, x0, y0, x1, y1, lengths, np.concatenate([[0.0], np.add.accumulate(lengths)]))
+    return got
+
+
+def _piece_tangents(pieces: list, points: np.ndarray, memo: dict[int, tuple]) -> tuple[np.ndarray, np.ndarray]:
+    """The points 1e-3 before and after each of ``points`` along its piece of ``pieces`` (rows of
+    (x, y)): ``line_interpolate_point(line, max(0, s - 1e-3))`` and ``(line, min(length, s +
+    1e-3))`` with ``s = line_locate_point(line, point)``, in GEOS's arithmetic.
+
+    Locating: the first chord nearest to the point (GEOS's ``Distance::pointToSegment``, as
+    :func:`palmopt.walk._segment_distances`), the length up to it plus its projection factor
+    times its length (``LengthIndexOfPoint``). Interpolating: the first chord whose end lies
+    farther along than the length asked, the point at that fraction of it
+    (``LengthLocationMap::getLocationForward``, ``LinearLocation::pointAlongSegmentByFraction``)."""
+    before, after = np.empty_like(points), np.empty_like(points)
+    ids = np.fromiter(map(id, pieces), dtype=np.int64, count=len(pieces))
+    order = np.argsort(ids, kind="stable")
+    cuts = np.flatnonzero(np.diff(ids[order])) + 1
+    for rows in np.split(order, cuts):
+        _, xy, x0, y0, x1, y1, lengths, along = _piece_chords(pieces[rows[0]], memo)
+        px, py = points[rows, 0], points[rows, 1]
+        nearest = np.argmin(_segment_distances(px[:, None], py[:, None], x0, y0, x1, y1), axis=1)
+        ax, ay, bx, by = x0[nearest], y0[nearest], x1[nearest], y1[nearest]
+        ux, uy = bx - ax, by - ay
+        len2 = ux * ux + uy * uy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(len2 > 0.0, ((px - ax) * ux + (py - ay) * uy) / np.where(len2 > 0.0, len2, 1.0), math.nan)
+        r = np.where((px == ax) & (py == ay), 0.0, np.where((px == bx) & (py == by), 1.0, r))
+        start, length = along[nearest], lengths[nearest]
+        s = np.where(r <= 0.0, start, np.where(r <= 1.0, start + r * length, start + length))
+        for out, t in ((before, np.maximum(0.0, s - 1e-3)), (after, np.minimum(along[-1], s + 1e-3))):
+            i = np.searchsorted(along[1:], t, side="right")  # the first chord ending beyond t
+            past = i >= len(lengths)
+            i = np.minimum(i, len(lengths) - 1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                frac = (t - along[i]) / lengths[i]
+            for axis, (c0, c1) in enumerate(((x0, x1), (y0, y1))):
+                v = np.where(frac <= 0.0, c0[i], np.where(frac >= 1.0, c1[i], (c1[i] - c0[i]) * frac + c0[i]))
+                out[rows, axis] = np.where(t <= 0.0, xy[0, axis], np.where(past, xy[-1, axis], v))
+    return before, after
 
 
 def palms_settle(q: tuple[float, float], min_palm_deg: float | None = None, min_steeper_deg: float | None = None) -> bool:
