@@ -35,7 +35,6 @@ Farkas wrench at mu = 1e6), else ``uncertain``. The formation's own mu is ignore
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
 
 import numpy as np
 from scipy.optimize import brentq
@@ -44,6 +43,7 @@ from formulations.certificates import check_certificate
 from formulations.closed_form import MU_LIMIT, candidate_mus, least_feasible_mus, min_friction_arrays
 from formulations.equilibrium import equilibrium_margin, margin_value
 from formulations.formation import ContactFormation
+from formulations.memo import MISSING, Memo
 from formulations.results import Certificate, Result
 
 BRACKET_WIDTHS = (1e-6, 1e-5, 1e-4)
@@ -114,7 +114,7 @@ def _solver_estimate(formation: ContactFormation, backend: str, form: str) -> tu
 #: Closed-form parts kept per formation (object): :func:`prepare_min_friction` computes them for many
 #: formations at once, :func:`min_friction` finds them there.
 PREPARED_KEPT = 256
-_PREPARED: OrderedDict = OrderedDict()
+_PREPARED = Memo(PREPARED_KEPT)
 #: The closed form's guess first tries this many of the smallest distinct candidates (mu_min is
 #: among them for most formations), then the rest.
 GUESS_FIRST = 4
@@ -137,9 +137,7 @@ def prepare_min_friction(formations: list[ContactFormation]) -> None:
         by_size.setdefault(f.k, []).append(f)
     for group in by_size.values():
         for f, parts in zip(group, _closed_form_parts(group)):
-            _PREPARED[id(f)] = (f, parts)
-            if len(_PREPARED) > PREPARED_KEPT:
-                _PREPARED.popitem(last=False)
+            _PREPARED.put(id(f), parts, f)
 
 
 def _closed_form_parts(formations: list[ContactFormation]) -> list[tuple[np.ndarray, float]]:
@@ -149,10 +147,9 @@ def _closed_form_parts(formations: list[ContactFormation]) -> list[tuple[np.ndar
     found: list[tuple[np.ndarray, float] | None] = []
     missing = []
     for f in formations:
-        kept = _PREPARED.get(id(f))
-        if kept is not None and kept[0] is f:
-            _PREPARED.move_to_end(id(f))
-            found.append(kept[1])
+        kept = _PREPARED.get(id(f), f)
+        if kept is not MISSING:
+            found.append(kept)
         else:
             found.append(None)
             missing.append(f)

@@ -54,6 +54,7 @@ from formulations.certificates import Check
 from formulations.cone_program import ConeProgram
 from formulations.errors import FormulationError
 from formulations.formation import _array
+from formulations.memo import MISSING, Memo
 
 IMPACT_BACKENDS = ("clarabel", "kkt")
 #: Tolerance of the KKT check, relative to |v-|_M (velocities) and |v-|_M^2 (complementarity);
@@ -168,15 +169,15 @@ def _zeros(k: int) -> np.ndarray:
 
 #: (L, L^-1) per mass matrix (its bytes): an impact sequence of one body factors its mass matrix
 #: once. LAPACK's factorisation is deterministic, so a cached factor is the one a new call gives.
-_FACTORS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 _FACTORS_SIZE = 256
+_FACTORS = Memo(_FACTORS_SIZE)
 
 
 def _factor(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(L, L^-1) with M = L L^T, after checking that M is symmetric positive definite."""
     key = M.tobytes() + bytes(str(M.shape), "ascii")
-    cached = _FACTORS.get(key)
-    if cached is not None:
+    cached = _FACTORS.get(key, refresh=False)
+    if cached is not MISSING:
         return cached
     # np.allclose(M, M.T, rtol=1e-12, atol=...) for finite M, without its generic machinery
     atol = 1e-15 * float(np.abs(M).max())
@@ -189,9 +190,7 @@ def _factor(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     L.flags.writeable = False
     Linv = np.linalg.inv(L)
     Linv.flags.writeable = False
-    if len(_FACTORS) >= _FACTORS_SIZE:
-        _FACTORS.clear()
-    _FACTORS[key] = (L, Linv)
+    _FACTORS.put(key, (L, Linv))
     return L, Linv
 
 
@@ -286,6 +285,15 @@ def _detail(residuals: tuple[float, float, float, float, float]) -> str:
     residual, cone, dual, complementarity, energy = residuals
     return (f"momentum {residual:.3g}, impulse cone {cone:.3g}, velocity cone {dual:.3g}, "
             f"complementarity {complementarity:.3g}, energy gain {energy:.3g}")
+
+
+def _kkt_verdict(d: _Data, velocity: np.ndarray, normal_impulses: np.ndarray, tangent_impulses: np.ndarray
+                 ) -> tuple[bool, str]:
+    """(whether :func:`check_impact` passes at IMPACT_TOLERANCE, "" or why not) of an answer on
+    validated data with |v-|_M > 0: the verdict an impact's result carries."""
+    residuals = _residuals(d, velocity, normal_impulses, tangent_impulses)
+    ok = bool(max(residuals) <= IMPACT_TOLERANCE)
+    return ok, "" if ok else f"KKT check failed: {_detail(residuals)}"
 
 
 def _check(d: _Data, velocity: np.ndarray, normal_impulses: np.ndarray, tangent_impulses: np.ndarray,
@@ -628,11 +636,9 @@ def inelastic_impact(mass_matrix: object, normal_rows: object, velocity: object,
     if outcome != "solved":
         return ImpactResult("uncertain", v_plus, lam, lam_t, before, after, normal_velocities, backend,
                             built - start, solved - built, iterations, False, f"solver status {raw_status}")
-    residuals = _residuals(d, v_plus, lam, lam_t)          # check_impact on the data validated above
-    ok = bool(max(residuals) <= IMPACT_TOLERANCE)
+    ok, message = _kkt_verdict(d, v_plus, lam, lam_t)       # check_impact on the data validated above
     return ImpactResult("feasible" if ok else "uncertain", v_plus, lam, lam_t, before, after, normal_velocities,
-                        backend, built - start, solved - built, iterations, ok,
-                        "" if ok else f"KKT check failed: {_detail(residuals)}")
+                        backend, built - start, solved - built, iterations, ok, message)
 
 
 def inelastic_impacts(mass_matrix: object, normal_rows: list, velocities: list, backend: str = "clarabel") -> list[ImpactResult]:
@@ -741,9 +747,7 @@ def _impacts_frictionless(M: np.ndarray, J: np.ndarray, V: np.ndarray) -> list[I
         if worst[m] <= 0.5 * IMPACT_TOLERANCE:   # far below it: a single call's check passes too
             ok, message = True, ""
         else:                                      # near or above: the single call's check itself
-            residuals = _residuals(data[i], v_plus, lam[m], lam_t[m])
-            ok = bool(max(residuals) <= IMPACT_TOLERANCE)
-            message = "" if ok else f"KKT check failed: {_detail(residuals)}"
+            ok, message = _kkt_verdict(data[i], v_plus, lam[m], lam_t[m])
         out[i] = ImpactResult("feasible" if ok else "uncertain", v_plus, lam[m], lam_t[m], float(before[i]), after_m,
                               velocities[m], "clarabel", per_impact, solved - built, iterations, ok, message)
     return out  # type: ignore[return-value]

@@ -49,7 +49,6 @@ The landing state is stable at mu = 0 by construction (a frictionless minimum).
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -57,6 +56,7 @@ import numpy as np
 
 import formulations as fm
 from formulations.friction import prepare_min_friction
+from formulations.memo import MISSING, Memo
 
 from .device import Device, Palm
 from .errors import MechanicsError, PalmoptError
@@ -144,9 +144,15 @@ def _palm_edge(label: str) -> tuple[Palm, tuple[int, int]]:
 def formation_held(part: Part, device: Device, label: str, q: np.ndarray, mu: float) -> fm.Result:
     """Can friction ``mu`` hold the formation of flush state ``label`` at configuration ``q`` (degrees)?
     clarabel's answer with its checked certificate."""
+    return _formation_and_hold(part, device, label, q, mu)[1]
+
+
+def _formation_and_hold(part: Part, device: Device, label: str, q, mu: float) -> tuple[fm.ContactFormation, fm.Result]:
+    """(the contact formation, friction ``mu``, of flush state ``label`` at configuration ``q``
+    (degrees), clarabel's answer whether mu holds it)."""
     palm, edge = _palm_edge(label)
-    f = flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge)
-    return fm.equilibrium(f.contact_formation(part, mu))
+    formation = flush_formation(part, device.configuration(float(q[0]), float(q[1])), palm, edge).contact_formation(part, mu)
+    return formation, fm.equilibrium(formation)
 
 
 def held_margins(part: Part, label: str, qs: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
@@ -186,7 +192,7 @@ def _bisect_statuses(lo: float, hi: float, steps: int, status_at) -> list[tuple[
 
 
 def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: np.ndarray, mu: float,
-                     steps: int = BISECTION_STEPS) -> float:
+                     steps: int = BISECTION_STEPS, brackets: list[tuple[float, float]] | None = None) -> float:
     """The fraction h of the motion x -> b (degrees) where friction ``mu`` stops holding state
     ``label``'s formation: the end ``hi`` of a ``steps``-step bisection of [0, 1] that keeps the
     formation held (clarabel 'feasible') at ``lo`` and not held at ``hi``.
@@ -198,7 +204,8 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
     (wherever the bisection evaluated them), first for the final bracket, else for a coarser one of
     the same bisection (CONFIRM_LEVELS), from which clarabel bisects on by itself. The midpoints are
     dyadic fractions, so every bisection visits bit-identical configurations: with one crossing on
-    the confirmed bracket, the result is the all-clarabel bisection's.
+    the confirmed bracket, the result is the all-clarabel bisection's. ``brackets`` is the closed
+    form's bisection of this motion if the caller has it (:func:`release_brackets`' answer).
 
     >>> from palmopt.parts import default_part
     >>> from palmopt.device import Device
@@ -207,7 +214,7 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
     True
     """
     x, b = np.asarray(x, dtype=float), np.asarray(b, dtype=float)
-    brackets = release_brackets(part, label, [(x, b)], mu, steps)[0]
+    brackets = release_brackets(part, label, [(x, b)], mu, steps)[0] if brackets is None else brackets
     seen: dict[float, str] = {}
 
     def clarabel_status(t: float) -> str:
@@ -225,7 +232,7 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
 #: Closed-form bisections kept (keyed on part, label, motion, mu and steps): the graph runs the
 #: bisections of all of a state's transitions at once, their certifications ask for them one by one.
 BRACKETS_KEPT = 256
-_BRACKETS: OrderedDict = OrderedDict()
+_BRACKETS = Memo(BRACKETS_KEPT)
 
 
 def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.ndarray]], mu: float,
@@ -247,10 +254,9 @@ def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.
     for n, (x, b) in enumerate(motions):
         x, b = np.asarray(x, dtype=float), np.asarray(b, dtype=float)
         key = (id(part), label, float(x[0]), float(x[1]), float(b[0]), float(b[1]), float(mu), steps)
-        kept = _BRACKETS.get(key)
-        if kept is not None and kept[0] is part:
-            _BRACKETS.move_to_end(key)
-            out[n] = kept[1]
+        kept = _BRACKETS.get(key, part)
+        if kept is not MISSING:
+            out[n] = kept
         else:
             pending.append((n, key, x, b, [(0.0, 1.0)]))
     levels = BISECTION_ROUND if len(pending) <= 1 else (3 if len(pending) <= 4 else 2)
@@ -275,9 +281,7 @@ def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.
                 still.append((n, key, x, b, brackets))
             else:
                 out[n] = brackets
-                _BRACKETS[key] = (part, brackets)
-                if len(_BRACKETS) > BRACKETS_KEPT:
-                    _BRACKETS.popitem(last=False)
+                _BRACKETS.put(key, brackets, part)
         pending = still
     return out  # type: ignore[return-value]
 
@@ -314,14 +318,8 @@ def held_closed_form(part: Part, device: Device, label: str, qs, mu: float) -> l
 
 def _check_configurations(device: Device, qs: np.ndarray) -> None:
     """Raise :meth:`Device.configuration`'s error for the first row of ``qs`` ((N, 2) degrees) it
-    refuses: its tests, on the whole array at once."""
-    left, right = qs[:, 0], qs[:, 1]
-    ok = np.isfinite(left) & np.isfinite(right)
-    for value, palm in ((left, "L"), (right, "R")):
-        lo, hi = device.limits_deg(palm)  # type: ignore[arg-type]
-        ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
-    opening = 180.0 - left - right
-    ok &= (opening > 0.0) & (opening < 180.0)
+    refuses (:meth:`Device.accepts`: its tests, on the whole array at once)."""
+    ok = device.accepts(qs[:, 0], qs[:, 1])
     if not ok.all():
         device.configuration(*(float(v) for v in qs[int(np.argmin(ok))]))
         raise AssertionError("unreachable: Device.configuration refuses what its tests refuse")  # pragma: no cover
@@ -530,22 +528,28 @@ def _released(part: Part, device: Device, label: str, q: np.ndarray):
 #: Walks kept (their final labels): a certification walks the same nominal motion for every
 #: release sample that lands under another label.
 WALKS_KEPT = 64
-_WALKS: OrderedDict = OrderedDict()
+_WALKS = Memo(WALKS_KEPT)
 
 
 def _walk_end(region_map: dict, label: str, start: tuple[float, float], end: tuple[float, float]) -> str | None:
     """``walk(region_map, label, start, end).final_label``, once per region map, label and motion
     among the last ``WALKS_KEPT`` (a walk is a pure function of them)."""
-    key = (id(region_map), label, start, end)
-    kept = _WALKS.get(key)
-    if kept is not None and kept[0] is region_map:
-        _WALKS.move_to_end(key)
-        return kept[1]
-    final = walk(region_map, label, start, end).final_label
-    _WALKS[key] = (region_map, final)
-    if len(_WALKS) > WALKS_KEPT:
-        _WALKS.popitem(last=False)
-    return final
+    return _WALKS.lookup((id(region_map), label, start, end), lambda: walk(region_map, label, start, end).final_label,
+                         region_map)
+
+
+class Prepared(NamedTuple):
+    """Answers for one :func:`certify_transition` that its caller computed in a batch with other
+    transitions' (:func:`palmopt.graph.transition_graph`), each the very answer the certification
+    would compute itself; a field left at its default is computed by the certification."""
+
+    #: :func:`end_hold`'s (formation, clarabel's must-move answer) at the end
+    end: tuple[fm.ContactFormation, fm.Result] | None = None
+    #: :func:`release_brackets`' closed-form bisection of the motion (with friction)
+    brackets: list[tuple[float, float]] | None = None
+    #: the impact descent released on the motion (:func:`palmopt.impact.transition_impact`; None
+    #: without a release, a landing or an answer from the impact's solver)
+    motion_impact: ImpactDescent | None = MISSING
 
 
 def is_modelled_motion(mode: tuple[str, ...], labels: tuple[str, ...], support: set[str]) -> bool:
@@ -573,20 +577,23 @@ def is_modelled_motion(mode: tuple[str, ...], labels: tuple[str, ...], support: 
 def certify_transition(part: Part, device: Device, mu_max: float, label: str, expected: str,
                        crossing_deg: tuple[float, float], end_deg: tuple[float, float],
                        calibration_deg: float = 0.0, region_map: dict | None = None,
-                       friction_margin: bool = True) -> TransitionCertificate:
+                       friction_margin: bool = True, prepared: Prepared | None = None) -> TransitionCertificate:
     """Certify that state ``label``, crossing its boundary at ``crossing_deg`` on the way to
     ``end_deg``, ends in ``expected`` for every mu in [0, mu_max] (see the module docstring).
 
     With ``friction_margin`` false the certificate's ``friction_margin`` (a number reported, not
     a test: clarabel's root search for mu_min, most of a frictionless certification) is left for
-    :func:`add_friction_margin`; every other field, and the verdict, are the same."""
+    :func:`add_friction_margin`; every other field, and the verdict, are the same. ``prepared``
+    holds answers the caller computed in a batch with other transitions (:class:`Prepared`), used
+    in place of computing them again."""
     x, b = np.asarray(crossing_deg, dtype=float), np.asarray(end_deg, dtype=float)
     palm, edge = _palm_edge(label)
     cert = TransitionCertificate(False, end_deg=(float(b[0]), float(b[1])))
     # 1. must move by the end of the move (formation_held's program; the same formation gives mu_min)
-    end_formation, at_end = end_hold(part, device, label, b, mu_max)
+    prepared = prepared if prepared is not None else Prepared()
+    end_formation, at_end = prepared.end if prepared.end is not None else end_hold(part, device, label, b, mu_max)
     cert.must_move_status = at_end.status
-    if at_end.status != "infeasible" or not at_end.certificate_ok:
+    if not must_move(at_end):
         cert.reason = (f"friction up to mu_max = {mu_max:g} can hold {label} at {tuple(b.round(3))}" if at_end.status == "feasible"
                        else f"whether friction holds {label} at {tuple(b.round(3))} is uncertain")
         return cert
@@ -598,7 +605,7 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
         cert.margin_due = (label, mu_max)
     # 2. the release stretch [X, X_mu]
     if mu_max > 0:
-        x_mu = x + release_fraction(part, device, label, x, b, mu_max) * (b - x)
+        x_mu = x + release_fraction(part, device, label, x, b, mu_max, brackets=prepared.brackets) * (b - x)
     else:
         x_mu = x
     cert.release_span_deg = ((float(x[0]), float(x[1])), (float(x_mu[0]), float(x_mu[1])))
@@ -651,7 +658,8 @@ def certify_transition(part: Part, device: Device, mu_max: float, label: str, ex
                                    f"{' '.join(f'{lab}={m}' for lab, m in zip(f.labels, mode))}, whose landing is not modelled")
                     return cert
     cert.modes = sorted(modes_seen)
-    _keep_least_impact_margin(cert, _impact_on_motion(part, device, label, x, b))
+    on_motion = prepared.motion_impact if prepared.motion_impact is not MISSING else _impact_on_motion(part, device, label, x, b)
+    _keep_least_impact_margin(cert, on_motion)
     scale = part.mass * GRAVITY * part.diameter
     if cert.impact_energy_margin_j is not None:
         cert.overshoot_risk = cert.impact_energy_margin_j < OVERSHOOT_MARGIN_FRACTION * scale
@@ -692,7 +700,7 @@ def add_friction_margin(part: Part, device: Device, cert: TransitionCertificate)
 #: whether mu_max holds them: the graph prepares those of all of a state's transitions at once
 #: (:func:`prepare_ends`), their certifications use them.
 END_FORMATIONS_KEPT = 256
-_END_FORMATIONS: OrderedDict = OrderedDict()
+_END_FORMATIONS = Memo(END_FORMATIONS_KEPT)
 
 
 def end_hold(part: Part, device: Device, label: str, end: np.ndarray, mu_max: float) -> tuple[fm.ContactFormation, fm.Result]:
@@ -700,42 +708,33 @@ def end_hold(part: Part, device: Device, label: str, end: np.ndarray, mu_max: fl
     (degrees), whose least friction the certificate reports, and clarabel's answer whether mu_max
     holds it (:func:`formation_held`'s program); the same objects for the same arguments while kept."""
     e0, e1 = float(end[0]), float(end[1])
-    key = (id(part), device, label, e0, e1, float(mu_max))
-    kept = _END_FORMATIONS.get(key)
-    if kept is not None and kept[0] is part:
-        _END_FORMATIONS.move_to_end(key)
-        return kept[1], kept[2]
-    palm, edge = _palm_edge(label)
-    formation = flush_formation(part, device.configuration(e0, e1), palm, edge).contact_formation(part, mu_max)
-    held = fm.equilibrium(formation)
-    _END_FORMATIONS[key] = (part, formation, held)
-    if len(_END_FORMATIONS) > END_FORMATIONS_KEPT:
-        _END_FORMATIONS.popitem(last=False)
-    return formation, held
+    return _END_FORMATIONS.lookup((id(part), device, label, e0, e1, float(mu_max)),
+                                  lambda: _formation_and_hold(part, device, label, (e0, e1), mu_max), part)
 
 
-def prepare_ends(part: Part, device: Device, label: str, ends: list[np.ndarray], mu_max: float) -> list[bool]:
-    """Prepare the certifications of state ``label``'s transitions ending at ``ends``: their end
-    formations and clarabel's must-move answers (:func:`end_hold`), and for those the part must
-    leave, their minimum friction's closed-form parts (:func:`formulations.friction.prepare_min_friction`)
-    in one batch. Returns per end whether the certification goes on past the must-move check. An
-    end without a formation (an error) is left to its certification, which meets the error itself."""
-    moving, formations = [], []
+def prepare_ends(part: Part, device: Device, label: str, ends: list[np.ndarray], mu_max: float
+                 ) -> list[tuple[fm.ContactFormation, fm.Result] | None]:
+    """The end formations of state ``label``'s transitions ending at ``ends`` with clarabel's
+    must-move answers (:func:`end_hold`, for :attr:`Prepared.end`); for those the part must leave
+    (:func:`must_move`), their minimum friction's closed-form parts are prepared in one batch
+    (:func:`formulations.friction.prepare_min_friction`). None for an end without a formation (a
+    PalmoptError): its certification meets the error itself."""
+    out: list[tuple[fm.ContactFormation, fm.Result] | None] = []
     for end in ends:
         try:
-            formation, held = end_hold(part, device, label, end, mu_max)
+            out.append(end_hold(part, device, label, end, mu_max))
         except PalmoptError:
-            moving.append(False)
-            continue
-        moving.append(held.status == "infeasible" and held.certificate_ok)
-        if moving[-1]:
-            formations.append(formation)
+            out.append(None)
+    formations = [pair[0] for pair in out if pair is not None and must_move(pair[1])]
     if formations:
-        try:
-            prepare_min_friction(formations)
-        except Exception:  # noqa: BLE001 - only a head start: min_friction computes (and meets) it itself
-            pass
-    return moving
+        prepare_min_friction(formations)
+    return out
+
+
+def must_move(held: fm.Result) -> bool:
+    """Whether clarabel's answer ``held`` (:func:`end_hold`'s) proves the formation cannot be held:
+    the certification goes on past its must-move check."""
+    return held.status == "infeasible" and held.certificate_ok
 
 
 def _impact_at(part: Part, device: Device, config, label: str) -> ImpactDescent | None:

@@ -29,6 +29,8 @@ Palm = Literal["L", "R"]
 PALMS: tuple[Palm, Palm] = ("L", "R")
 MAX_PALM_LENGTH_M = 10.0
 HOME_DEG = (45.0, 45.0)
+#: How far (degrees) an angle may lie outside its joint limits and still be accepted (rounding).
+LIMIT_SLACK_DEG = 1e-9
 
 
 @dataclass(frozen=True)
@@ -127,7 +129,7 @@ class Device:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
                 raise DeviceError(f"{name} must be a finite number of degrees, got {value!r}")
             lo, hi = self.limits_deg(palm)  # type: ignore[arg-type]
-            if not lo - 1e-9 <= value <= hi + 1e-9:
+            if not lo - LIMIT_SLACK_DEG <= value <= hi + LIMIT_SLACK_DEG:
                 side = "left" if palm == "L" else "right"
                 raise DeviceError(f"{name} {value:g} deg is outside the {side} palm's joint limits [{lo:g}, {hi:g}] deg")
         opening = 180.0 - phi_left_deg - phi_right_deg
@@ -138,6 +140,22 @@ class Device:
                 f"the opening must be below 180 deg (at least one palm must rise from the hinge), got {opening:g} deg"
             )
         return Configuration(math.radians(phi_left_deg), math.radians(phi_right_deg))
+
+    def accepts(self, phi_left_deg: np.ndarray, phi_right_deg: np.ndarray) -> np.ndarray:
+        """Elementwise, whether :meth:`configuration` accepts each pair of angles (degrees, arrays
+        of one shape): its tests (finite, within the joint limits, an opening in (0, 180)) on
+        whole arrays at once.
+
+        >>> Device().accepts(np.array([45.0, 95.0, 90.0, np.nan]), np.array([45.0, 45.0, 90.0, 10.0])).tolist()
+        [True, False, False, False]
+        """
+        left, right = np.asarray(phi_left_deg, dtype=float), np.asarray(phi_right_deg, dtype=float)
+        ok = np.isfinite(left) & np.isfinite(right)
+        for value, palm in ((left, "L"), (right, "R")):
+            lo, hi = self.limits_deg(palm)  # type: ignore[arg-type]
+            ok &= (lo - LIMIT_SLACK_DEG <= value) & (value <= hi + LIMIT_SLACK_DEG)
+        opening = 180.0 - left - right
+        return ok & (opening > 0.0) & (opening < 180.0)
 
     def home(self) -> Configuration:
         """The home configuration (45, 45) degrees."""

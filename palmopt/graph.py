@@ -27,8 +27,10 @@ from shapely.geometry import Point
 
 from formulations.closed_form import DEFAULT_BAND
 
-from .certify import DECISIVE_MARGIN, certify_transition, formation_held, held_margins, prepare_ends, release_brackets
+from .certify import (DECISIVE_MARGIN, Prepared, certify_transition, formation_held, held_margins, must_move, prepare_ends,
+                      release_brackets)
 from .device import Device
+from .errors import MechanicsError
 from .forked import checked_workers, forked_batches
 from .impact import impact_descents, release_points
 from .part import Part
@@ -114,30 +116,41 @@ def _release_point(part: Part, device: Device, mu: float, label: str, at: tuple[
     return _release_points(part, device, mu, label, [(at, normal)], step)[0]
 
 
-def _prepare(part: Part, device: Device, mu: float, label: str, motions: list[tuple[np.ndarray, np.ndarray]]) -> None:
-    """Prepare the certifications of ``label``'s transitions together, so that each finds its
-    answers kept: the end formations with clarabel's must-move answers and their minimum
-    friction's closed-form parts (:func:`palmopt.certify.prepare_ends`); for the transitions the
-    part must leave, with friction the release bisections (:func:`palmopt.certify.release_brackets`),
-    without the release points and their impact descents (:func:`palmopt.impact.release_points`,
-    :func:`palmopt.impact.impact_descents`: at mu 0 nearly every such transition reaches the impact
-    check, with friction few), each run side by side with the others. The answers are those of one
-    computation at a time; what the batch cannot judge (an error) is left to its certification,
-    which meets the error itself."""
+def _prepare(part: Part, device: Device, mu: float, label: str, motions: list[tuple[np.ndarray, np.ndarray]]) -> list[Prepared]:
+    """What the certifications of ``label``'s transitions (crossing, end) share, computed for all
+    of them at once (:class:`palmopt.certify.Prepared`, one per motion): the end formations with
+    clarabel's must-move answers (:func:`palmopt.certify.prepare_ends`, which also prepares their
+    minimum friction's closed-form parts); for the transitions the part must leave, with friction
+    the release bisections (:func:`palmopt.certify.release_brackets`), without the impact descents
+    on the motions (:func:`palmopt.impact.release_points`, :func:`palmopt.impact.impact_descents`:
+    at mu 0 nearly every such transition reaches the impact check, with friction few), each run
+    side by side with the others. Every answer is the one a certification computes alone; where
+    the batch meets an error the certification would meet alone (a PalmoptError at an end, a
+    MechanicsError in the release bisections at mu 0) the answer is left to the certification."""
+    prepared = [Prepared()] * len(motions)
     if not motions:
-        return
-    moving = prepare_ends(part, device, label, [b for _, b in motions], mu)
-    motions = [m for m, go in zip(motions, moving) if go]
-    if not motions:
-        return
+        return prepared
+    ends = prepare_ends(part, device, label, [b for _, b in motions], mu)
+    moving = [n for n, end in enumerate(ends) if end is not None and must_move(end[1])]
+    prepared = [Prepared(end=end) for end in ends]
+    if not moving:
+        return prepared
+    if mu > 0:
+        for n, brackets in zip(moving, release_brackets(part, label, [motions[n] for n in moving], mu)):
+            prepared[n] = prepared[n]._replace(brackets=brackets)
+        return prepared
+    pairs = [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in (motions[n] for n in moving)]
     try:
-        if mu > 0:
-            release_brackets(part, label, motions, mu)
-            return
-        releases = release_points(part, device, label, [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in motions])
-        impact_descents(part, device, [(device.configuration(*q), label) for q in releases if q is not None])
-    except Exception:  # noqa: BLE001 - only a head start: the certifications compute (and meet) it themselves
-        pass
+        releases = release_points(part, device, label, pairs)
+    except MechanicsError:  # the certifications meet it (or not) one by one
+        return prepared
+    released = [(n, q) for n, q in zip(moving, releases) if q is not None]
+    descents = impact_descents(part, device, [(device.configuration(*q), label) for _, q in released])
+    for n in moving:
+        prepared[n] = prepared[n]._replace(motion_impact=None)  # no release: transition_impact's None
+    for (n, _), descent in zip(released, descents):
+        prepared[n] = prepared[n]._replace(motion_impact=descent)  # None also where the impact solver has no answer
+    return prepared
 
 
 def transition_graph(part: Part, device: Device | None = None, mu_max: float | None = None,
@@ -200,11 +213,12 @@ def _state_edges(part: Part, device: Device, mu: float, region_map: dict[str, Re
             attrs.update(usable=False, reason="the probe beyond the piece leaves the device", certificate=None)
         edges.append((target, attrs))
     ends = dict(zip(probes, _release_points(part, device, mu, label, list(probes.values()), probe_deg)))
-    _prepare(part, device, mu, label, [(np.asarray(probes[t][0], dtype=float), np.asarray(ends[t], dtype=float))
-                                       for t in probes if ends.get(t) is not None])
+    moving = [t for t in probes if ends.get(t) is not None]
+    prepared = dict(zip(moving, _prepare(part, device, mu, label, [(np.asarray(probes[t][0], dtype=float),
+                                                                    np.asarray(ends[t], dtype=float)) for t in moving])))
     for target, attrs in edges:
         if ends.get(target) is not None:
             cert = certify_transition(part, device, mu, label, target, probes[target][0], ends[target],
-                                      calibration_deg, region_map)
+                                      calibration_deg, region_map, prepared=prepared[target])
             attrs.update(usable=bool(cert.certified), reason=cert.reason, certificate=cert.to_dict())
     return edges

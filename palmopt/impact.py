@@ -39,14 +39,14 @@ from __future__ import annotations
 
 import math
 import weakref
-from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Callable, Literal, NamedTuple
+from typing import Callable, Hashable, Literal, NamedTuple
 
 import numpy as np
 
 import formulations as fm
 from formulations.impact import inelastic_impacts
+from formulations.memo import MISSING, Memo
 
 from .continuation import SAME_MINIMUM_RAD, descend
 from .device import PALMS, Configuration, Device
@@ -285,58 +285,43 @@ def _breakpoint_at(curve: PotentialCurve, theta: float) -> int:
 #: transition's certification releases its state at a configuration (release_landing) and the
 #: impact descent is computed there again (release_point usually ends on the same bits).
 RELEASE_CURVES = 16
-_RELEASES: OrderedDict = OrderedDict()
+#: (curve, what was derived from it: descents, find_state answers, maxima) per (part, configuration)
+_RELEASES = Memo(RELEASE_CURVES)
 
 
 def release_curve(part: Part, config: Configuration) -> PotentialCurve:
     """``PotentialCurve(part, config)``, the same object for the same part and configuration while
     it is among the last ``RELEASE_CURVES`` asked for (a curve is a pure function of the two)."""
-    key = (id(part), config.phi_left, config.phi_right)
-    entry = _RELEASES.get(key)
-    if entry is not None and entry[0] is part:
-        _RELEASES.move_to_end(key)
-        return entry[1]
-    curve = PotentialCurve(part, config)
-    _RELEASES[key] = (part, curve, {})
-    if len(_RELEASES) > RELEASE_CURVES:
-        _RELEASES.popitem(last=False)
-    return curve
+    return _RELEASES.lookup((id(part), config.phi_left, config.phi_right), lambda: (PotentialCurve(part, config), {}), part)[0]
+
+
+def _derived(curve: PotentialCurve, key: Hashable, compute: Callable[[], object]):
+    """``compute()``, once per curve of :func:`release_curve` and ``key`` (what callers derive
+    from the curve: read, never changed); computed afresh for another curve."""
+    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right), curve.part, refresh=False)
+    if entry is MISSING or entry[0] is not curve:
+        return compute()
+    found = entry[1].get(key, MISSING)
+    if found is MISSING:
+        found = entry[1][key] = compute()
+    return found
 
 
 def release_descent(curve: PotentialCurve, device: Device, theta: float):
     """``continuation.descend(curve, device, theta)``, once per curve of :func:`release_curve`,
     device and theta (its result is read, never changed, by the callers)."""
-    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
-    if entry is None or entry[1] is not curve:
-        return descend(curve, device, theta)
-    key = (device, theta)
-    found = entry[2].get(key)
-    if found is None:
-        found = entry[2][key] = descend(curve, device, theta)
-    return found
+    return _derived(curve, (device, theta), lambda: descend(curve, device, theta))
 
 
 def release_find(curve: PotentialCurve, device: Device, identities: frozenset[str]):
     """``states.find_state(curve, device, identities)``, once per curve of :func:`release_curve`,
     device and identities (its result is read, never changed, by the callers)."""
-    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
-    if entry is None or entry[1] is not curve:
-        return find_state(curve, device, identities)
-    key = ("find", device, identities)
-    if key not in entry[2]:
-        entry[2][key] = find_state(curve, device, identities)
-    return entry[2][key]
+    return _derived(curve, ("find", device, identities), lambda: find_state(curve, device, identities))
 
 
 def release_maxima(curve: PotentialCurve) -> list:
     """``states.maxima(curve)``, once per curve of :func:`release_curve` (read, never changed)."""
-    entry = _RELEASES.get((id(curve.part), curve.config.phi_left, curve.config.phi_right))
-    if entry is None or entry[1] is not curve:
-        return maxima(curve)
-    found = entry[2].get("maxima")
-    if found is None:
-        found = entry[2]["maxima"] = maxima(curve)
-    return found
+    return _derived(curve, "maxima", lambda: maxima(curve))
 
 
 def _descent(part: Part, device: Device, config: Configuration, label: str) -> ImpactDescent | None:
@@ -535,19 +520,11 @@ def _flush_terms(part: Part, device: Device, constants: tuple[float, np.ndarray,
     margin = _CLOSE_CALL * (part.diameter + length) / np.maximum(np.abs(np.sin(rad)), 1e-300)
     gap = np.abs(np.remainder(sign * rad[:, None] - offsets[None, :] + math.pi, 2 * math.pi) - math.pi)
     sound = (m.valid & (gap.min(axis=1) >= _NEAR_BREAKPOINT_RAD) & (opening > 1e-6) & (opening < 180.0 - 1e-6)
-             & _in_limits(device, left, right))
+             & device.accepts(left, right))
     kink_near = np.minimum(np.abs(np.abs(m.slope_before) - tol), np.abs(np.abs(m.slope_after) - tol))
     on_near = np.minimum.reduce([np.abs(m.flush_near + slack), np.abs(m.flush_far - length - slack), np.abs(m.other + slack),
                                  np.abs(m.other - length - slack)])
     return _FlushTerms(m, kink, sound & (kink_near >= margin), on_palms, sound & (on_near >= margin), margin)
-
-
-def _in_limits(device: Device, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    ok = np.isfinite(left) & np.isfinite(right)
-    for value, palm in ((left, "L"), (right, "R")):
-        lo, hi = device.limits_deg(palm)  # type: ignore[arg-type]
-        ok &= (lo - 1e-9 <= value) & (value <= hi + 1e-9)
-    return ok
 
 
 def released_into(part: Part, device: Device, label: str, expected: str, qs: np.ndarray) -> np.ndarray:
@@ -726,7 +703,7 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
 #: Release points kept (keyed on part, device, label and motion): the graph finds the release
 #: points of all of a state's transitions at once, their certifications ask for them one by one.
 RELEASE_POINTS_KEPT = 256
-_RELEASE_POINTS: OrderedDict = OrderedDict()
+_RELEASE_POINTS = Memo(RELEASE_POINTS_KEPT)
 
 
 def release_points(part: Part, device: Device, label: str,
@@ -746,10 +723,9 @@ def release_points(part: Part, device: Device, label: str,
     for n, (crossing, end) in enumerate(motions):
         x, b = np.asarray(crossing, dtype=float), np.asarray(end, dtype=float)
         key = (id(part), device, label, float(x[0]), float(x[1]), float(b[0]), float(b[1]))
-        kept = _RELEASE_POINTS.get(key)
-        if kept is not None and kept[0] is part:
-            _RELEASE_POINTS.move_to_end(key)
-            out[n] = kept[1]
+        kept = _RELEASE_POINTS.get(key, part)
+        if kept is not MISSING:
+            out[n] = kept
             continue
         length = float(np.hypot(*(b - x)))
         if length <= 0.0:
@@ -772,9 +748,7 @@ def release_points(part: Part, device: Device, label: str,
             except StopIteration as done:
                 del searches[n]
                 out[n] = done.value
-                _RELEASE_POINTS[key] = (part, done.value)
-                if len(_RELEASE_POINTS) > RELEASE_POINTS_KEPT:
-                    _RELEASE_POINTS.popitem(last=False)
+                _RELEASE_POINTS.put(key, done.value, part)
     return out
 
 
@@ -796,7 +770,7 @@ def transition_impact(part: Part, device: Device, label: str, crossing_deg: tupl
     return impact_descent(part, device, device.configuration(*q), label)
 
 
-_CACHE: OrderedDict = OrderedDict()
+_CACHE = Memo(CACHE_SIZE)
 
 
 def _part_key(part: Part) -> tuple:
@@ -819,9 +793,9 @@ def impact_descents(part: Part, device: Device, releases: list[tuple[Configurati
     keys, searches, where = [], [], []
     for n, (config, label) in enumerate(releases):
         key = (_part_key(part), device.palm_length, config.phi_left, config.phi_right, label)
-        if key in _CACHE:
-            _CACHE.move_to_end(key)
-            out[n] = _CACHE[key]
+        kept = _CACHE.get(key)
+        if kept is not MISSING:
+            out[n] = kept
             continue
         keys.append(key)
         searches.append(_descent_steps(part, device, config, label))
@@ -831,9 +805,7 @@ def impact_descents(part: Part, device: Device, releases: list[tuple[Configurati
         if isinstance(result, MechanicsError):
             continue
         out[n] = result
-        _CACHE[key] = result
-        if len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
+        _CACHE.put(key, result)
     return out
 
 
@@ -861,11 +833,4 @@ def impact_descent(part: Part, device: Device, config: Configuration, label: str
     ('L:1-2', 3.26)
     """
     key = (_part_key(part), device.palm_length, config.phi_left, config.phi_right, label)
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key]
-    result = _descent(part, device, config, label)
-    _CACHE[key] = result
-    if len(_CACHE) > CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return result
+    return _CACHE.lookup(key, lambda: _descent(part, device, config, label))

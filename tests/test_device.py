@@ -56,3 +56,20 @@ def test_bad_device(kwargs, message):
 def test_home_is_45_45():
     assert Device().home().as_deg() == pytest.approx((45.0, 45.0))
     assert np.isclose(Device().home().opening_deg, 90.0)
+
+
+def test_accepts_is_configurations_test_on_whole_arrays():
+    device = Device(left_limits_deg=(5.0, 80.0), right_limits_deg=(0.0, 120.0))
+    rng = np.random.default_rng(5)
+    left = np.concatenate([rng.uniform(-10, 130, 400), [5.0 - 1e-9, 5.0 - 2e-9, 80.0 + 1e-9, np.nan, np.inf]])
+    right = np.concatenate([rng.uniform(-10, 130, 400), [40.0, 40.0, 40.0, 40.0, 40.0]])
+    right[:20] = 180.0 - left[:20]                     # an opening of exactly 0
+    expected = []
+    for a, b in zip(left.tolist(), right.tolist()):
+        try:
+            device.configuration(a, b)
+            expected.append(True)
+        except DeviceError:
+            expected.append(False)
+    assert device.accepts(left, right).tolist() == expected
+    assert 50 < sum(expected) < len(expected) - 50

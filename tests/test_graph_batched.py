@@ -1,8 +1,9 @@
 """The graph's batched and memoised paths give what one call at a time gives, to the bit.
 
 transition_graph prepares each state's transitions together (palmopt.graph._prepare: the end
-formations and their minimum friction's closed-form parts, the release bisections side by side)
-and the certifications reuse what they share (curves, descents, walks); min_friction's root search
+formations and their minimum friction's closed-form parts, the release bisections or the impact
+descents side by side, handed to each certification as its certify.Prepared) and the
+certifications reuse what they share (curves, descents, walks); min_friction's root search
 brackets the solver's root around the closed form's first. Each of these must leave every number
 as it was: checked here against the same computations done one by one, with the memos off.
 """
@@ -29,8 +30,8 @@ from palmopt.regions import regions
 
 HOUSE = default_part()
 DEVICE = Device()
-MEMOS = [(impact, "RELEASE_CURVES"), (impact, "RELEASE_POINTS_KEPT"), (certify, "BRACKETS_KEPT"),
-         (certify, "WALKS_KEPT"), (certify, "END_FORMATIONS_KEPT"), (friction, "PREPARED_KEPT")]
+MEMOS = [impact._RELEASES, impact._RELEASE_POINTS, certify._BRACKETS, certify._WALKS, certify._END_FORMATIONS,
+         friction._PREPARED]
 
 
 @pytest.fixture(scope="module")
@@ -52,9 +53,9 @@ def _graph_dump(g) -> dict:
 def test_the_prepared_memoised_graph_is_the_one_at_a_time_graph(house_map, monkeypatch, mu):
     _clear_memos()
     prepared = _graph_dump(graph.transition_graph(HOUSE, DEVICE, mu, house_map, calibration_deg=1.0))
-    for module, name in MEMOS:                # nothing kept: every call computes its own answer
-        monkeypatch.setattr(module, name, 0)
-    monkeypatch.setattr(graph, "_prepare", lambda *args: None)
+    for memo in MEMOS:                        # nothing kept: every call computes its own answer
+        monkeypatch.setattr(memo, "size", 0)
+    monkeypatch.setattr(graph, "_prepare", lambda part, device, mu, label, motions: [certify.Prepared()] * len(motions))
     _clear_memos()
     alone = _graph_dump(graph.transition_graph(HOUSE, DEVICE, mu, house_map, calibration_deg=1.0))
     assert prepared == alone                  # == on floats: bit for bit
@@ -78,7 +79,7 @@ def _house_motions(house_map, mu: float) -> dict[str, list]:
 
 
 def test_release_points_side_by_side_are_each_bisection_of_its_own(house_map, monkeypatch):
-    monkeypatch.setattr(impact, "RELEASE_POINTS_KEPT", 0)
+    monkeypatch.setattr(impact._RELEASE_POINTS, "size", 0)
     checked = 0
     for label, motions in _house_motions(house_map, 0.0).items():
         pairs = [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in motions]
@@ -90,7 +91,7 @@ def test_release_points_side_by_side_are_each_bisection_of_its_own(house_map, mo
 
 
 def test_release_brackets_side_by_side_are_each_bisection_of_its_own(house_map, monkeypatch):
-    monkeypatch.setattr(certify, "BRACKETS_KEPT", 0)
+    monkeypatch.setattr(certify._BRACKETS, "size", 0)
     checked = 0
     for label, motions in _house_motions(house_map, 0.3).items():
         if not motions:
@@ -130,9 +131,9 @@ def test_prepared_min_friction_is_the_unprepared_one_and_its_roots_are_each_form
     for f, (roots, _) in zip(formations, batch):
         single = candidate_mus(f.normals[None], f.arms[None], f.load_scaled[None])
         assert np.array_equal(roots, single)          # row by row: the same roots as alone
-    monkeypatch.setattr(friction, "PREPARED_KEPT", 0)
+    monkeypatch.setattr(friction._PREPARED, "size", 0)
     alone = [fm.min_friction(f) for f in formations]
-    monkeypatch.setattr(friction, "PREPARED_KEPT", 256)
+    monkeypatch.setattr(friction._PREPARED, "size", 256)
     friction.prepare_min_friction(formations)
     prepared = [fm.min_friction(f) for f in formations]
     assert [(r.status, r.value, r.message) for r in prepared] == [(r.status, r.value, r.message) for r in alone]
