@@ -16,11 +16,11 @@ clarabel's answers depend on the solves before them: a certificate difference be
 sides is within clarabel's run-to-run spread when it is no larger than that. Since 4f5f43a
 (reused solvers answer bit for bit like new ones) the spread is zero.
 
-Writes benchmarks/results/graph_speed.md (``--quick``: the house and the 30-gon only, printed, not
-written).
+Appends a section to benchmarks/results/graph_speed.md (``--quick``: the house and the 30-gon only,
+printed, not written).
 
     python benchmarks/graph_speed.py [--quick] [--reference-commit REV] [--reference DIR] [--isolate DIR]
-                                     [--cache DIR] [--spread] [--repeats N] [--modes]
+                                     [--cache DIR] [--spread] [--repeats N]
 """
 
 from __future__ import annotations
@@ -42,8 +42,9 @@ RESULTS = ROOT / "benchmarks" / "results"
 REFERENCE_COMMIT = "eb732d5"  # the parent of the graph-labelling speed work (helper h2; begun at 5e62f78, rebased on eb732d5)
 MUS = (0.0, 0.3)
 #: the files the change is in (copied into a reference worktree by --isolate)
-OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "formulations/impact.py",
-       "formulations/friction.py", "formulations/closed_form.py", "formulations/equilibrium.py")
+OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "palmopt/device.py", "formulations/impact.py",
+       "formulations/friction.py", "formulations/closed_form.py", "formulations/equilibrium.py", "formulations/modes.py",
+       "formulations/dense_lp.py", "formulations/memo.py")
 #: the graph's CPU-time target of this change (issue 4: the whole 30-vertex pipeline in 10 s)
 TARGET_S = {"polygon_30": 3.0}
 CALIBRATION_DEG = 1.0
@@ -57,45 +58,8 @@ def _part_specs() -> list[str]:
             + ["polygon_30"])
 
 
-def _memoized_modes(formations: list) -> tuple[float, float, bool]:
-    """CPU seconds of formulations.enumerate_modes on ``formations`` (mu in [0, mu]) as it is, and with
-    its two pure helpers memoized per formation (``kinematically_blocked`` per mode, ``_exact`` per
-    mode and mu: the recursion of ``_some`` solves each piece's ends again), monkeypatched here to
-    measure that proposed formulations change; and whether both give the same modes."""
-    import formulations as fm
-    import formulations.modes as fmm
-    t0 = time.process_time()
-    plain = [fm.enumerate_modes(f, mu=(0.0, float(f.mu[0]))) for f in formations]
-    t1 = time.process_time()
-    blocked, exact = fmm.kinematically_blocked, fmm._exact
-    cache: dict = {}
-
-    def kb(formation, mode, env=None):
-        key = ("kb", id(formation), tuple(mode), None if env is None else env.tobytes())
-        if key not in cache:
-            cache[key] = blocked(formation, mode, env)
-        return cache[key]
-
-    def ex(formation, mode, mu, env, backend, band, *blocked):  # blocked: the mode's kinematic verdict, if known
-        key = ("ex", id(formation), tuple(mode), float(mu), env.tobytes(), backend, band)
-        if key not in cache:
-            cache[key] = exact(formation, mode, mu, env, backend, band, *blocked)
-        return cache[key]
-
-    fmm.kinematically_blocked, fmm._exact = kb, ex
-    try:
-        t2 = time.process_time()
-        memo = [fm.enumerate_modes(f, mu=(0.0, float(f.mu[0]))) for f in formations]
-        t3 = time.process_time()
-    finally:
-        fmm.kinematically_blocked, fmm._exact = blocked, exact
-    same = all(a.possible == b.possible and a.doubtful == b.doubtful for a, b in zip(plain, memo))
-    return t1 - t0, t3 - t2, same
-
-
 def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, kind: str = "graph") -> None:
-    """Run in a subprocess with ``root``'s palmopt: build the region map (mu None) or the graph
-    (``kind`` "modes": time the graph's mode enumerations plain and memoized instead)."""
+    """Run in a subprocess with ``root``'s palmopt: build the region map (mu None) or the graph."""
     sys.path.insert(0, root)
     import palmopt  # noqa: F401  (the root's package, before pipeline.py puts this tree first)
     if kind == "revision":  # the commit of the root's palmopt (pipeline.revision)
@@ -133,27 +97,6 @@ def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, k
         q = np.array([float(v) for v in end.split(",")])
         wrench = formation_held(part, device, label, q, mu).certificate.wrench
         Path(out).write_text(json.dumps({"wrench": [float(v) for v in wrench]}))
-        return
-    if kind == "modes":
-        import formulations as fm
-        import palmopt.certify as certify
-        seen: list = []
-        enumerate_modes = fm.enumerate_modes
-
-        def recording(formation, *a, **k):
-            seen.append(formation)
-            return enumerate_modes(formation, *a, **k)
-
-        certify.fm.enumerate_modes = recording
-        try:
-            t0 = time.process_time()
-            transition_graph(part, device, mu, region_map, calibration_deg=CALIBRATION_DEG)
-            graph_s = time.process_time() - t0
-        finally:
-            certify.fm.enumerate_modes = enumerate_modes
-        plain, memo, same = _memoized_modes(seen)
-        Path(out).write_text(json.dumps({"name": part.name, "graph_s": graph_s, "count": len(seen), "plain_s": plain,
-                                         "memo_s": memo, "same": same}))
         return
     if kind == "warm":  # another solver history first: the part's graph at the other mu_max
         transition_graph(part, device, 0.3 if mu == 0.0 else 0.0, region_map, calibration_deg=CALIBRATION_DEG)
@@ -253,7 +196,6 @@ def main() -> None:
     parser.add_argument("--isolate", type=Path, default=None, metavar="DIR",
                         help="time 'after' in a worktree DIR of the reference commit with this tree's files of the change "
                              "copied in (the change alone, without other uncommitted edits of this tree)")
-    parser.add_argument("--modes", action="store_true", help="also time the graph's contact-mode enumerations (house, 30-gon)")
     args = parser.parse_args()
     rev = args.reference_commit
     args.reference = args.reference or Path(f"/tmp/graph_speed_ref_{rev}")
@@ -309,20 +251,12 @@ def main() -> None:
                 print("   differs:", key, flush=True)
             for key, rb, ra in diff["reason_diffs"]:
                 print(f"   reason differs: {key}\n     before: {rb}\n     after:  {ra}", flush=True)
-    modes = []
-    if args.modes:
-        for spec in ("default", "polygon_30"):
-            stem = Path(spec).stem
-            info = _run_child(after_root, spec, 0.3, args.cache / f"{stem}.regions.pkl", args.cache / f"{stem}.modes.json", "modes")
-            modes.append(info)
-            print(f"{info['name']:>22} mu=0.3: graph {info['graph_s']:.2f} CPU s, of which {info['count']} mode enumerations "
-                  f"{info['plain_s']:.2f} s; memoized {info['memo_s']:.2f} s (same modes: {info['same']})", flush=True)
     if args.quick:
         return
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from pipeline import machine
+    from pipeline import append_section, machine
     command = "python benchmarks/graph_speed.py" + "".join(" " + a for a in sys.argv[1:])
-    lines = ["# Transition graph speed (every transition labelled by clarabel)", "",
+    lines = [f"## Run at {_run_child(after_root, 'default', None, Path(), args.cache / 'revision.json', 'revision')['revision']} against {rev}", "",
              f"Generated by `{command}`, 'after' at {_run_child(after_root, 'default', None, Path(), args.cache / 'revision.json', 'revision')['revision']}: `transition_graph(part, Device(), mu, region_map, "
              f"calibration_deg={CALIBRATION_DEG:g})`, CPU seconds (`time.process_time`) of one subprocess each"
              + (f", the least of {args.repeats} runs per side, alternating" if args.repeats > 1 else "")
@@ -337,10 +271,10 @@ def main() -> None:
              + (" *Spread*: the reference's own graph built a second time after the part's graph at the other mu_max "
                 "(another clarabel history), against its first: the run-to-run spread a difference is measured against."
                 if args.spread else ""), "",
-             "## Machine", ""]
+             "### Machine", ""]
     lines += [f"- {k}: {v}" for k, v in machine().items()]
     lines += ["- shared by several sessions: the load varies during the run; CPU time is less sensitive to it than wall time", "",
-              "## Results", "",
+              "### Results", "",
               "| part | mu_max | edges | usable | before CPU s | after CPU s | speed-up | identical | max rel. diff of certificate numbers | release points moved (deg) |"
               + (" spread: labels, max rel. diff |" if args.spread else ""),
               "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if args.spread else "")]
@@ -373,37 +307,24 @@ def main() -> None:
     by_name = {(r["spec"], r["mu"]): r for r in rows}
     targets = [(spec, mu, limit) for spec, limit in TARGET_S.items() for mu in MUS if (spec, mu) in by_name]
     if targets:
-        lines += ["## Targets", "", "The graph's CPU time after the change (issue 4: states, regions, graph and plan of a "
+        lines += ["### Targets", "", "The graph's CPU time after the change (issue 4: states, regions, graph and plan of a "
                   "30-vertex part within 10 s; this change's share, the graph, about 3 s):", ""]
         for spec, mu, limit in targets:
             took = by_name[(spec, mu)]["after_s"]
             lines.append(f"- {by_name[(spec, mu)]['part']} at mu_max {mu:g} <= {limit:g} s: "
                          f"{'met' if took <= limit else 'NOT met'} ({took:.2f} s)")
         lines.append("")
-    if modes:
-        lines += ["## The contact-mode enumeration", "",
-                  "At mu_max 0.3 a large share of the graph's time is `formulations.enumerate_modes` (four release points per "
-                  "certified-so-far transition; outside the files of this change). Memoizing its pure helpers "
-                  "`kinematically_blocked` (per mode) and `_exact` (per mode and mu) across each formation's whole enumeration, "
-                  "measured here by monkeypatching them in the 'after' code on the very formations the graph enumerates "
-                  "(since d4864a2 the module keeps them within each subdivision already):", "",
-                  "| part | mu_max | graph CPU s | mode enumerations | their CPU s | memoized CPU s | same modes |", "|---|---|---|---|---|---|---|"]
-        for m in modes:
-            lines.append(f"| {m['name']} | 0.3 | {m['graph_s']:.2f} | {m['count']} | {m['plain_s']:.2f} | {m['memo_s']:.2f} | "
-                         f"{'yes' if m['same'] else 'NO'} |")
-        lines.append("")
     diffs = [r for r in rows if not r["same"]]
     if diffs:
-        lines += ["## Differences", ""]
+        lines += ["### Differences", ""]
         for r in diffs:
             for key in r["flag_diffs"] + r["shape_diffs"]:
                 lines.append(f"- {r['part']} mu {r['mu']:g}: {key}")
             for key, rb, ra in r["reason_diffs"]:
                 lines.append(f"- {r['part']} mu {r['mu']:g}: {key}: before `{rb}`, after `{ra}`")
         lines.append("")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "graph_speed.md").write_text("\n".join(lines) + "\n")
-    print("wrote", RESULTS / "graph_speed.md")
+    append_section(RESULTS / "graph_speed.md", "# Transition graph speed (every transition labelled by clarabel)\n\n", lines)
+    print("appended to", RESULTS / "graph_speed.md")
 
 
 if __name__ == "__main__":
