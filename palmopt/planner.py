@@ -32,6 +32,7 @@ that fails any of these runs is never returned.
 
 from __future__ import annotations
 
+import gc
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -241,6 +242,9 @@ class _Search:
         self.counted: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
         self.claimed: list[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = []  # moves of the last search's nodes
         self.unshifted: set[tuple[str, tuple[float, float], tuple[float, float]]] = set()  # shifted copies not walked yet
+        # moves (belief, from, to) of search nodes whose carries' shifted copies were walked and held: a move
+        # refused later is taken out of the successor rows, so it is never claimed again (see _breadth_first)
+        self.shifts_held: set[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = set()
         self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
@@ -315,7 +319,17 @@ class _Search:
         to its first refusal (:meth:`_transition_reasons`): in rounds, the k-th transition of every
         carry still unrefused in round k, all of a round's screened by one
         :func:`palmopt.certify.quick_rejects` call. The same checks, and so the same verdicts, as
-        one carry and one transition at a time."""
+        one carry and one transition at a time. (Without friction each check is a memoised lookup:
+        each carry's transitions are looked at in turn.)"""
+        if self.mu_max <= 0:
+            statuses = self.held_statuses
+            for n, (todo, verdict) in enumerate(zip(transitions, verdicts)):
+                if verdict[0] is not None:
+                    for c, until in todo:
+                        if statuses[(c.from_label, until)] != "infeasible":
+                            verdicts[n] = (None, (), verdict[2], f"{keys[n][0]}: {_may_hold(c.from_label, until)}")
+                            break
+            return verdicts
         pending = {n: list(todo) for n, (todo, verdict) in enumerate(zip(transitions, verdicts)) if verdict[0] is not None}
         while pending:
             firsts = {n: todo[0] for n, todo in pending.items() if todo}
@@ -336,8 +350,7 @@ class _Search:
         closed form: the part must move by ``until`` (else it is refused there, after a search
         that relied on it)."""
         if self.mu_max <= 0:
-            return ["" if self.held_status(c.from_label, until) == "infeasible" else
-                    f"friction up to mu_max = 0 may hold {c.from_label} at {tuple(round(v, 3) for v in until)}"
+            return ["" if self.held_status(c.from_label, until) == "infeasible" else _may_hold(c.from_label, until)
                     for c, until in crossings]
         checks = [QuickCheck(c.from_label, c.at, until, c.to_label, self.held_status(c.from_label, until)) for c, until in crossings]
         todo = list(dict.fromkeys(check for check in checks if check not in self.quick))
@@ -627,6 +640,11 @@ class _Search:
             margin = min(margin, m)
             carried.append((label, crossings, m))
         return _Move(finals, margin, tuple(carried)), ""
+
+
+def _may_hold(label: str, until: tuple[float, float]) -> str:
+    """Why a frictionless transition out of ``label`` cannot be relied on until ``until``."""
+    return f"friction up to mu_max = 0 may hold {label} at {tuple(round(v, 3) for v in until)}"
 
 
 def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk],
@@ -988,7 +1006,20 @@ def _friction_held_at(part: Part, device: Device, configurations: list[tuple[flo
 
 
 def _solve(ctx: _Context, goal: str | None) -> Plan:
-    """The shortest robust plan of a prepared request to ``goal`` (None: the first single state)."""
+    """The shortest robust plan of a prepared request to ``goal`` (None: the first single state),
+    with the cyclic garbage collector paused: the search makes several hundred thousand small
+    objects (nodes, keys, walks) and holds most of them to the end, which the collector would
+    traverse again and again (house, mu 0: ~0.15 of 2.2 CPU s); there are next to no cycles to find."""
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _solve_collected(ctx, goal)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _solve_collected(ctx: _Context, goal: str | None) -> Plan:
     part, device, search = ctx.part, ctx.device, ctx.search
     for q0, states in ctx.starts:  # already there: the empty plan (nearest home first)
         labels = {s.label for s in states}
@@ -1097,7 +1128,11 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
                 return []
             trial = {q: list(masks) for q, masks in seen.items()}
             claimed, goals = _claim(search, level, children, trial, waypoints, goal_bit, goal is None)
-            if not search.check_shifts([(label, node[1], entry[1]) for entry, node, _ in claimed for label in sorted(node[2])]):
+            # the moves (belief, from, to) claimed whose carries' shifted walks are not known to hold yet
+            fresh = [move for move in ((node[2], node[1], entry[1]) for entry, node, _ in claimed) if move not in search.shifts_held]
+            failed = set(search.check_shifts([(label, a, b) for belief, a, b in fresh for label in sorted(belief)]))
+            search.shifts_held.update(move for move in fresh if not any((label, move[1], move[2]) in failed for label in move[0]))
+            if not failed:
                 break
         seen = trial
         for entry, node, _ in claimed:
@@ -1126,11 +1161,12 @@ def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.nd
     belief): (parent index, waypoint index, belief mask words, palm motion so far, generation order,
     extra records of first moves that release friction-held start configurations); None if there
     are none. Only the first child of each (waypoint, belief) is kept (the others cannot claim it)."""
-    parents, targets, masks, extras = [], [], [], {}
+    counts, targets, masks, extras = [], [], [], {}
     search.fill_rows((node[1], node[2]) for node in level)
+    successors = search.successor_arrays
     for n, node in enumerate(level):
-        motion, q, belief, parent, _, q0 = node
-        js, words = search.successor_arrays(belief, q)
+        q, belief, parent = node[1], node[2], node[3]
+        js, words = successors(belief, q)
         if parent is None and held and held.get(q):  # the first move must release what friction holds
             keep, words = [], words.copy()
             for t, j in enumerate(js.tolist()):
@@ -1142,12 +1178,12 @@ def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.nd
                     extras[(n, j)] = released[1]
                 keep.append(t)
             js, words = js[keep], words[keep]
-        parents.append(np.full(len(js), n))
+        counts.append(len(js))
         targets.append(js)
         masks.append(words)
-    if not level or not sum(len(t) for t in targets):
+    if not level or not sum(counts):
         return None
-    parent_of = np.concatenate(parents)
+    parent_of = np.repeat(np.arange(len(level)), counts)
     target = np.concatenate(targets)
     mask = np.concatenate(masks)
     at = np.array([node[1] for node in level], dtype=float)
@@ -1163,8 +1199,14 @@ def _claim(search: _Search, level: list, children, seen: dict, waypoints, goal_b
     """The children (:func:`_children`) that claim their (waypoint, belief), in order, as
     (node, parent node, generation order), and those of them that are goal nodes; updates ``seen``."""
     parent_of, target, mask, cost, generated, extras = children
-    masks_int = (mask[:, 0].tolist() if search.words == 1 else
-                 [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in mask])
+    if search.words == 1:
+        # a child whose belief contains one already reached at its waypoint before this level cannot claim it
+        # (one reached, or one contained in it, is still among the waypoint's known ones when the child comes)
+        open_ = ~_reached_before(search, seen, waypoints, target, mask[:, 0])
+        parent_of, target, mask, cost, generated = parent_of[open_], target[open_], mask[open_], cost[open_], generated[open_]
+        masks_int = mask[:, 0].tolist()
+    else:
+        masks_int = [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in mask]
     claimed, goals = [], []
     for j, n, m, motion, order in zip(target.tolist(), parent_of.tolist(), masks_int, cost.tolist(), generated.tolist()):
         q2 = waypoints[j]
@@ -1178,6 +1220,39 @@ def _claim(search: _Search, level: list, children, seen: dict, waypoints, goal_b
         if len(entry[2]) == 1 and (any_goal or (goal_bit is not None and m == 1 << goal_bit)):
             goals.append(entry)
     return claimed, goals
+
+
+def _reached_before(search: _Search, seen: dict, waypoints, target: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per child (its waypoint's index ``target``, its belief as a one-word ``mask``), whether some
+    belief ``seen`` at its waypoint is contained in its own: all children against all the masks of
+    their waypoints at once."""
+    index = search.waypoint_index
+    owners, known = [], []
+    for q, masks in seen.items():
+        j = index.get(q)
+        if j is not None and masks:
+            owners.append(np.full(len(masks), j))
+            known.append(masks)
+    if not owners:
+        return np.zeros(len(target), dtype=bool)
+    owner = np.concatenate(owners)
+    values = np.array([m for masks in known for m in masks], dtype=np.uint64)
+    order = np.argsort(owner, kind="stable")
+    owner, values = owner[order], values[order]
+    first = np.searchsorted(owner, np.arange(len(waypoints)))
+    count = np.searchsorted(owner, np.arange(len(waypoints)), side="right") - first
+    per_child = count[target]
+    pairs = int(per_child.sum())
+    if not pairs:
+        return np.zeros(len(target), dtype=bool)
+    child = np.repeat(np.arange(len(target)), per_child)
+    starts = np.cumsum(per_child) - per_child
+    k = values[np.arange(pairs) - np.repeat(starts, per_child) + np.repeat(first[target], per_child)]
+    inside = (mask[child] & k) == k
+    out = np.zeros(len(target), dtype=bool)
+    has = per_child > 0
+    out[has] = np.logical_or.reduceat(inside, starts[has])
+    return out
 
 
 def _first_of_each(target: np.ndarray, mask: np.ndarray, count: int) -> np.ndarray:
