@@ -77,6 +77,18 @@ def _squares(v: np.ndarray) -> np.ndarray:
     return x * x + y * y + z * z
 
 
+def _pair_normals(pool: np.ndarray, ia: np.ndarray, ib: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(``_cross(pool[:, ia], pool[:, ib])`` (N, P, 3), C-ordered, and the rows' norms
+    ``sqrt(_squares(...))``): the same numbers, computed on the components' (N, P) planes."""
+    planes = np.moveaxis(pool, 2, 0)                              # (3, N, M) views
+    ux, uy, uz = (c[:, ia] for c in planes)
+    vx, vy, vz = (c[:, ib] for c in planes)
+    ys = np.empty(ux.shape + (3,))
+    x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    ys[..., 0], ys[..., 1], ys[..., 2] = x, y, z
+    return ys, np.sqrt(x * x + y * y + z * z)
+
+
 def _extremes(products: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(products.min(axis=-1), products.max(axis=-1))`` (exact either way) by elementwise minima
     and maxima over the last axis' columns: a reduction over a short last axis is slower."""
@@ -114,8 +126,7 @@ def margin_batch(generators: np.ndarray, d: np.ndarray, b: np.ndarray,
     vectors_t = np.swapaxes(vectors, 1, 2)                        # (N, 3 eigvecs, 3)
     pool = np.concatenate([generators, vectors_t[:, :2]], axis=1)  # gens + two least eigvecs
     ia, ib = _pairs(size + 2)
-    ys = _cross(pool[:, ia], pool[:, ib])
-    norms = np.sqrt(_squares(ys))
+    ys, norms = _pair_normals(pool, ia, ib)
     pool_norms = np.sqrt(_squares(pool))
     usable = norms > 1e-12 * pool_norms[:, ia] * pool_norms[:, ib]
     ys = ys / np.where(usable, norms, 1.0)[..., None]

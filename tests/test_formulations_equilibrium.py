@@ -137,10 +137,16 @@ def test_reused_clarabel_solver_answers_like_a_fresh_one():
 
 
 def test_margin_batch_short_axis_helpers_are_numpys_reductions_bit_for_bit():
-    from formulations.closed_form import _extremes, _squares
+    from formulations.closed_form import _cross, _extremes, _pair_normals, _pairs, _squares
     rng = np.random.default_rng(11)
     v = rng.normal(size=(500, 28, 3)) * 10.0 ** rng.integers(-8, 8, size=(500, 28, 1))
     assert _squares(v).tobytes() == (v * v).sum(axis=2).tobytes()
+    pool = v[:, :8]
+    ia, ib = _pairs(8)
+    ys, norms = _pair_normals(pool, ia, ib)
+    crossed = _cross(pool[:, ia], pool[:, ib])
+    assert ys.flags.c_contiguous and ys.tobytes() == crossed.tobytes()
+    assert norms.tobytes() == np.sqrt((crossed * crossed).sum(axis=2)).tobytes()
     products = rng.normal(size=(500, 28, 6))
     products[0, 0, 3] = np.nan
     low, high = _extremes(products)
