@@ -285,8 +285,13 @@ class _Search:
         """Compute at once the rows of carries (label, from a node's waypoint to every other) that
         expanding ``nodes`` ((waypoint, belief) pairs: a level of the search) needs and that are
         not known yet: one batch shares the vectorised walks best."""
-        self._fill(list(dict.fromkeys((label, q) for q, belief in nodes for label in sorted(belief)
-                                      if (label, q) not in self.row_arrays and belief not in self.rows.get(q, ()))))
+        need: list[tuple[str, tuple[float, float]]] = []
+        for q, belief in nodes:
+            known = self.rows.get(q)
+            if known is None or belief not in known:
+                need += [(label, q) for label in sorted(belief) if (label, q) not in self.row_arrays]
+        if need:
+            self._fill(list(dict.fromkeys(need)))
 
     def _carries(self, keys: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> list[tuple[str | None, tuple, float, str]]:
         """The carries ``keys`` ((label, from, to)) on their nominal motions, walked together
@@ -564,21 +569,19 @@ class _Search:
         got = self.row_arrays.get(key)
         if got is None:
             self._fill([(label, a)])
-            finals = np.full(len(self.waypoints), -1, dtype=np.int64)
-            causes = np.zeros(len(self.waypoints), dtype=np.int64)
+            cache, bits, cause = self.cache, self.bits, self._cause
+            finals, causes = [-1] * len(self.waypoints), [0] * len(self.waypoints)
             for j, q in enumerate(self.waypoints):
                 if q == a:
                     continue
-                refused = self.uncertified.get((label, a, q))
-                if refused is not None:
-                    causes[j] = self._cause(refused.split(" (")[0])
-                    continue
-                final, _, _, why = self.cache[(label, a, q)]
-                if final is None:
-                    causes[j] = self._cause(why.split(": ", 1)[-1].split(" (")[0])
+                carried = cache.get((label, a, q))  # not there: refused by a check (_fill computes every other)
+                if carried is None:
+                    causes[j] = cause(self.uncertified[(label, a, q)].split(" (")[0])
+                elif carried[0] is None:
+                    causes[j] = cause(carried[3].split(": ", 1)[-1].split(" (")[0])
                 else:
-                    finals[j] = self.bits[final]
-            got = self.row_arrays[key] = (finals, causes)
+                    finals[j] = bits[carried[0]]
+            got = self.row_arrays[key] = (np.array(finals, dtype=np.int64), np.array(causes, dtype=np.int64))
         return got
 
     def _cause(self, text: str) -> int:
@@ -1122,7 +1125,7 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     goal_bit = search.bits.get(goal) if goal is not None else None
     for depth in range(1, MAX_MOVES + 1):
         while True:  # a level whose nodes rest on a carry failing its calibration-shifted walks is made again without it
-            children = _children(search, level, waypoints, wx, wy, home_of, held)
+            children = _children(search, level, waypoints, wx, wy, home_of, held, seen)
             if children is None:
                 search.depth_reached = depth
                 return []
@@ -1156,17 +1159,23 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
 
 
 def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.ndarray, home_of: dict,
-              held: dict | None):
+              held: dict | None, seen: dict | None = None):
     """The children of a level of the search as arrays, in the order they claim their (waypoint,
     belief): (parent index, waypoint index, belief mask words, palm motion so far, generation order,
     extra records of first moves that release friction-held start configurations); None if there
-    are none. Only the first child of each (waypoint, belief) is kept (the others cannot claim it)."""
+    are none. Only the first child of each (waypoint, belief) is kept (the others cannot claim it),
+    and with one-word masks none whose belief contains one ``seen`` (reached before this level) at
+    its waypoint: such a child cannot claim it either (that belief, or one contained in it, is still
+    among the waypoint's known ones when the child comes, :func:`_claim`), and all children of one
+    (waypoint, belief) go together, so the first of each of the others is the same."""
     counts, targets, masks, extras = [], [], [], {}
     search.fill_rows((node[1], node[2]) for node in level)
-    successors = search.successor_arrays
+    successors, rows = search.successor_arrays, search.rows
     for n, node in enumerate(level):
         q, belief, parent = node[1], node[2], node[3]
-        js, words = successors(belief, q)
+        known = rows.get(q)
+        got = known.get(belief) if known is not None else None
+        js, words = got if got is not None else successors(belief, q)
         if parent is None and held and held.get(q):  # the first move must release what friction holds
             keep, words = [], words.copy()
             for t, j in enumerate(js.tolist()):
@@ -1190,7 +1199,10 @@ def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.nd
     cost = (np.array([node[0] for node in level])[parent_of]
             + np.maximum(np.abs(wx[target] - at[parent_of, 0]), np.abs(wy[target] - at[parent_of, 1])))
     home = np.array([home_of[node[5]] for node in level])[parent_of]
-    order = np.lexsort((np.arange(len(cost)), home, cost))  # the cheapest path to each (waypoint, belief) claims it
+    index = np.arange(len(cost))
+    if seen is not None and search.words == 1:
+        index = np.flatnonzero(~_reached_before(search, seen, waypoints, target, mask[:, 0]))
+    order = index[np.lexsort((index, home[index], cost[index]))]  # the cheapest path to each (waypoint, belief) claims it
     chosen = order[np.sort(_first_of_each(target[order], mask[order], len(waypoints)))]
     return parent_of[chosen], target[chosen], mask[chosen], cost[chosen], chosen, extras
 
@@ -1199,14 +1211,8 @@ def _claim(search: _Search, level: list, children, seen: dict, waypoints, goal_b
     """The children (:func:`_children`) that claim their (waypoint, belief), in order, as
     (node, parent node, generation order), and those of them that are goal nodes; updates ``seen``."""
     parent_of, target, mask, cost, generated, extras = children
-    if search.words == 1:
-        # a child whose belief contains one already reached at its waypoint before this level cannot claim it
-        # (one reached, or one contained in it, is still among the waypoint's known ones when the child comes)
-        open_ = ~_reached_before(search, seen, waypoints, target, mask[:, 0])
-        parent_of, target, mask, cost, generated = parent_of[open_], target[open_], mask[open_], cost[open_], generated[open_]
-        masks_int = mask[:, 0].tolist()
-    else:
-        masks_int = [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in mask]
+    masks_int = (mask[:, 0].tolist() if search.words == 1 else
+                 [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in mask])
     claimed, goals = [], []
     for j, n, m, motion, order in zip(target.tolist(), parent_of.tolist(), masks_int, cost.tolist(), generated.tolist()):
         q2 = waypoints[j]
