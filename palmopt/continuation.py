@@ -324,10 +324,10 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
         device.configuration(q.phi_left_deg, q.phi_right_deg)  # every waypoint within the limits
     tracked = _start_state(part, path[0], device, start)
     result = Continuation(start=tracked)
-    # The tracked state is known by its identities; the State itself is built only where it is
-    # needed (an event, the end), from where it was last found: ``found`` = (segment, s, the
-    # identities asked for there), None while ``tracked`` is current.
-    identities = tracked.identities
+    # The tracked state is known by one identity (its flush edge; see _pose_identity); the State
+    # itself is built only where it is needed (an event, the end), from where it was last found:
+    # ``found`` = (segment, s, the identity asked for there), None while ``tracked`` is current.
+    identities = _pose_identity(tracked.identities, start if isinstance(start, str) else None)
     found: tuple[_Segment, float, frozenset[str]] | None = None
     for a, b in zip(path[:-1], path[1:]):
         seg = _Segment(part, device, a, b)
@@ -340,9 +340,9 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
             if skip_to > k:
                 k, s_prev, at_prev = skip_to, (skip_to - 1) / steps, None
             s = k / steps
-            nxt, at_s = seg.held(s, identities)
-            if nxt is not None:
-                found, identities, s_prev, at_prev, k = (seg, s, identities), nxt, s, at_s, k + 1
+            held, at_s = seg.held(s, identities)
+            if held is not None:  # (a double flush holds two identities: the pose keeps its own)
+                found, s_prev, at_prev, k = (seg, s, identities), s, at_s, k + 1
                 continue
             lo, hi = s_prev, s
             # Where the curve structure (breakpoint order, supports) is provably the same all over
@@ -356,7 +356,7 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 if same is None:
                     at_mid = at_mid or seg.structure(mid)
                 if held is not None:
-                    found, identities, lo, at_lo = (seg, mid, identities), held, mid, at_mid
+                    found, lo, at_lo = (seg, mid, identities), mid, at_mid
                 else:
                     hi, at_hi = mid, at_mid
                 if same is None and at_lo is not None and at_hi is not None and same_structure_between(at_lo, at_hi, seg.geo):
@@ -370,9 +370,38 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 return result
             assert event.after is not None
             tracked, s_prev, at_prev = event.after, hi, at_hi
-            identities = tracked.identities
+            identities = _pose_identity(tracked.identities, None, identities)
     result.final = _current(tracked, found)
     return result
+
+
+def _pose_identity(identities: frozenset[str], named: str | None = None, ceased: frozenset[str] = frozenset()
+                   ) -> frozenset[str]:
+    """The one identity by which :func:`follow` tracks a state with these ``identities``.
+
+    A pose is one minimum of U, a kink at one flush edge's breakpoint, whose theta moves
+    continuously with its palm's angle. At a double flush two such breakpoints coincide and the
+    state carries both identities, but on either side of it they are two breakpoints, of which at
+    most the one continuous with the tracked pose is the same pose. So a pose is tracked by one
+    identity throughout: at a double flush it keeps its own (:func:`follow` does not widen it), and
+    past one, where its own breakpoint is no longer a minimum, the probe fails, the bisection
+    locates where (the edge of the double flush) and :func:`_resolve` finds the other breakpoint's
+    minimum within ``SAME_MINIMUM_RAD``: a formation change. Tracking both identities instead let
+    the pose jump to the other edge's minimum born elsewhere (the scan asks whether either holds).
+
+    A state that is a double flush when tracking begins (the start, the state after an event) has
+    no own identity yet: ``named`` (the start's label) if it is one of them, else one that is not
+    the identity that just ceased (``ceased``), the first in sorted order; if that is the one that
+    does not continue, the first probe past the double flush fails and the formation change is
+    found as above, so the choice changes no final state, only whether that formation change is
+    an event. (Only where both breakpoints stay minima past the double flush, a split that needs
+    U's slope between them to vanish there, would the choice decide; it is not detected.)
+    """
+    if len(identities) == 1:
+        return identities
+    if named in identities:
+        return frozenset({named})  # type: ignore[arg-type]
+    return frozenset({min(identities - ceased or identities)})
 
 
 def _current(tracked: State, found: tuple[_Segment, float, frozenset[str]] | None) -> State:

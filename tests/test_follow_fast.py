@@ -207,13 +207,18 @@ def _direct_descend(curve, device, theta):
 
 
 def _direct_follow(part, device, start, path, step_deg=0.1):
-    """follow() as it was before the speed work: a curve and find_state at every probe."""
+    """follow() as it was before the speed work: a curve and find_state at every probe, the pose
+    tracked by one identity (at a double flush: the start's label, else not the one that just
+    ceased, the first in sorted order)."""
     first = [s for s in minima(PotentialCurve(part, path[0]), device) if s.on_palms]
     tracked = next(s for s in first if start in s.identities or start == s.formation)
+    own = lambda ids, named=None, ceased=frozenset(): (  # noqa: E731
+        ids if len(ids) == 1 else frozenset({named}) if named in ids else frozenset({min(ids - ceased or ids)}))
+    identity = own(tracked.identities, start)
     result = Continuation(start=tracked)
     for a, b in zip(path[:-1], path[1:]):
         at = lambda s: Configuration(a.phi_left + s * (b.phi_left - a.phi_left), a.phi_right + s * (b.phi_right - a.phi_right))  # noqa: E731,B023
-        holds = lambda s, t: (lambda m: m if m is not None and m.on_palms else None)(find_state(PotentialCurve(part, at(s)), device, t.identities))  # noqa: E731,B023
+        holds = lambda s, t: (lambda m: m if m is not None and m.on_palms else None)(find_state(PotentialCurve(part, at(s)), device, t))  # noqa: E731,B023
         steps = max(1, math.ceil(max(abs(b.phi_left_deg - a.phi_left_deg), abs(b.phi_right_deg - a.phi_right_deg)) / step_deg))
         s_prev, k = 0.0, 1
         while k <= steps:
@@ -222,22 +227,22 @@ def _direct_follow(part, device, start, path, step_deg=0.1):
                 phi_l = np.degrees(a.phi_left + ks / steps * (b.phi_left - a.phi_left))
                 phi_r = np.degrees(a.phi_right + ks / steps * (b.phi_right - a.phi_right))
                 ok = np.zeros(len(ks), dtype=bool)
-                for identity in tracked.identities:
-                    palm, edge = identity.split(":")
+                for one in identity:
+                    palm, edge = one.split(":")
                     ok |= flush_state_exists(part, device, palm, tuple(int(x) for x in edge.split("-")), phi_l, phi_r)
                 bad = np.flatnonzero(~ok)
                 skip_to = int(ks[bad[0]]) if len(bad) else steps
                 if skip_to > k:
                     k, s_prev = skip_to, (skip_to - 1) / steps
             s = k / steps
-            nxt = holds(s, tracked)
+            nxt = holds(s, identity)
             if nxt is not None:
                 tracked, s_prev, k = nxt, s, k + 1
                 continue
             lo, hi = s_prev, s
             while hi - lo > BISECTION_TOLERANCE:
                 mid = 0.5 * (lo + hi)
-                held = holds(mid, tracked)
+                held = holds(mid, identity)
                 if held is not None:
                     tracked, lo = held, mid
                 else:
@@ -258,6 +263,7 @@ def _direct_follow(part, device, start, path, step_deg=0.1):
                 result.outcome, result.final = event.kind, None
                 return result
             tracked, s_prev = event.after, hi
+            identity = own(tracked.identities, None, identity)
     result.final = tracked
     return result
 
