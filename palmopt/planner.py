@@ -237,7 +237,10 @@ class _Search:
         self.words = 1  # uint64 words per mask
         self.waypoint_index: dict[tuple[float, float], int] = {}
         self.causes: dict[str, int] = {"": 0}  # rejection cause -> id in the rows
+        # (label, from) whose carries to every other waypoint are known (in ``cache``, or refused in ``uncertified``)
+        self.filled: set[tuple[str, tuple[float, float]]] = set()
         self.piece_chords: dict[int, tuple] = {}  # boundary pieces' chords as arrays (see _crossing_sines)
+        self.seen_arrays: tuple | None = None  # the beliefs known at each waypoint before a level, as arrays (_reached_before)
         # per (waypoint, belief): the targets whose refused move is counted in ``rejections`` (each once)
         self.counted: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
         self.claimed: list[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = []  # moves of the last search's nodes
@@ -280,6 +283,7 @@ class _Search:
         todo = [k for k in todo if k not in self.cache and k not in self.uncertified]
         for key, result in zip(todo, self._carries(todo) if todo else ()):
             self.cache[key] = result
+        self.filled.update(rows)
 
     def fill_rows(self, nodes) -> None:
         """Compute at once the rows of carries (label, from a node's waypoint to every other) that
@@ -313,7 +317,7 @@ class _Search:
         (:meth:`_friction_verdicts`, batched over all carries; only for the carries the walk's tests
         pass, the others' are never looked at)."""
         verdicts = self._walk_verdicts(keys, nominal)
-        transitions = [_transition_untils(w.crossings, b) if verdict[0] is not None else []
+        transitions = [_transition_untils(w.crossings, b) if verdict[0] is not None and w.crossings else []
                        for (_, _, b), w, verdict in zip(keys, nominal, verdicts)]
         self._judge_held(transitions)
         return self._friction_verdicts(keys, transitions, verdicts)
@@ -553,10 +557,10 @@ class _Search:
                 failing &= ~counted
             if failing.any():
                 first = refused.argmax(axis=0)
-                ids, counts = np.unique(np.stack(causes)[first, np.arange(len(ok))][failing], return_counts=True)
+                counts = np.bincount(np.stack(causes)[first, np.arange(len(ok))][failing])
                 names = list(self.causes)
-                for cid, n in zip(ids.tolist(), counts.tolist()):
-                    self.rejections[names[cid]] = self.rejections.get(names[cid], 0) + n
+                for cid in np.flatnonzero(counts).tolist():  # ascending, as np.unique gave them
+                    self.rejections[names[cid]] = self.rejections.get(names[cid], 0) + int(counts[cid])
                 self.counted[(a, belief)] = failing if counted is None else counted | failing
             js = np.flatnonzero(ok)
             got = row[belief] = (js, _bit_words(finals[:, js], self.words))
@@ -568,7 +572,8 @@ class _Search:
         key = (label, a)
         got = self.row_arrays.get(key)
         if got is None:
-            self._fill([(label, a)])
+            if key not in self.filled:
+                self._fill([(label, a)])
             cache, bits, cause = self.cache, self.bits, self._cause
             finals, causes = [-1] * len(self.waypoints), [0] * len(self.waypoints)
             for j, q in enumerate(self.waypoints):
@@ -1231,22 +1236,22 @@ def _claim(search: _Search, level: list, children, seen: dict, waypoints, goal_b
 def _reached_before(search: _Search, seen: dict, waypoints, target: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Per child (its waypoint's index ``target``, its belief as a one-word ``mask``), whether some
     belief ``seen`` at its waypoint is contained in its own: all children against all the masks of
-    their waypoints at once."""
-    index = search.waypoint_index
-    owners, known = [], []
-    for q, masks in seen.items():
-        j = index.get(q)
-        if j is not None and masks:
-            owners.append(np.full(len(masks), j))
-            known.append(masks)
-    if not owners:
+    their waypoints at once (the masks as arrays memoised in ``search.seen_arrays`` for this ``seen``)."""
+    memo = getattr(search, "seen_arrays", None)
+    if memo is None or memo[0] is not seen:  # a search's ``seen`` is never changed once made (trials are copies)
+        count = np.zeros(len(waypoints), dtype=np.int64)
+        known: list[int] = []
+        for j, q in enumerate(waypoints):
+            masks = seen.get(q)
+            if masks:
+                count[j] = len(masks)
+                known += masks
+        values = np.array(known, dtype=np.uint64)
+        first = np.cumsum(count) - count
+        memo = search.seen_arrays = (seen, values, first, count)
+    _, values, first, count = memo
+    if not len(values):
         return np.zeros(len(target), dtype=bool)
-    owner = np.concatenate(owners)
-    values = np.array([m for masks in known for m in masks], dtype=np.uint64)
-    order = np.argsort(owner, kind="stable")
-    owner, values = owner[order], values[order]
-    first = np.searchsorted(owner, np.arange(len(waypoints)))
-    count = np.searchsorted(owner, np.arange(len(waypoints)), side="right") - first
     per_child = count[target]
     pairs = int(per_child.sum())
     if not pairs:
