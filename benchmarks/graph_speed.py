@@ -20,7 +20,7 @@ Appends a section to benchmarks/results/graph_speed.md (``--quick``: the house a
 printed, not written).
 
     python benchmarks/graph_speed.py [--quick] [--reference-commit REV] [--reference DIR] [--isolate DIR]
-                                     [--cache DIR] [--spread] [--repeats N]
+                                     [--cache DIR] [--spread] [--repeats N] [--components]
 """
 
 from __future__ import annotations
@@ -42,7 +42,8 @@ RESULTS = ROOT / "benchmarks" / "results"
 REFERENCE_COMMIT = "eb732d5"  # the parent of the graph-labelling speed work (helper h2; begun at 5e62f78, rebased on eb732d5)
 MUS = (0.0, 0.3)
 #: the files the change is in (copied into a reference worktree by --isolate)
-OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "palmopt/device.py", "formulations/impact.py",
+OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "palmopt/device.py", "palmopt/friction_held.py",
+       "formulations/impact.py",
        "formulations/friction.py", "formulations/closed_form.py", "formulations/equilibrium.py", "formulations/modes.py",
        "formulations/dense_lp.py", "formulations/memo.py")
 #: the graph's CPU-time target of this change (issue 4: the whole 30-vertex pipeline in 10 s)
@@ -58,10 +59,115 @@ def _part_specs() -> list[str]:
             + ["polygon_30"])
 
 
+#: --components: the parts whose graphs at mu_max 0.3 give the mode enumerations timed, and the
+#: friction_held grid's parts and friction coefficients
+COMPONENT_PARTS = ("default", "examples/parts/pseudotriangle.json", "examples/parts/l-bracket.json")
+HELD_PARTS = ("default", "examples/parts/hexagon.json", "examples/parts/l-bracket.json", "examples/parts/kite.json",
+              "examples/parts/pseudotriangle.json")
+HELD_MUS = (0.2, 0.3, 0.5)
+
+
+def _load(spec: str):
+    from palmopt.part_io import load_part
+    from palmopt.parts import default_part
+    if spec == "default":
+        return default_part()
+    if spec == "polygon_30":
+        sys.path.insert(1, str(ROOT / "benchmarks"))
+        from pipeline import polygon_30
+        return polygon_30()
+    return load_part(str(ROOT / spec))
+
+
+def _components(cache: Path, out: str) -> None:
+    """--components, in a subprocess of one side: CPU s and a digest of the answers of (1)
+    formulations.enumerate_modes on the formations the graphs of COMPONENT_PARTS at mu_max 0.3
+    enumerate (recorded once, by the reference, into ``cache``), with every mode LP
+    (formulations.modes._mode_lp at four mu intervals) hashed byte for byte; (2)
+    palmopt.friction_held.friction_held_many on a grid of configurations of HELD_PARTS at HELD_MUS;
+    (3) formulations.closed_form.margin_batch on 4,000 flush formations of the house."""
+    import hashlib
+    import itertools
+
+    import numpy as np
+
+    import formulations as fm
+    import formulations.closed_form as cf
+    import formulations.modes as fmm
+    from palmopt.device import Device
+    from palmopt.formation import flush_formation_arrays
+    from palmopt.friction_held import friction_held_many
+    record = cache / "modes.formations.pkl"
+    if not record.exists():
+        import palmopt.certify as certify
+        from palmopt.graph import transition_graph
+        seen: list = []
+        enumerate_modes = fm.enumerate_modes
+
+        def recording(formation, *a, **k):
+            seen.append((formation, a, k))
+            return enumerate_modes(formation, *a, **k)
+
+        certify.fm.enumerate_modes = recording
+        for spec in COMPONENT_PARTS:
+            with open(cache / f"{Path(spec).stem}.regions.pkl", "rb") as f:
+                transition_graph(_load(spec), Device(), 0.3, pickle.load(f), calibration_deg=CALIBRATION_DEG)
+        certify.fm.enumerate_modes = enumerate_modes
+        with open(record, "wb") as f:
+            pickle.dump(seen, f)
+    with open(record, "rb") as f:
+        seen = pickle.load(f)
+    result: dict = {}
+    t0 = time.process_time()
+    modes = [fm.enumerate_modes(f, *a, **k) for f, a, k in seen]
+    result["modes_s"] = time.process_time() - t0
+    result["modes"] = len(seen)
+    result["modes_digest"] = hashlib.sha256(repr([(m.possible, m.doubtful, m.outcome) for m in modes]).encode()).hexdigest()[:16]
+    h, lps = hashlib.sha256(), 0
+    for f, _, _ in seen:
+        env = np.zeros((f.k, 2))
+        for mode in itertools.product(fmm.CONTACT_MODES, repeat=f.k):
+            for lo, hi in ((0.0, 0.0), (0.3, 0.3), (0.0, 0.3), (0.075, 0.15)):
+                lp, columns = fmm._mode_lp(f, mode, lo, hi, env)
+                for array in (lp.objective, lp.eq_matrix, lp.eq_rhs, lp.in_matrix, lp.in_rhs, *(c[1] for c in columns)):
+                    h.update(str(array.shape).encode() + np.ascontiguousarray(array).tobytes())
+                lps += 1
+    result["lps"], result["lps_digest"] = lps, h.hexdigest()[:16]
+    device, h, found, held_s = Device(), hashlib.sha256(), 0, 0.0
+    configs = [device.configuration(float(a), float(b)) for a in range(10, 85, 5) for b in range(10, 85, 7) if a + b < 170]
+    for spec in HELD_PARTS:
+        part = _load(spec)
+        for mu in HELD_MUS:
+            t0 = time.process_time()
+            held = friction_held_many(part, device, configs, mu)
+            held_s += time.process_time() - t0
+            for answers in held:
+                for x in answers:
+                    found += 1
+                    h.update(repr(x.to_dict()).encode())
+    result.update(held_s=held_s, held=found, held_configs=len(configs) * len(HELD_PARTS) * len(HELD_MUS),
+                  held_digest=h.hexdigest()[:16])
+    part = _load("default")
+    rng = np.random.default_rng(0)
+    points, normals, com = flush_formation_arrays(part, np.column_stack([rng.uniform(20, 80, 4000), rng.uniform(20, 80, 4000)]),
+                                                  "L", (1, 2))
+    arrays = cf._batch_geometry(points, normals, com, part.mass, (0.0, -9.81), (0.0, 0.0, 0.0), part.diameter)
+    generators, d = cf._generators(arrays[0], arrays[1], np.full(len(points), 0.3))
+    t0 = time.process_time()
+    for _ in range(20):
+        margin, y = cf.margin_batch(generators, d, arrays[2])
+    result["margin_ms"] = (time.process_time() - t0) / 20 * 1000
+    result["margin_digest"] = hashlib.sha256(margin.tobytes() + y.tobytes()).hexdigest()[:16]
+    Path(out).write_text(json.dumps(result))
+
+
 def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, kind: str = "graph") -> None:
     """Run in a subprocess with ``root``'s palmopt: build the region map (mu None) or the graph."""
     sys.path.insert(0, root)
     import palmopt  # noqa: F401  (the root's package, before pipeline.py puts this tree first)
+    if kind == "components":
+        _components(Path(regions_pkl), out)
+        return
     if kind == "revision":  # the commit of the root's palmopt (pipeline.revision)
         sys.path.insert(1, str(ROOT / "benchmarks"))
         from pipeline import revision
@@ -69,17 +175,8 @@ def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, k
         return
     from palmopt.device import Device
     from palmopt.graph import transition_graph
-    from palmopt.part_io import load_part
-    from palmopt.parts import default_part
     from palmopt.regions import regions
-    if spec == "default":
-        part = default_part()
-    elif spec == "polygon_30":
-        sys.path.insert(1, str(ROOT / "benchmarks"))
-        from pipeline import polygon_30
-        part = polygon_30()
-    else:
-        part = load_part(str(ROOT / spec))
+    part = _load(spec)
     device = Device()
     if mu is None:
         t0 = time.process_time()
@@ -193,6 +290,9 @@ def main() -> None:
                         help="run the reference a second time after another graph (clarabel's run-to-run spread)")
     parser.add_argument("--repeats", type=int, default=1,
                         help="time each side this many times, alternating (the least CPU time is kept)")
+    parser.add_argument("--components", action="store_true",
+                        help="also time and compare, both sides, the mode enumerations of the house, pseudotriangle and "
+                             "L-bracket graphs at mu 0.3, friction_held_many on a grid and margin_batch")
     parser.add_argument("--isolate", type=Path, default=None, metavar="DIR",
                         help="time 'after' in a worktree DIR of the reference commit with this tree's files of the change "
                              "copied in (the change alone, without other uncommitted edits of this tree)")
@@ -251,6 +351,20 @@ def main() -> None:
                 print("   differs:", key, flush=True)
             for key, rb, ra in diff["reason_diffs"]:
                 print(f"   reason differs: {key}\n     before: {rb}\n     after:  {ra}", flush=True)
+    components = []
+    if args.components:
+        for spec in COMPONENT_PARTS:  # the region maps the recorded graphs are built on (the reference's)
+            pkl = args.cache / f"{Path(spec).stem}.regions.pkl"
+            if not pkl.exists():
+                _run_child(args.reference, spec, None, pkl, args.cache / f"{Path(spec).stem}.regions.json")
+        for rep in range(max(1, args.repeats)):
+            for side, root in (("before", args.reference), ("after", after_root)):
+                info = _run_child(root, "default", 0.0, args.cache, args.cache / f"components.{side}.json", "components")
+                components.append((side, info))
+                print(f"components {side}: enumerate_modes {info['modes_s']:.2f} s ({info['modes']} formations, {info['modes_digest']}), "
+                      f"{info['lps']} mode LPs {info['lps_digest']}; friction_held_many {info['held_s']:.2f} s ({info['held']} held "
+                      f"at {info['held_configs']} configurations, {info['held_digest']}); margin_batch {info['margin_ms']:.1f} ms "
+                      f"({info['margin_digest']})", flush=True)
     if args.quick:
         return
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -314,6 +428,27 @@ def main() -> None:
             lines.append(f"- {by_name[(spec, mu)]['part']} at mu_max {mu:g} <= {limit:g} s: "
                          f"{'met' if took <= limit else 'NOT met'} ({took:.2f} s)")
         lines.append("")
+    if components:
+        best = {side: {k: min(i[k] for sd, i in components if sd == side) for k in ("modes_s", "held_s", "margin_ms")}
+                for side in ("before", "after")}
+        info = {side: next(i for sd, i in components if sd == side) for side in ("before", "after")}
+        same = {k: all(i[k] == info["before"][k] for _, i in components) for k in ("modes_digest", "lps_digest", "held_digest",
+                                                                                     "margin_digest")}
+        lines += ["### Components", "",
+                  "CPU of the pieces of the change on their own, before -> after (the least of the runs), and whether every answer "
+                  "is the same (sha256 digests of the answers, both sides):", "",
+                  "| what | before | after | identical |", "|---|---|---|---|",
+                  f"| formulations.enumerate_modes on the {info['after']['modes']} formations the house, pseudotriangle and "
+                  f"L-bracket graphs enumerate at mu_max 0.3 (possible, doubtful, outcome) | {best['before']['modes_s']:.2f} s | "
+                  f"{best['after']['modes_s']:.2f} s | {'yes' if same['modes_digest'] else 'NO'} |",
+                  f"| their {info['after']['lps']:,} mode LPs (every mode, mu 0, 0.3, [0, 0.3], [0.075, 0.15]), byte for byte | | | "
+                  f"{'yes' if same['lps_digest'] else 'NO'} |",
+                  f"| palmopt.friction_held.friction_held_many at {info['after']['held_configs']:,} configurations x parts x mu "
+                  f"({info['after']['held']:,} held configurations) | {best['before']['held_s']:.2f} s | {best['after']['held_s']:.2f} s | "
+                  f"{'yes' if same['held_digest'] else 'NO'} |",
+                  f"| formulations.closed_form.margin_batch, 4,000 flush formations of the house (margins and wrenches) | "
+                  f"{best['before']['margin_ms']:.1f} ms | {best['after']['margin_ms']:.1f} ms | {'yes' if same['margin_digest'] else 'NO'} |",
+                  ""]
     diffs = [r for r in rows if not r["same"]]
     if diffs:
         lines += ["### Differences", ""]

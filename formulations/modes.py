@@ -471,8 +471,7 @@ def enumerate_modes(formation: ContactFormation, mu: float | tuple[float, float]
     """Every mode consistent for some mu (or the interval); decides stick, slide, pivot, lift-off.
 
     Modes with sticking contacts at two distinct points fix the body, so they are consistent only
-    if every contact sticks; those are skipped without an LP. The modes share the formation's
-    kinematic tests and load terms (:class:`_Context`): the same answers as one :func:`mode_consistency` each.
+    if every contact sticks; those are skipped without an LP.
 
     Examples
     --------
@@ -485,6 +484,7 @@ def enumerate_modes(formation: ContactFormation, mu: float | tuple[float, float]
     possible, doubtful = [], []
     env = np.zeros((formation.k, 2)) if env_acceleration is None else np.asarray(env_acceleration, float)
     valid = env.shape == (formation.k, 2) and bool(np.all(np.isfinite(env)))  # else mode_consistency says why not
+    # the modes share the formation's kinematic tests and load terms: the answers of one mode_consistency each
     context = _Context(formation, env) if valid else None
     for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
         sticking = {tuple(formation.points[i]) for i, m in enumerate(mode) if m == "stick"}

@@ -64,13 +64,16 @@ def _held(part: Part, config: Configuration, thetas: np.ndarray, supports: list[
     return _held_many(part, [(config, thetas, supports)], mu)[0]
 
 
-def _held_many(part: Part, groups: list[tuple[Configuration, np.ndarray, list[tuple[str, int]]]], mu: float) -> list[np.ndarray]:
+def _held_many(part: Part, groups: list[tuple[Configuration, np.ndarray, list[tuple[str, int]]]], mu: float,
+               contacts: list[tuple[list[int], list[tuple[float, float]]]] | None = None) -> list[np.ndarray]:
     """:func:`_held` of each group (configuration, thetas, touching vertices), the groups with as
     many touching vertices judged in one vectorised closed-form call (row by row: the answers of
     one call per group). The wedged poses of a configuration's groups of several orientations are
     computed in one :func:`~palmopt.potential.wedged_hulls` call, those of a single orientation
     one by one, as :func:`_held` computes them: LAPACK's solve of one right-hand side differs in
-    the last bits from that of several, which agree with each other whatever their number."""
+    the last bits from that of several, which agree with each other whatever their number.
+    ``contacts`` is :func:`_contacts` of the groups if the caller has it (it asks again and again
+    for the same configurations and touching vertices)."""
     hulls: list[np.ndarray] = [np.empty((0, 0, 2))] * len(groups)
     several: dict[Configuration, list[int]] = {}
     for n, (config, thetas, _) in enumerate(groups):
@@ -88,15 +91,14 @@ def _held_many(part: Part, groups: list[tuple[Configuration, np.ndarray, list[tu
     by_size: dict[int, list[int]] = {}
     for n, (_, _, supports) in enumerate(groups):
         by_size.setdefault(len(supports), []).append(n)
-    column = {int(k): n for n, k in enumerate(part.hull)}
-    normal: dict[tuple[Configuration, str], tuple[float, float]] = {}
+    contacts = _contacts(part, groups) if contacts is None else contacts
     com_part = part.center_of_mass - part.hull_points[0]
     for ns in by_size.values():
         counts = [len(groups[n][1]) for n in ns]
         hull = np.concatenate([hulls[n] for n in ns])  # (rows, h, 2) world hull corners
         thetas = np.concatenate([groups[n][1] for n in ns])
-        index = np.repeat(np.array([[column[v] for _, v in groups[n][2]] for n in ns], dtype=int), counts, axis=0)
-        normals = np.repeat(np.array([[_normal(normal, groups[n][0], p) for p, _ in groups[n][2]] for n in ns]), counts, axis=0)
+        index = np.repeat(np.array([contacts[n][0] for n in ns], dtype=int), counts, axis=0)
+        normals = np.repeat(np.array([contacts[n][1] for n in ns]), counts, axis=0)
         points = hull[np.arange(len(hull))[:, None], index]  # the touching vertices
         c, s = np.cos(thetas), np.sin(thetas)
         com = hull[:, 0, :] + np.stack([c * com_part[0] - s * com_part[1], s * com_part[0] + c * com_part[1]], -1)
@@ -106,6 +108,15 @@ def _held_many(part: Part, groups: list[tuple[Configuration, np.ndarray, list[tu
             out[n] = status[start:start + count] != "infeasible"
             start += count
     return out
+
+
+def _contacts(part: Part, groups: list[tuple[Configuration, object, list[tuple[str, int]]]]
+              ) -> list[tuple[list[int], list[tuple[float, float]]]]:
+    """Per group (configuration, thetas, touching vertices): the touching vertices' columns in the
+    part's hull and their palms' normals at the configuration."""
+    column = {int(k): n for n, k in enumerate(part.hull)}
+    normal: dict[tuple[Configuration, str], tuple[float, float]] = {}
+    return [([column[v] for _, v in supports], [_normal(normal, config, p) for p, _ in supports]) for config, _, supports in groups]
 
 
 def _normal(known: dict, config: Configuration, palm: str) -> tuple[float, float]:
@@ -228,11 +239,13 @@ def _edges(part: Part, mu: float, requests: list[tuple[Configuration, list[tuple
     call (:func:`_held_many`), and the walk down each tree of midpoints picks the ones bisection
     would have visited."""
     brackets = [(inside, outside) for _, _, inside, outside in requests]
+    contacts = _contacts(part, [(config, None, supports) for config, supports, _, _ in requests])
     steps = 0
     while steps < BISECTION_STEPS and requests:
         levels = min(BISECTION_LEVELS_PER_CALL, BISECTION_STEPS - steps)
         trees = [midpoint_tree(a, b, levels) for a, b in brackets]
-        helds = _held_many(part, [(config, np.array(tree), supports) for tree, (config, supports, _, _) in zip(trees, requests)], mu)
+        helds = _held_many(part, [(config, np.array(tree), supports) for tree, (config, supports, _, _) in zip(trees, requests)], mu,
+                           contacts)
         for n, (tree, held) in enumerate(zip(trees, helds)):
             a, b = brackets[n]
             node = 0  # the tree in heap order: node n has children 2n + 1 (towards a) and 2n + 2 (towards b)
