@@ -116,13 +116,15 @@ def _classify(before: list, after: list) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before-tree", type=Path, required=True, help="a checkout of the code before the change")
+    parser.add_argument("--before-tree", type=Path, help="a checkout of the code before the change (required)")
     parser.add_argument("--random", type=int, default=2400, help="random follow calls (spread over the parts)")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         _worker(*args.worker)
         return
+    if args.before_tree is None:
+        parser.error("--before-tree is required")
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from follow_speed import _part_entry, _random_follows, _record_planner_calls, _revision
