@@ -10,6 +10,8 @@ benchmarks/results/plan_time.md, one table per run with the commit it ran at.
 shifted`` those whose four calibration-shifted copies were walked too. ``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
 request with no plan the fingerprint is that of the message with its counts left out (the counts of
 refused moves depend on how the search got there; the verdict and its reasons do not).
+``--phases`` also counts the children of the search's levels screened out before they are sorted (where the
+revision screens them).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--phases", action="store_true", help="also say where the CPU time went (inclusive, overlapping)")
     args = parser.parse_args(argv)
     phases = _time_phases() if args.phases else None
+    screened = _count_screened() if args.phases else None
     cases = [(name, f"{name}", {"mu_max": args.mu}) for name in args.parts]
     if args.known:
         cases += [(name, f"{name} {start} -> {goal} at mu 0.3", {"mu_max": 0.3, "start": start, "goal": goal, "start_deg": (45.0, 50.0)})
@@ -61,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             sha = "message " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
         rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), *carries(), outcome, sha))
         if phases is not None:
-            spent.append((title, dict(phases)))
+            spent.append((title, dict(phases), screened() if screened else None))
             phases.clear()
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
@@ -72,10 +75,14 @@ def main(argv: Sequence[str] | None = None) -> None:
              "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {n} | {c:.2f} | {w:.2f} | {k} | {m:,} | {x:,} | {o} | {s} |" for n, c, w, k, m, x, o, s in rows]
     if spent:
-        names = sorted({k for _, d in spent for k in d})
+        names = sorted({k for _, d, _ in spent for k in d})
         lines += ["", "CPU s inside each phase (inclusive: phases nest, e.g. quick_reject inside the carries' tests):", "",
                   "| part | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-        lines += [f"| {title} | " + " | ".join(f"{d.get(k, 0.0):.2f}" for k in names) + " |" for title, d in spent]
+        lines += [f"| {title} | " + " | ".join(f"{d.get(k, 0.0):.2f}" for k in names) + " |" for title, d, _ in spent]
+        if any(n for _, _, n in spent):
+            lines += ["", "Children of the search's levels screened out before they are sorted (their belief contains one reached "
+                          "before at their waypoint), of all children made: " +
+                      "; ".join(f"{title} {n[0]:,} of {n[1]:,}" for title, _, n in spent if n)]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
 
@@ -114,6 +121,34 @@ def _time_phases() -> dict[str, float]:
 
         setattr(module, name, timed)
     return totals
+
+
+def _count_screened():
+    """Count the children the search's levels make and those screened out before sorting
+    (planner._reached_before, where the revision has it), from now on; returns a function giving
+    (screened, made) since its last call, or None."""
+    from palmopt import planner
+
+    screen = getattr(planner, "_plain_reached_before", getattr(planner, "_reached_before", None))
+    if screen is None:
+        return None
+    planner._plain_reached_before = screen
+    count = [0, 0]
+
+    def counted(*args):
+        out = screen(*args)
+        count[0] += int(out.sum())
+        count[1] += len(out)
+        return out
+
+    planner._reached_before = counted
+
+    def since():
+        got = tuple(count)
+        count[:] = [0, 0]
+        return got
+
+    return since
 
 
 def _count_carries():
