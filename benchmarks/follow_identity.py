@@ -1,14 +1,15 @@
 """What a change to :func:`palmopt.continuation.follow` changed in its results, call by call: a
 before tree (a git worktree) against this one, on the calls of benchmarks/follow_speed.py (every
-``follow`` call of the mu-0 plans of the house, kite, l-bracket and pseudotriangle, recorded in this
-tree, and random paths on every example part, the house and the 30-gon), plus the house's plan.
+``follow`` call of the mu-0 plans of the house, kite, l-bracket and pseudotriangle, and random
+paths on every example part, the house and the 30-gon), plus the house's plan.
 
 Each call's result is put in one of these classes:
 
-* **identical**: outcome, final state (label, theta by its bits), every event (kind, where, the
-  states before and after by label and identities);
+* **identical**: outcome, final state (label, identities, theta by its bits), every event (kind,
+  where by its bits, the states before and after likewise);
 * **events' before-state and place only**: the same final state and the same events by kind and
-  state after, differing only in the state before an event and where it is (the double-flush fix:
+  state after (label and identities), differing only in the state before an event, where it is
+  and so the state after's theta there (the double-flush fix:
   a formation change out of a double flush used to be reported as X -> X at the step past it);
 * **other event differences**: the same final state, events differing otherwise;
 * **final differs**: a different outcome or final state; then the region map's walk (this tree,
@@ -39,6 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 BEFORE_ONLY = "events' before-state and place only"
+PLANNED = ("house", "kite", "l-bracket", "pseudotriangle")
 
 
 def _summary(run) -> list:
@@ -47,6 +49,35 @@ def _summary(run) -> list:
         return None if s is None else [s.label, sorted(s.identities), s.theta.hex()]
     return [run.outcome, state(run.final),
             [[e.kind, state(e.before), state(e.after), e.at.phi_left.hex(), e.at.phi_right.hex()] for e in run.events]]
+
+
+def _recorder(spec_path: str, out_path: str) -> None:
+    """Every follow call of the mu-0 plans of PLANNED, in the tree on PYTHONPATH (as
+    follow_speed._record_planner_calls, without importing the benchmarks' modules, which put
+    their own tree first on the path)."""
+    import palmopt.planner as planner
+    from palmopt.part import Part
+
+    spec = json.loads(Path(spec_path).read_text())
+    parts = [Part.from_vertices(p["vertices"], p["center_of_mass"], p["mass"], p["mu_max"], name=p["name"]) for p in spec["parts"]]
+    calls: list[dict] = []
+    index = {id(p): k for k, p in enumerate(parts)}
+    original = planner.follow
+
+    def recording(part, device, start, path, step_deg=0.1):
+        calls.append({"part": index[id(part)], "start": start if isinstance(start, str) else start.label,
+                      "path": [(q.phi_left, q.phi_right) for q in path], "step_deg": step_deg,
+                      "palm_length": device.palm_length, "left": list(device.left_limits_deg),
+                      "right": list(device.right_limits_deg)})
+        return original(part, device, start, path, step_deg=step_deg)
+
+    planner.follow = recording
+    for name in PLANNED:
+        try:
+            planner.plan(next(p for p in parts if p.name == name), mu_max=0.0)
+        except Exception as exc:  # noqa: BLE001 - a part without a plan still makes follow calls
+            print(f"{name}: {type(exc).__name__}: {exc}", file=sys.stderr)
+    Path(out_path).write_text(json.dumps(calls))
 
 
 def _worker(spec_path: str, out_path: str) -> None:
@@ -109,7 +140,7 @@ def _classify(before: list, after: list) -> str:
     if before[0] == "raised" or after[0] == "raised" or before[:2] != after[:2]:
         return "final differs"
     eb, ea = before[2], after[2]
-    if len(eb) == len(ea) and all(x[0] == y[0] and x[2] == y[2] for x, y in zip(eb, ea)):
+    if len(eb) == len(ea) and all(x[0] == y[0] and (x[2] or [])[:2] == (y[2] or [])[:2] for x, y in zip(eb, ea)):
         return BEFORE_ONLY
     return "other event differences"
 
@@ -119,15 +150,16 @@ def main() -> None:
     parser.add_argument("--before-tree", type=Path, help="a checkout of the code before the change (required)")
     parser.add_argument("--random", type=int, default=2400, help="random follow calls (spread over the parts)")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--recorder", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.worker:
-        _worker(*args.worker)
+    if args.worker or args.recorder:
+        (_worker if args.worker else _recorder)(*(args.worker or args.recorder))
         return
     if args.before_tree is None:
         parser.error("--before-tree is required")
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from follow_speed import _part_entry, _random_follows, _record_planner_calls, _revision
+    from follow_speed import _part_entry, _random_follows, _revision
     from pipeline import append_section, machine, polygon_30
 
     from palmopt import load_part
@@ -136,12 +168,18 @@ def main() -> None:
 
     cpu0 = time.process_time()
     parts = [load_part(p) for p in sorted(glob.glob(str(ROOT / "examples" / "parts" / "*.json")))] + [default_part(), polygon_30()]
-    planner_calls, _ = _record_planner_calls(parts)
-    spec = {"parts": [_part_entry(p) for p in parts], "planner": planner_calls, "random": _random_follows(parts, args.random, 1)}
+    spec: dict = {"parts": [_part_entry(p) for p in parts]}
     sides = {"before": args.before_tree.resolve(), "after": ROOT}
     results = {}
     with tempfile.TemporaryDirectory(prefix="follow_identity_") as tmp_name:
         tmp = Path(tmp_name)
+        (tmp / "calls.json").write_text(json.dumps(spec))
+        planner_calls: list[dict] = []
+        for side, tree in sides.items():  # the planner's calls in either tree, each distinct call once
+            subprocess.run([sys.executable, str(Path(__file__).resolve()), "--recorder", str(tmp / "calls.json"),
+                            str(tmp / f"{side}.calls.json")], check=True, env=dict(os.environ, PYTHONPATH=str(tree)), cwd=str(tmp))
+            planner_calls += [c for c in json.loads((tmp / f"{side}.calls.json").read_text()) if c not in planner_calls]
+        spec.update(planner=planner_calls, random=_random_follows(parts, args.random, 1))
         (tmp / "calls.json").write_text(json.dumps(spec))
         for side, tree in sides.items():
             out = tmp / f"{side}.json"
@@ -178,7 +216,7 @@ def main() -> None:
                 label = lambda r: (f"{r[1][0]} at {math.degrees(float.fromhex(r[1][2])):.3f} deg" if r[0] == "resting" else r[0])  # noqa: E731
                 examples.append(f"- {part.name} {call['start']} along {[tuple(round(v, 6) for v in q) for q in path_deg]}: "
                                 f"before {label(b)}, after {label(a)}, the map's walk {walked}")
-        what = "the planner's (mu 0 plans, recorded in this tree)" if name == "planner" else "random paths"
+        what = "the planner's (mu 0 plans of " + ", ".join(PLANNED) + ", either tree's)" if name == "planner" else "random paths"
         row = [counts[k] for k in ("identical", BEFORE_ONLY, "other event differences", "final differs")]
         lines.append(f"| follow, {what} | {len(spec[name])} | " + " | ".join(map(str, row))
                      + f" | {agree['before']} / {agree['after']} / {agree['neither']} |")
