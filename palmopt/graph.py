@@ -61,6 +61,14 @@ def _probe(region: Region, piece, beyond: float) -> tuple[tuple[float, float], n
 SCREEN_ROUNDS = {False: (1, 3, None), True: (None,)}
 
 
+def _probe_steps(device: Device, at: tuple[float, float], normal: np.ndarray, step: float) -> list[np.ndarray]:
+    """The points ``at + k step normal`` (k = 1, 2, ..., up to 60 degrees) before the first the
+    device refuses (:meth:`Device.accepts` on all of them at once)."""
+    qs = np.asarray(at) + (np.arange(1, int(60 / step) + 1) * step)[:, None] * normal[None, :]  # k * step, a float each
+    inside = device.accepts(qs[:, 0], qs[:, 1])
+    return list(qs[:int(np.argmin(inside)) if not inside.all() else len(qs)])
+
+
 def _release_points(part: Part, device: Device, mu: float, label: str,
                     probes: list[tuple[tuple[float, float], np.ndarray]], step: float) -> list[tuple[float, float] | None]:
     """For each probe (crossing point, outward unit normal) of state ``label``: the first point along
@@ -72,15 +80,7 @@ def _release_points(part: Part, device: Device, mu: float, label: str,
     closed-form margin lies more than DECISIVE_MARGIN above the decision band is held, so clarabel
     cannot call it infeasible, and is passed over; clarabel decides every other step, in order.
     """
-    scans: list[list[np.ndarray]] = []
-    for at, normal in probes:
-        steps = []
-        for k in range(1, int(60 / step) + 1):
-            q = np.asarray(at) + k * step * normal
-            if not device.contains(float(q[0]), float(q[1])):
-                break
-            steps.append(q)
-        scans.append(steps)
+    scans = [_probe_steps(device, at, normal, step) for at, normal in probes]
     ends: list[tuple[float, float] | None] = [None] * len(probes)
     done = [0] * len(probes)                 # steps of each probe judged so far
     active = [n for n, steps in enumerate(scans) if steps]

@@ -215,3 +215,21 @@ def test_descents_side_by_side_are_each_descent_of_its_own(house_map):
     assert together == alone                                     # every event, energy and label
     assert sum(d is not None and len(d.events) >= 2 for d in alone) > 10
     assert all(d is None or d.kinetic_energy_j <= d.released_energy_j * (1 + 1e-12) for d in alone)  # impacts dissipate
+
+
+def test_a_probes_steps_are_those_device_contains_accepts_one_by_one():
+    # _release_points takes a probe's steps up to the first outside the device (_probe_steps, from
+    # Device.accepts on all of them at once): the same points, to the bit, as stepping with Device.contains
+    rng = np.random.default_rng(9)
+    device, step = Device(left_limits_deg=(5.0, 85.0)), 2.0
+    for _ in range(300):
+        at, normal = tuple(rng.uniform(0.0, 90.0, 2)), rng.normal(size=2)
+        normal /= np.hypot(*normal)
+        one_by_one = []
+        for k in range(1, int(60 / step) + 1):
+            q = np.asarray(at) + k * step * normal
+            if not device.contains(float(q[0]), float(q[1])):
+                break
+            one_by_one.append(q)
+        together = graph._probe_steps(device, at, normal, step)
+        assert len(together) == len(one_by_one) and all(a.tobytes() == b.tobytes() for a, b in zip(together, one_by_one))
