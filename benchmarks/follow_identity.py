@@ -40,7 +40,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 BEFORE_ONLY = "events' before-state and place only"
-PLANNED = ("house", "kite", "l-bracket", "pseudotriangle")
 
 
 def _summary(run) -> list:
@@ -52,32 +51,15 @@ def _summary(run) -> list:
 
 
 def _recorder(spec_path: str, out_path: str) -> None:
-    """Every follow call of the mu-0 plans of PLANNED, in the tree on PYTHONPATH (as
-    follow_speed._record_planner_calls, without importing the benchmarks' modules, which put
-    their own tree first on the path)."""
-    import palmopt.planner as planner
+    """Every follow call of the mu-0 plans of follow_speed.PLANNED, in the tree on PYTHONPATH
+    (follow_speed imports palmopt only inside its functions, so from that tree)."""
+    from follow_speed import _record_planner_calls
+
     from palmopt.part import Part
 
     spec = json.loads(Path(spec_path).read_text())
     parts = [Part.from_vertices(p["vertices"], p["center_of_mass"], p["mass"], p["mu_max"], name=p["name"]) for p in spec["parts"]]
-    calls: list[dict] = []
-    index = {id(p): k for k, p in enumerate(parts)}
-    original = planner.follow
-
-    def recording(part, device, start, path, step_deg=0.1):
-        calls.append({"part": index[id(part)], "start": start if isinstance(start, str) else start.label,
-                      "path": [(q.phi_left, q.phi_right) for q in path], "step_deg": step_deg,
-                      "palm_length": device.palm_length, "left": list(device.left_limits_deg),
-                      "right": list(device.right_limits_deg)})
-        return original(part, device, start, path, step_deg=step_deg)
-
-    planner.follow = recording
-    for name in PLANNED:
-        try:
-            planner.plan(next(p for p in parts if p.name == name), mu_max=0.0)
-        except Exception as exc:  # noqa: BLE001 - a part without a plan still makes follow calls
-            print(f"{name}: {type(exc).__name__}: {exc}", file=sys.stderr)
-    Path(out_path).write_text(json.dumps(calls))
+    Path(out_path).write_text(json.dumps(_record_planner_calls(parts)[0]))
 
 
 def _worker(spec_path: str, out_path: str) -> None:
@@ -159,7 +141,7 @@ def main() -> None:
         parser.error("--before-tree is required")
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from follow_speed import _part_entry, _random_follows, _revision
+    from follow_speed import PLANNED, _part_entry, _random_follows, _revision
     from pipeline import append_section, machine, polygon_30
 
     from palmopt import load_part
