@@ -1129,19 +1129,20 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     home_of: dict[tuple[float, float], float] = {q0: abs(q0[0] - 45.0) + abs(q0[1] - 45.0) for q0, _ in starts}
     goal_bit = search.bits.get(goal) if goal is not None else None
     for depth in range(1, MAX_MOVES + 1):
+        pool = _children(search, level, waypoints, wx, wy, home_of, held, seen)
+        if pool is None:
+            search.depth_reached = depth
+            return []
         while True:  # a level whose nodes rest on a carry failing its calibration-shifted walks is made again without it
-            children = _children(search, level, waypoints, wx, wy, home_of, held, seen)
-            if children is None:
-                search.depth_reached = depth
-                return []
             trial = {q: list(masks) for q, masks in seen.items()}
-            claimed, goals = _claim(search, level, children, trial, waypoints, goal_bit, goal is None)
+            claimed, goals = _claim(search, level, _first_children(pool, len(waypoints)), trial, waypoints, goal_bit, goal is None)
             # the moves (belief, from, to) claimed whose carries' shifted walks are not known to hold yet
             fresh = [move for move in ((node[2], node[1], entry[1]) for entry, node, _ in claimed) if move not in search.shifts_held]
             failed = set(search.check_shifts([(label, a, b) for belief, a, b in fresh for label in sorted(belief)]))
             search.shifts_held.update(move for move in fresh if not any((label, move[1], move[2]) in failed for label in move[0]))
             if not failed:
                 break
+            pool = _without(search, pool, level, failed)
         seen = trial
         for entry, node, _ in claimed:
             search.claimed.append((node[2], node[1], entry[1]))
@@ -1165,14 +1166,14 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
 
 def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.ndarray, home_of: dict,
               held: dict | None, seen: dict | None = None):
-    """The children of a level of the search as arrays, in the order they claim their (waypoint,
-    belief): (parent index, waypoint index, belief mask words, palm motion so far, generation order,
-    extra records of first moves that release friction-held start configurations); None if there
-    are none. Only the first child of each (waypoint, belief) is kept (the others cannot claim it),
-    and with one-word masks none whose belief contains one ``seen`` (reached before this level) at
-    its waypoint: such a child cannot claim it either (that belief, or one contained in it, is still
-    among the waypoint's known ones when the child comes, :func:`_claim`), and all children of one
-    (waypoint, belief) go together, so the first of each of the others is the same."""
+    """The children of a level of the search as arrays (one per robust move of each node): parent
+    index, waypoint index, belief mask words, palm motion so far, home distance of the start, the
+    positions of those that may claim their (waypoint, belief), and the extra records of first moves
+    that release friction-held start configurations; None if there are none. With one-word masks a
+    child whose belief contains one ``seen`` (reached before this level) at its waypoint is left out
+    of the positions: it cannot claim it (that belief, or one contained in it, is still among the
+    waypoint's known ones when the child comes, :func:`_claim`), and all children of one (waypoint,
+    belief) go together, so :func:`_first_children` picks the same from the others."""
     counts, targets, masks, extras = [], [], [], {}
     search.fill_rows((node[1], node[2]) for node in level)
     successors, rows = search.successor_arrays, search.rows
@@ -1207,9 +1208,32 @@ def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.nd
     index = np.arange(len(cost))
     if seen is not None and search.words == 1:
         index = np.flatnonzero(~_reached_before(search, seen, waypoints, target, mask[:, 0]))
+    return parent_of, target, mask, cost, home, index, extras
+
+
+def _first_children(pool, count: int):
+    """The children of a pool (:func:`_children`) in the order they claim their (waypoint, belief),
+    only the first of each (waypoint, belief) (the others cannot claim it): (parent index, waypoint
+    index, belief mask words, palm motion so far, generation order, extra records)."""
+    parent_of, target, mask, cost, home, index, extras = pool
     order = index[np.lexsort((index, home[index], cost[index]))]  # the cheapest path to each (waypoint, belief) claims it
-    chosen = order[np.sort(_first_of_each(target[order], mask[order], len(waypoints)))]
+    chosen = order[np.sort(_first_of_each(target[order], mask[order], count))]
     return parent_of[chosen], target[chosen], mask[chosen], cost[chosen], chosen, extras
+
+
+def _without(search: _Search, pool, level: list, refused) -> tuple:
+    """The pool of a level's children (:func:`_children`) without the moves whose carries
+    ``refused`` ((label, from, to), just blacklisted) took out of the successor rows: those of every
+    node at ``from`` whose belief holds ``label``, to ``to``. The children made again from the rows
+    are these, in the same order (positions keep their order, so the claims do too)."""
+    parent_of, target, mask, cost, home, index, extras = pool
+    at: dict[tuple[float, float], list[int]] = {}
+    for n, node in enumerate(level):
+        at.setdefault(node[1], []).append(n)
+    count = len(search.waypoints)
+    gone = [n * count + search.waypoint_index[b] for label, a, b in refused for n in at.get(a, ()) if label in level[n][2]]
+    keep = ~np.isin(parent_of[index] * count + target[index], np.array(gone, dtype=np.int64))
+    return parent_of, target, mask, cost, home, index[keep], extras
 
 
 def _claim(search: _Search, level: list, children, seen: dict, waypoints, goal_bit: int | None, any_goal: bool):

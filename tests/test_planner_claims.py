@@ -69,3 +69,35 @@ def test_screened_children_claim_what_all_children_claim(seed):
     screened = np.flatnonzero(~planner._reached_before(search, seen, waypoints, target, mask))
     assert 0 < len(screened) < len(target)
     assert claims(screened) == claims(everything)
+
+
+def test_a_level_without_refused_moves_is_the_level_made_again():
+    """After some of a level's moves are blacklisted, ``_without`` on its children gives what
+    making the children again from the successor rows gives (the re-make of ``_breadth_first``)."""
+    from palmopt.device import Device
+    from palmopt.parts import default_part
+
+    device = Device()
+    ctx = planner._setup(default_part(), device, 0.0, 1.0, 10.0, 10.0, None, None, None)
+    search, waypoints = ctx.search, ctx.waypoints
+    starts = [(q0, frozenset(s.label for s in states)) for q0, states in ctx.starts[:8]]
+    search.use_labels(label for _, belief in starts for label in belief)
+    level = [(0.0, q0, belief, None, None, q0) for q0, belief in starts]
+    wx, wy = np.array([q[0] for q in waypoints]), np.array([q[1] for q in waypoints])
+    home = {q0: abs(q0[0] - 45.0) + abs(q0[1] - 45.0) for q0, _ in starts}
+    seen = {q0: [search.mask_of(belief)] for q0, belief in starts}
+    pool = planner._children(search, level, waypoints, wx, wy, home, None, seen)
+    first = planner._first_children(pool, len(waypoints))
+    # refuse the carries of a dozen of the moves the level would claim, and one that no node holds
+    moves = [(label, level[n][1], waypoints[j]) for n, j in zip(first[0].tolist()[::7][:12], first[1].tolist()[::7][:12])
+             for label in sorted(level[n][2])[:1]]
+    refused = moves + [("R:0-1", (88.0, 88.0), waypoints[0])]
+    for label, a, b in moves:
+        search.blacklist(label, a, b, "refused by the test")
+    again = planner._first_children(planner._children(search, level, waypoints, wx, wy, home, None, seen), len(waypoints))
+    reduced = planner._first_children(planner._without(search, pool, level, set(refused)), len(waypoints))
+    assert len(again[0]) < len(first[0])
+    for ours, theirs in zip(reduced[:4], again[:4]):  # parents, targets, masks, costs
+        assert np.array_equal(ours, theirs)
+    # the generation order differs only in numbering: the same order
+    assert np.array_equal(np.argsort(reduced[4]), np.argsort(again[4]))
