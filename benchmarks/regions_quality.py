@@ -10,13 +10,18 @@ two revisions (e.g. one with ``PYTHONPATH`` at a worktree) can be compared.
 ``--scan STEP`` judges every configuration of a lattice of STEP degrees over the joint limits instead
 (0.1: 811,800 configurations per state, ~3 CPU s per state of the 30-gon), and counts the samples where
 map and rule disagree farther than the tolerance from the boundary, farther than the issue's 0.05
-degrees, and how far the worst lies; appended to benchmarks/results/regions_scan.md. ``--seam-rounds N``
-sets ``palmopt.regions.MAX_SEAM_ROUNDS`` (the sub-grid repair's seam windows) for the run,
-``--switch-seeds STEP`` ``palmopt.regions.SEED_STEP_DEG`` (the repair also checks samples every STEP
-degrees of phi_L along the openings where the corner on the other palm changes; 0, the default, off).
+degrees, how far the worst lies, and of the first those where the map misses an existing state, and of
+those the ones where the other palm's angle is below ``PINCHED_DEG`` (the wedges pinched at that
+palm's zero angle); appended to benchmarks/results/regions_scan.md. For the run,
+``--repair-rounds N`` sets ``palmopt.regions.MAX_REPAIR_ROUNDS`` (the sub-grid repair's rounds),
+``--chord-check DEG`` ``palmopt.regions.CHORD_CHECK_DEG`` (the repair checks the rule DEG either side
+of every chord; 0 off), ``--switch-seeds STEP`` ``palmopt.regions.SEED_STEP_DEG`` (the repair also
+checks samples every STEP degrees of phi_L along the openings where the corner on the other palm
+changes; 0 off). Without them, the module's defaults. (A revision without one of these settings
+ignores it: the setting is made only if the module has it.)
 
-    python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP] [--seam-rounds N]
-                                         [--switch-seeds STEP]
+    python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP] [--repair-rounds N]
+                                         [--chord-check DEG] [--switch-seeds STEP]
 """
 
 from __future__ import annotations
@@ -44,6 +49,11 @@ RESULTS = ROOT / "benchmarks" / "results" / "regions_quality.md"
 SCAN_RESULTS = ROOT / "benchmarks" / "results" / "regions_scan.md"
 #: The issue's accuracy target for the boundary (degrees); BOUNDARY_TOLERANCE_DEG is the refinement's.
 ISSUE_TOLERANCE_DEG = 0.05
+#: A scan also counts the disagreements where the state exists but the map has it not and the other
+#: palm's angle is below this (degrees): there a flush state's region is a wedge whose width goes as
+#: the sine of that angle (the centres of the kink's two sides meet as the other palm's normal turns
+#: vertical), thinner than the grid.
+PINCHED_DEG = 3.0
 #: Configurations per call of the rule in a scan (bounds its (rows, hull) arrays).
 _SCAN_CHUNK = 100_000
 PARTS = ["house", "kite", "l-bracket", "pseudotriangle", "hexagon", "long-rectangle", "20-gon", "30-gon"]
@@ -89,7 +99,7 @@ def scan(part, device: Device, step: float) -> dict:
     pts = np.stack([xs.ravel(), ys.ravel()], -1)
     pts = pts[pts.sum(axis=1) < 180.0]
     row = {"part": part.name, "cpu": cpu, "samples": len(pts) * len(region_map), "wrong": 0, "wrong_issue": 0,
-           "worst": 0.0, "regions_wrong": 0}
+           "worst": 0.0, "regions_wrong": 0, "missed": 0, "pinched": 0}
     for region in region_map.values():
         rule = FlushRule(part, region.palm, region.edge)
         exists = np.concatenate([rule.exists(device, pts[k:k + _SCAN_CHUNK, 0], pts[k:k + _SCAN_CHUNK, 1])
@@ -100,6 +110,10 @@ def scan(part, device: Device, step: float) -> dict:
         distance = shapely.distance(region.geometry.boundary, shapely.points(pts[differ]))
         far = distance > 0.01
         row["wrong"] += int(far.sum())
+        missed = far & exists[differ]  # the state exists, the map has it not
+        row["missed"] += int(missed.sum())
+        other_palm_angle = pts[differ, 1] if region.palm == "L" else pts[differ, 0]
+        row["pinched"] += int((missed & (other_palm_angle < PINCHED_DEG)).sum())
         row["wrong_issue"] += int((distance > ISSUE_TOLERANCE_DEG).sum())
         row["regions_wrong"] += int(far.any())
         row["worst"] = max(row["worst"], float(distance.max()))
@@ -111,16 +125,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--samples", type=int, default=50000, help="random configurations per part (20,000 for the 30-gon)")
     parser.add_argument("--parts", nargs="+", default=PARTS)
     parser.add_argument("--scan", type=float, metavar="STEP", help="judge a lattice of STEP degrees instead (regions_scan.md)")
-    parser.add_argument("--seam-rounds", type=int, default=None, metavar="N",
-                        help="palmopt.regions.MAX_SEAM_ROUNDS for this run (default: the module's own)")
+    parser.add_argument("--repair-rounds", type=int, default=None, metavar="N",
+                        help="palmopt.regions.MAX_REPAIR_ROUNDS for this run (default: the module's own)")
+    parser.add_argument("--chord-check", type=float, default=None, metavar="DEG",
+                        help="palmopt.regions.CHORD_CHECK_DEG for this run (default: the module's own)")
     parser.add_argument("--switch-seeds", type=float, default=None, metavar="STEP",
                         help="palmopt.regions.SEED_STEP_DEG for this run (default: the module's own)")
     args = parser.parse_args(argv)
     device = Device()
-    if args.seam_rounds is not None:
-        importlib.import_module("palmopt.regions").MAX_SEAM_ROUNDS = args.seam_rounds
-    if args.switch_seeds is not None:
-        importlib.import_module("palmopt.regions").SEED_STEP_DEG = args.switch_seeds
+    module = importlib.import_module("palmopt.regions")
+    for name, value in (("MAX_REPAIR_ROUNDS", args.repair_rounds), ("CHORD_CHECK_DEG", args.chord_check),
+                        ("SEED_STEP_DEG", args.switch_seeds)):
+        if value is not None and hasattr(module, name):
+            setattr(module, name, value)
     if args.scan:
         _scan_report(args, device)
         return
@@ -154,11 +171,12 @@ def _scan_report(args: argparse.Namespace, device: Device) -> None:
              f"`python benchmarks/regions_quality.py {' '.join(sys.argv[1:])}`; {m['cpu']}, {m['cores']} cores, load average "
              f"at the end {', '.join(f'{x:.2f}' for x in os.getloadavg())}.", "",
              f"| part | regions CPU s | lattice samples x states | disagree > 0.01 deg from the boundary | > {ISSUE_TOLERANCE_DEG} deg "
-             "| regions with one > 0.01 deg | farthest disagreement (deg) |",
-             "|---|---|---|---|---|---|---|"]
+             f"| regions with one > 0.01 deg | farthest disagreement (deg) | of the first: state missed by the map "
+             f"| of those: other palm's angle < {PINCHED_DEG:g} deg |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['part']} | {r['cpu']:.2f} | {r['samples']} | {r['wrong']} | {r['wrong_issue']} | {r['regions_wrong']} | "
-                     f"{r['worst']:.3f} |")
+                     f"{r['worst']:.3f} | {r['missed']} | {r['pinched']} |")
     append_section(SCAN_RESULTS, "# Region maps against the existence rule on a lattice\n\nAppended by `benchmarks/regions_quality.py "
                                  "--scan STEP`, one table per run: every configuration of a STEP-degree lattice over the joint "
                                  "limits, for every state (module docstring).\n\n", lines)

@@ -11,14 +11,18 @@ filled contours of it (contourpy), every contour vertex moved onto the true boun
 along its grid edge, then chords refined by bisection along their normals until the polygon is
 within ``BOUNDARY_TOLERANCE_DEG`` of the true boundary everywhere it was checked. Where a feature
 thinner than a grid cell gave the contour the wrong topology (a notch or strip of non-existence
-passing between grid nodes, as in the house's R:0-1), the points the refinement sampled disagree
-with the map; those cells are contoured again on a grid 8 and then 64 times finer
-(:func:`_repair`). Features that no grid node and no refinement sample sees (a region thinner
+passing between grid nodes, as in the house's R:0-1; a band cut where it crosses a cell between
+its nodes; a wedge cut where it gets thinner than a cell), the points the refinement sampled
+disagree with the map: along chord normals, and either side of every chord (``CHORD_CHECK_DEG``,
+0.03 degrees: a chord across which the rule does not change is a cut the truth does not have).
+Those cells are contoured again on a grid 8 and then 64 times finer, and the windows' own samples
+checked again, round after round (:func:`_repair`), so a wedge or strip is followed past a
+window's border cell by cell. Features that no grid node and no sample sees (a region thinner
 than a grid cell everywhere and away from any boundary, the far tip of a wedge thinner than the
 finest window grid) can still be missed; that is the stated resolution
 (tests/test_regions_scan.py names the known cases). The repair also checks samples along the
 openings where the corner on the other palm changes (every ``SEED_STEP_DEG``, 0.25 degrees; 0
-turns it off), next to which most of the many-vertex parts' strips thinner than the grid lie
+turns it off), next to which many of the many-vertex parts' strips thinner than the grid lie
 (:func:`_switch_seeds`).
 
 Boundary pieces: the outcome of crossing the boundary is computed for every chord of the
@@ -475,10 +479,15 @@ class _Samples:
 
     def __call__(self, points: np.ndarray, which: np.ndarray) -> np.ndarray:
         values = self.exists(points, which)
-        self.points.append(np.asarray(points, dtype=float).reshape(-1, 2))
-        self.which.append(np.asarray(which, dtype=int))
-        self.values.append(values)
+        self.record(np.asarray(points, dtype=float).reshape(-1, 2), np.asarray(which, dtype=int), values)
         return values
+
+    def record(self, points: np.ndarray, which: np.ndarray, values: np.ndarray) -> None:
+        """Keep points with the rule's answers known already (no evaluation)."""
+        if len(points):
+            self.points.append(points)
+            self.which.append(which)
+            self.values.append(values)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(points, states, answers) of every call so far."""
@@ -527,11 +536,7 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
         c = np.flatnonzero(check)
         if not len(c):
             break
-        first = np.searchsorted(ring, np.arange(len(rings)))  # each ring's first vertex
-        nxt = c + 1
-        wraps = (nxt == len(allp)) | (ring[np.minimum(nxt, len(allp) - 1)] != ring[c])
-        nxt[wraps] = first[ring[c[wraps]]]
-        p, q = allp[c], allp[nxt]
+        p, q = allp[c], allp[_next_vertex(ring, len(rings), c)]
         chord_owner = tag[ring[c]]
         d = q - p
         lengths = np.hypot(d[:, 0], d[:, 1])
@@ -551,8 +556,33 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
         ring = np.insert(ring, k + 1, ring[k])
         check = np.insert(np.zeros(len(check), dtype=bool), k + 1, True)
         check[k + np.arange(len(k))] = True
+    if samples is not None and CHORD_CHECK_DEG > 0:  # every chord: the rule either side of its middle, for the repair
+        p, q = allp, allp[_next_vertex(ring, len(rings), np.arange(len(allp)))]
+        d = q - p
+        lengths = np.hypot(d[:, 0], d[:, 1])
+        keep = np.flatnonzero(lengths > 0)  # a window's border too: where the map outside does not go on, a seam
+        normals = np.stack([d[keep, 1], -d[keep, 0]], -1) / lengths[keep, None]
+        mids = 0.5 * (p[keep] + q[keep])
+        owner = tag[ring[keep]]
+        samples(np.concatenate([mids - CHORD_CHECK_DEG * normals, mids + CHORD_CHECK_DEG * normals]), np.concatenate([owner, owner]))
     starts = np.searchsorted(ring, np.arange(len(rings) + 1))
     return [np.vstack([allp[starts[r]:starts[r + 1]], allp[starts[r]:starts[r] + 1]]) for r in range(len(rings))]
+
+
+#: The refined map's every chord is checked (for :func:`_repair`) by the rule this far (degrees)
+#: either side of its middle: a chord where the rule does not change (a cut across a strip or wedge
+#: the grid broke, a notch the contour made) then disagrees with the map on one side. 0: no check.
+CHORD_CHECK_DEG = 0.03
+
+
+def _next_vertex(ring: np.ndarray, rings: int, c: np.ndarray) -> np.ndarray:
+    """The index of the vertex after each vertex ``c`` on its ring (``ring``: the ring of every
+    vertex, rings one after another; the last of a ring is followed by its first)."""
+    first = np.searchsorted(ring, np.arange(rings))  # each ring's first vertex
+    nxt = c + 1
+    wraps = (nxt == len(ring)) | (ring[np.minimum(nxt, len(ring) - 1)] != ring[c])
+    nxt[wraps] = first[ring[c[wraps]]]
+    return nxt
 
 
 def _on_border(border: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -615,14 +645,10 @@ def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tupl
 
 
 #: Step in phi_L (degrees) of :func:`_switch_seeds`' samples along each line of constant
-#: phi_L + phi_R; 0: no such samples (the maps as before them, bit for bit). On by default (correct
-#: maps before speed; the 30-gon's pipeline stays under its 10 s: benchmarks/results/pipeline.md). On the
-#: 30-gon 0.25 brings the 0.1-degree lattice samples x states where map and rule disagree farther
-#: than the tolerance from 11,371 to 2,119, the farthest 8.7 -> 3.2 degrees from the boundary (the
-#: 20-gon 3,313 -> 1,091, 70.4 -> 3.9: benchmarks/regions_quality.py --scan 0.1 --switch-seeds 0.25),
-#: but costs the 30-gon 5.0 -> 7.4 CPU s and the 20-gon 2.1 -> 2.6 (the windows' contours and the
-#: strips' new boundary to label; the small parts' cost and their maps without misses unchanged:
-#: benchmarks/regions_speed.py --switch-seeds 0.25).
+#: phi_L + phi_R; 0: no such samples. On by default: they find the strips along those openings that
+#: no grid node and no chord lies in (0.1-degree lattice samples x states where map and rule
+#: disagree farther than the tolerance, with the chord checks: the 20-gon 399 without them, 18 with
+#: them, the 30-gon 1,868 and 78; benchmarks/regions_quality.py --scan 0.1 [--switch-seeds 0]).
 SEED_STEP_DEG = 0.25
 #: Offset (degrees of phi_L + phi_R) either side of an opening where the corner touching the other
 #: palm changes, at which :func:`_switch_seeds` samples the rule.
@@ -668,32 +694,46 @@ WINDOW_MARGIN_CELLS = 0
 MAX_WINDOW_DEPTH = 2
 
 
-def _failed_cells(geometries: list[BaseGeometry], level: list[tuple[int, _Grid]], samples: _Samples) -> list[set[tuple[int, int]]]:
-    """Per entry (m, grid) of ``level``, the cells (ix, iy) of the grid holding a point of
-    ``samples`` of state m where the map ``geometries[m]`` and the rule disagree farther than
-    ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary (each map is tested once for all its entries)."""
+def _failed_cells(geometries: list[BaseGeometry], grids: dict[int, list[tuple[_Grid, int]]], samples: _Samples
+                  ) -> tuple[list[tuple[tuple[int, _Grid, int], set[tuple[int, int]]]], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The cells to window: every point of ``samples`` of state m where the map ``geometries[m]``
+    and the rule disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary, in the
+    cell (ix, iy) of the finest of m's grids ``grids[m]`` (grid, depth) whose box holds it.
+    Points whose finest grid is ``MAX_WINDOW_DEPTH`` deep are dropped (the resolution's limit).
+    Returns ((m, grid, depth), cells) per grid with such points, and those points (points, states,
+    the rule's answers), to be checked again once their cells are windowed."""
     points, which, values = samples.arrays()
     order = np.argsort(which, kind="stable")
     owners = which[order]
-    wrong_of: dict[int, np.ndarray] = {}
-    for m in sorted({m for m, _ in level}):
+    failed: list[tuple[tuple[int, _Grid, int], set[tuple[int, int]]]] = []
+    kept: list[tuple[np.ndarray, int, np.ndarray]] = []
+    for m in sorted(grids):
         mine = order[np.searchsorted(owners, m, side="left"):np.searchsorted(owners, m, side="right")]
+        if not len(mine):
+            continue
         pts = points[mine]
         wrong = np.flatnonzero(values[mine] != shapely.contains_xy(geometries[m], pts[:, 0], pts[:, 1]))
         if len(wrong):
             boundary = geometries[m].boundary
             shapely.prepare(boundary)
             wrong = wrong[~shapely.dwithin(boundary, shapely.points(pts[wrong]), BOUNDARY_TOLERANCE_DEG)]
-        wrong_of[m] = pts[wrong]
-    failed: list[set[tuple[int, int]]] = []
-    for m, grid in level:
-        l0, l1, r0, r1 = grid.border
-        pts = wrong_of[m]
-        pts = pts[(pts[:, 0] >= l0) & (pts[:, 0] <= l1) & (pts[:, 1] >= r0) & (pts[:, 1] <= r1)]
-        ix = np.clip(np.searchsorted(grid.xs, pts[:, 0], side="right") - 1, 0, len(grid.xs) - 2)
-        iy = np.clip(np.searchsorted(grid.ys, pts[:, 1], side="right") - 1, 0, len(grid.ys) - 2)
-        failed.append({(int(i), int(j)) for i, j in zip(ix, iy)})
-    return failed
+        pts, answers = pts[wrong], values[mine][wrong]
+        for grid, depth in sorted(grids[m], key=lambda gd: -gd[1]):  # the finest first
+            if not len(pts):
+                break
+            l0, l1, r0, r1 = grid.border
+            held = (pts[:, 0] >= l0) & (pts[:, 0] <= l1) & (pts[:, 1] >= r0) & (pts[:, 1] <= r1)
+            here, here_answers, pts, answers = pts[held], answers[held], pts[~held], answers[~held]
+            if depth >= MAX_WINDOW_DEPTH or not len(here):
+                continue
+            ix = np.clip(np.searchsorted(grid.xs, here[:, 0], side="right") - 1, 0, len(grid.xs) - 2)
+            iy = np.clip(np.searchsorted(grid.ys, here[:, 1], side="right") - 1, 0, len(grid.ys) - 2)
+            failed.append(((m, grid, depth), {(int(i), int(j)) for i, j in zip(ix, iy)}))
+            kept.append((here, m, here_answers))
+    if not kept:
+        return failed, (np.empty((0, 2)), np.empty(0, dtype=int), np.empty(0, dtype=bool))
+    return failed, (np.concatenate([p for p, _, _ in kept]), np.concatenate([np.full(len(p), m) for p, m, _ in kept]),
+                    np.concatenate([a for _, _, a in kept]))
 
 
 def _windows(cells: set[tuple[int, int]], grid: _Grid) -> list[tuple[int, int, int, int]]:
@@ -723,71 +763,63 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
 
     A feature thinner than a grid cell (a notch or strip of non-existence between two grid
     nodes, a wedge between them) can give the contour the wrong topology there: a hole where the
-    notch is open, a bridge across a strip. Refining chords then leaves a piece of the map on the
-    wrong side of the rule (the house's R:0-1 notch, tests/test_regions_slivers.py). The check
-    costs no evaluation of the rule: the points the refinement sampled along chord normals
-    (``samples``) are compared with the finished map (:func:`_failed_cells`). Each grid cell
-    where they disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary is
-    contoured again on a grid ``WINDOW_REFINEMENT`` times finer (neighbouring cells together, as
-    one window), refined the same way, and put in place of the map inside the window; the
-    window's own samples are checked the same way, down to ``MAX_WINDOW_DEPTH`` levels. A region
-    whose samples all agree is returned untouched (bit for bit). All windows of a level are
+    notch is open, a bridge across a strip, a cut across a strip or wedge. Refining chords then
+    leaves a piece of the map on the wrong side of the rule (the house's R:0-1 notch,
+    tests/test_regions_slivers.py). The check costs no extra evaluation of the rule: the points
+    the refinement sampled (along chord normals and either side of every chord,
+    ``CHORD_CHECK_DEG``) and the seeds are compared with the finished map (:func:`_failed_cells`).
+    Each cell where they disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary
+    is contoured again on a grid ``WINDOW_REFINEMENT`` times finer (neighbouring cells together,
+    as one window), refined the same way, and put in place of the map inside the window. The
+    windows' own samples are checked the same way, round after round (``MAX_REPAIR_ROUNDS``): a
+    disagreement inside a window windows its cell of the window's grid (down to
+    ``MAX_WINDOW_DEPTH`` levels below the grid), one outside windows the cell of the finest grid
+    holding it (a wedge or strip running on past the window's border is followed cell by cell). A
+    region whose samples all agree is returned untouched (bit for bit). All windows of a round are
     contoured in one batch and spliced in with one shapely difference and union per region.
-
-    ``MAX_SEAM_ROUNDS`` > 1 also windows, round after round, the cells next to a window whose
-    border became a seam of the map (:func:`_seams`: a wedge running on past the window). Off by
-    default: on the 30-gon it brings the 0.1-degree lattice samples that disagree with the rule
-    farther than the tolerance from 11,371 to 4,766, but costs ~3 CPU s more (5.5 -> 9 s; the
-    20-gon 3,313 -> 1,513 for ~0.5 s): benchmarks/regions_quality.py --scan 0.1 --seam-rounds 8.
     """
     out = list(geometries)
     area = domain(device)
     repaired: set[int] = set()
-    level: list[tuple[int, _Grid]] = [(m, grid) for m in range(len(out)) if not out[m].is_empty]
-    for _ in range(MAX_WINDOW_DEPTH):
-        if not level:
+    grids: dict[int, list[tuple[_Grid, int]]] = {m: [(grid, 0)] for m in range(len(out)) if not out[m].is_empty}
+    done: dict[tuple[int, int], set[tuple[int, int]]] = {}  # per (state, grid id): its cells windowed
+    for _ in range(MAX_REPAIR_ROUNDS):
+        pending, again = _failed_cells(out, grids, samples)
+        samples = _Samples(exists)  # the next round checks the windows' own samples, and these points again
+        samples.record(*again)
+        windows: list[_Window] = []
+        for (m, g, depth), cells in pending:
+            windowed = done.setdefault((m, id(g)), set())
+            cells = cells - windowed
+            boxes = []
+            for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
+                covered = {(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)}
+                # a merged box over an earlier window would redo it coarser: then the new cells one by one
+                boxes += [(i, i, j, j) for i, j in sorted(covered & cells)] if covered & windowed else [(i0, i1, j0, j1)]
+            for i0, i1, j0, j1 in boxes:
+                windowed |= {(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)}
+                box = (float(g.xs[i0]), float(g.xs[i1 + 1]), float(g.ys[j0]), float(g.ys[j1 + 1]))
+                fine = _Grid(device, float(g.xs[1] - g.xs[0]) / WINDOW_REFINEMENT, box)
+                windows.append(_Window(m, fine, shapely.box(box[0], box[2], box[1], box[3])))
+                grids[m].append((fine, depth + 1))
+        if not windows:
             break
-        pending = list(zip(level, _failed_cells(out, level, samples)))
-        samples = _Samples(exists)  # the next level checks the windows' own samples
-        done: dict[tuple[int, int], set[tuple[int, int]]] = {}
-        level = []
-        for seam_round in range(MAX_SEAM_ROUNDS):
-            windows: list[_Window] = []
-            for (m, g), cells in pending:
-                cells = cells - done.setdefault((m, id(g)), set())
-                done[(m, id(g))] |= cells
-                for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
-                    box = (float(g.xs[i0]), float(g.xs[i1 + 1]), float(g.ys[j0]), float(g.ys[j1 + 1]))
-                    fine = _Grid(device, float(g.xs[1] - g.xs[0]) / WINDOW_REFINEMENT, box)
-                    windows.append(_Window(m, g, (i0, i1, j0, j1), fine, shapely.box(box[0], box[2], box[1], box[3])))
-            if not windows:
-                break
-            _splice(out, windows, exists, samples, area)
-            repaired |= {w.owner for w in windows}
-            level += [(w.owner, w.fine) for w in windows]
-            if seam_round + 1 < MAX_SEAM_ROUNDS:  # the next round's cells (none after the last)
-                pending = _seams(out, windows)
+        _splice(out, windows, exists, samples, area)
+        repaired |= {w.owner for w in windows}
     for m in repaired:
         out[m] = _without_seams(out[m])
     return out
 
 
-#: Rounds of windows per level: the first windows the failed cells, each further round the cells
-#: next to the last round's windows whose border became a seam (:func:`_seams`). 1: no seam windows
-#: (the default; :func:`_repair` says what more rounds cost and fix).
-MAX_SEAM_ROUNDS = 1
-#: How far either side of a window's border the map is compared (degrees): well above the seams'
-#: gaps (~1e-8) and well below a fine grid step.
-_SEAM_SIDE_DEG = 1e-5
+#: Rounds of :func:`_repair`: each windows the cells where the last round's samples disagree with the map.
+MAX_REPAIR_ROUNDS = 8
 
 
 @dataclass(frozen=True)
 class _Window:
-    """A box of cells ``cells`` = (ix0, ix1, iy0, iy1) of ``grid`` contoured again on ``fine`` for the region of state ``owner``."""
+    """A box of cells of a grid, contoured again on ``fine`` for the region of state ``owner``."""
 
     owner: int
-    grid: _Grid
-    cells: tuple[int, int, int, int]
     fine: _Grid
     box: Polygon
 
@@ -807,59 +839,6 @@ def _splice(out: list[BaseGeometry], windows: list[_Window], exists: _Rules, sam
     for m, (boxes, pieces) in spliced.items():
         # the windows of one region in one batch are disjoint (merged where they touch)
         out[m] = _polygonal(shapely.union(shapely.difference(out[m], shapely.union_all(boxes)), shapely.union_all(pieces)))
-
-
-def _seams(out: list[BaseGeometry], windows: list[_Window]) -> list[tuple[tuple[int, _Grid], set[tuple[int, int]]]]:
-    """Per window's (owner, grid), the cells of the grid next to a window where the map has a
-    boundary along the window's border: the fine contour met the border where the map outside
-    does not continue it (the far tip of a wedge whose coarse contour ended at a grid line the
-    window lies along; a bridge the window removed, whose rest outside ends at the border). The
-    true boundary does not run along a grid line, so those cells are windowed too.
-
-    Tested at the middle of every fine grid step along each side, ``_SEAM_SIDE_DEG`` either side
-    of it; sides on the grid's own border are not tested (the neighbour lies outside the grid).
-    """
-    points: list[np.ndarray] = []
-    cells: list[np.ndarray] = []
-    of_window: list[np.ndarray] = []
-    for k, w in enumerate(windows):
-        i0, i1, j0, j1 = w.cells
-        g, f = w.grid, w.fine
-        nx, ny = len(g.xs) - 1, len(g.ys) - 1
-        mx, my = 0.5 * (f.xs[:-1] + f.xs[1:]), 0.5 * (f.ys[:-1] + f.ys[1:])
-        cx = np.clip(np.searchsorted(g.xs, mx) - 1, 0, nx - 1)
-        cy = np.clip(np.searchsorted(g.ys, my) - 1, 0, ny - 1)
-        e = _SEAM_SIDE_DEG
-        for along, fixed, inward, cell, neighbour, vertical in ((mx, f.ys[0], e, cx, j0 - 1, False), (mx, f.ys[-1], -e, cx, j1 + 1, False),
-                                                                (my, f.xs[0], e, cy, i0 - 1, True), (my, f.xs[-1], -e, cy, i1 + 1, True)):
-            if not 0 <= neighbour < (nx if vertical else ny):
-                continue
-            across = np.full(len(along), float(fixed))
-            inside = np.stack([across + inward, along], -1) if vertical else np.stack([along, across + inward], -1)
-            outside = np.stack([across - inward, along], -1) if vertical else np.stack([along, across - inward], -1)
-            points += [inside, outside]
-            cells.append(np.stack([np.full(len(along), neighbour), cell], -1) if vertical else np.stack([cell, np.full(len(along), neighbour)], -1))
-            of_window.append(np.full(len(along), k))
-    if not points:
-        return []
-    n = [len(c) for c in cells]
-    pairs = [(points[2 * t], points[2 * t + 1]) for t in range(len(cells))]
-    inside_pts = np.concatenate([p for p, _ in pairs])
-    outside_pts = np.concatenate([q for _, q in pairs])
-    cell_rows, window_rows = np.concatenate(cells), np.concatenate(of_window)
-    owner = np.array([windows[k].owner for k in window_rows])
-    seam = np.zeros(sum(n), dtype=bool)
-    for m in np.unique(owner).tolist():
-        rows = np.flatnonzero(owner == m)
-        a = shapely.contains_xy(out[m], inside_pts[rows, 0], inside_pts[rows, 1])
-        b = shapely.contains_xy(out[m], outside_pts[rows, 0], outside_pts[rows, 1])
-        seam[rows] = a != b
-    found: dict[tuple[int, int], tuple[tuple[int, _Grid], set[tuple[int, int]]]] = {}
-    for r in np.flatnonzero(seam).tolist():
-        w = windows[window_rows[r]]
-        entry = found.setdefault((w.owner, id(w.grid)), ((w.owner, w.grid), set()))
-        entry[1].add((int(cell_rows[r, 0]), int(cell_rows[r, 1])))
-    return list(found.values())
 
 
 #: Points closer than this (degrees) are one point where windows meet (:func:`_without_seams`): a

@@ -6,9 +6,11 @@ sample where the map and the rule disagree counts only if it lies farther than
 To keep the suite fast (under ~10 s) the samples are a lattice of ``LATTICE_DEG`` = 0.25 degrees
 over the joint limits, 0.5 for three of the 20-gon's states (a 0.1-degree lattice takes ~3 s a
 part; every state of every part on it: ``benchmarks/regions_quality.py --scan 0.1``, the same check
-with random samples: regions_quality.py). Known limits are strict xfails naming the
-points; at 0.1 degrees the L-bracket also disagrees near (9.2, 80.8) (L:4-5, R:5-0, 0.018 deg from
-the boundary), another wedge tip.
+with random samples: regions_quality.py). Known limits are strict xfails naming the points.
+The many-vertex parts' misses, and what mends them: bands cut where they cross a cell between its
+nodes, wedges pinched at the other palm's zero angle (their width goes as its sine), cut where they
+get thinner than a cell (the chord checks, ``CHORD_CHECK_DEG``, and the repair's rounds); strips
+along the openings where the corner on the other palm changes (the switch seeds, ``SEED_STEP_DEG``).
 """
 
 from __future__ import annotations
@@ -60,29 +62,54 @@ def test_every_region_follows_the_rule_on_a_lattice_over_the_device(name):
     assert not any(unexplained.values()), {k: np.array(v)[:3].tolist() for k, v in unexplained.items() if v}
 
 
-@pytest.mark.xfail(strict=True, reason="known limit: the 20-gon's regions are crossed by strips and wedges of "
-                                       "(non-)existence thinner than the grid on most states; the repair leaves "
-                                       "3,313 of its 32.5M 0.1-degree samples x states wrong (14,919 before it; "
-                                       "benchmarks/results/regions_scan.md)")
 def test_the_20_gon_follows_the_rule_on_a_coarse_lattice():
     # three of its 40 states on a 0.5-degree lattice (all 40 took ~3 s; at 0.5 degrees these three
-    # had the most wrong samples: 14, 23 and 14)
+    # had the most wrong samples before the chord checks (CHORD_CHECK_DEG): 14, 23 and 14)
     wrong = _disagreements(load_part(f"{EXAMPLES}/20-gon.json"), 0.5, [("L", (15, 16)), ("R", (15, 16)), ("R", (17, 18))])
     assert not wrong, {k: v[:3].tolist() for k, v in wrong.items()}
 
 
-def test_seam_windows_follow_a_wedge_past_the_window_border(monkeypatch):
+def test_chord_checks_follow_a_wedge_past_the_window_border(monkeypatch):
     # the 30-gon's L:24-25 narrows to a wedge ending near (85.76, 0): the 1-degree contour stops at
-    # phi_R = 1, a repair window above it ends the map along its border there; with seam rounds the
-    # cells below are windowed too and the map follows the wedge down to where it is thinner than the
-    # finest window grid (phi_R ~0.33)
+    # phi_R = 1, a repair window above it ends the map along its border there; the check either side
+    # of that chord (CHORD_CHECK_DEG) finds the wedge going on below, so the cells below are windowed
+    # too, round after round, and the map follows the wedge down to where it is thinner than the
+    # finest window grid (phi_R ~0.15)
     xs, ys = np.meshgrid(np.arange(84.8, 85.8, 0.01), np.arange(0.0, 1.2, 0.01))
     part, edge, pts, exists = _l_24_25_of_the_30_gon(np.stack([xs.ravel(), ys.ravel()], -1))
     assert exists.sum() > 1000  # the physics: the wedge is there
-    assert len(_wrong(part, edge, pts, exists)) > 900  # by default (no seam rounds) the map ends at phi_R = 1
-    monkeypatch.setattr(R, "MAX_SEAM_ROUNDS", 8)
     left = _wrong(part, edge, pts, exists)
-    assert len(left) < 150 and left[:, 1].max() < 0.35, (len(left), left[:, 1].max())
+    assert len(left) < 50 and left[:, 1].max() < 0.2, (len(left), left[:, 1].max())
+    monkeypatch.setattr(R, "CHORD_CHECK_DEG", 0.0)
+    assert len(_wrong(part, edge, pts, exists)) > 900  # without the checks the map ends at phi_R = 1
+
+
+def test_chord_checks_mend_a_band_cut_between_the_grid_nodes(monkeypatch):
+    # the 30-gon's R:3-4 is a band ~0.7 degrees wide crossing the cell (4..5, 47..48) between its
+    # nodes: the contour cut it in two, and the refinement's samples along the cuts' normals jumped
+    # over the gap; the rule either side of each cut (CHORD_CHECK_DEG) disagrees with the map there
+    part = _polygon_30()
+    edge = next(e for e in part.hull_edges() if e[0] == 3)
+    xs, ys = np.meshgrid(np.arange(4.0, 5.0, 0.02), np.arange(47.0, 48.0, 0.02))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    exists = FlushRule(part, "R", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+    assert bool(FlushRule(part, "R", edge).exists(DEVICE, 4.5, 47.5)) and exists.sum() > 800  # the physics: the band
+    assert len(_wrong(part, edge, pts, exists, "R")) == 0 and R.region(part, DEVICE, "R", edge).contains(4.5, 47.5)
+    monkeypatch.setattr(R, "CHORD_CHECK_DEG", 0.0)
+    assert len(_wrong(part, edge, pts, exists, "R")) > 300 and not R.region(part, DEVICE, "R", edge).contains(4.5, 47.5)
+
+
+def test_a_wedge_pinched_at_the_other_palm_s_zero_angle_is_followed_to_its_tip():
+    # the 20-gon's R:8-9 is a wedge whose width goes as sin(phi_L) (the centres of the kink's two
+    # sides meet as the left palm's normal turns vertical): thinner than the grid below phi_L ~6; the
+    # map used to stop at phi_L ~2.4 (92 wrong 0.1-degree samples, up to 1.9 degrees from the map)
+    part = load_part(f"{EXAMPLES}/20-gon.json")
+    xs, ys = np.meshgrid(np.arange(0.2, 3.0, 0.02), np.arange(44.0, 53.0, 0.02))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    exists = FlushRule(part, "R", (8, 9)).exists(DEVICE, pts[:, 0], pts[:, 1])
+    assert exists.sum() > 1500 and exists[pts[:, 0] < 1.0].sum() > 50  # the physics: the wedge, to phi_L < 1
+    left = _wrong(part, (8, 9), pts, exists, "R")
+    assert len(left) == 0 or left[:, 0].max() < 0.5, left[:5].tolist()
 
 
 def test_switch_seeds_find_a_strip_along_an_opening_between_the_grid_nodes(monkeypatch):
@@ -102,20 +129,25 @@ def test_switch_seeds_find_a_strip_along_an_opening_between_the_grid_nodes(monke
 
 def _l_24_25_of_the_30_gon(pts: np.ndarray):
     """The 30-gon (benchmarks/pipeline.py), its edge 24-25, the points and the rule of L:24-25 at them."""
+    part = _polygon_30()
+    edge = next(e for e in part.hull_edges() if e[0] == 24)
+    return part, edge, pts, FlushRule(part, "L", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+
+
+def _polygon_30():
+    """The 30-gon of benchmarks/pipeline.py."""
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from pipeline import polygon_30
 
-    part = polygon_30()
-    edge = next(e for e in part.hull_edges() if e[0] == 24)
-    return part, edge, pts, FlushRule(part, "L", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+    return polygon_30()
 
 
-def _wrong(part, edge, pts: np.ndarray, exists: np.ndarray) -> np.ndarray:
-    """The points where the map of L:``edge`` and ``exists`` disagree farther than the tolerance from the map's boundary."""
-    region = R.region(part, DEVICE, "L", edge)
+def _wrong(part, edge, pts: np.ndarray, exists: np.ndarray, palm: str = "L") -> np.ndarray:
+    """The points where the map of ``palm``:``edge`` and ``exists`` disagree farther than the tolerance from the map's boundary."""
+    region = R.region(part, DEVICE, palm, edge)
     w = np.flatnonzero(exists != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
     return pts[w[shapely.distance(region.geometry.boundary, shapely.points(pts[w])) > R.BOUNDARY_TOLERANCE_DEG]]
 
@@ -123,10 +155,11 @@ def _wrong(part, edge, pts: np.ndarray, exists: np.ndarray) -> np.ndarray:
 #: Tips of notches and wedges thinner than 0.05 degrees whose last stretch the map cuts off: the
 #: refinement puts the boundary within tolerance at chord midpoints, and the chord across the tip
 #: has its midpoint near the truth. (part, palm, edge, a point where the map is wrong, the rule's answer)
-TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("l-bracket", "R", (4, 5), (0.3, 88.0), True),
-        ("house", "R", (0, 1), (81.25, 53.75), False)]
+TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("house", "R", (0, 1), (81.25, 53.75), False)]
 #: Tips the map had cut off before the switch seeds (SEED_STEP_DEG) and now has as the rule has them.
-MENDED_TIPS = [("l-bracket", "L", (0, 1), (76.25, 68.25), False), ("l-bracket", "L", (1, 2), (73.5, 16.5), True)]
+#: The L-bracket's R:4-5 at (0.3, 88) since the chord checks (CHORD_CHECK_DEG) and repair rounds.
+MENDED_TIPS = [("l-bracket", "L", (0, 1), (76.25, 68.25), False), ("l-bracket", "L", (1, 2), (73.5, 16.5), True),
+               ("l-bracket", "R", (4, 5), (0.3, 88.0), True)]
 
 
 @pytest.mark.parametrize("name, palm, edge, phi, exists", MENDED_TIPS)
