@@ -36,6 +36,11 @@ wall-clock times swing with the load) and wall seconds beside them.
 
     python benchmarks/walk_speed.py [--quick] [--baseline REV]
     python benchmarks/walk_speed.py --recorded [--reference REV] [--reps N] [--quick]
+    python benchmarks/walk_speed.py --fork [--reps N]
+
+(e) Forked (``--fork``): the nominal walks of the planner's levels (its batches of >= FORK_MIN motions on
+    the house's and the kite's frictionless plans) walked in this process and with half of them in a
+    forked process (palmopt.forked.forked_pool), wall and CPU seconds, every walk compared bit for bit.
 """
 
 from __future__ import annotations
@@ -391,6 +396,92 @@ def machine() -> dict[str, str]:
     return {**described(), "GEOS": ".".join(map(str, shapely.geos_version))}
 
 
+#: Batches of at least this many motions are timed by --fork (the planner's levels' nominal carries).
+FORK_MIN = 2000
+_FORK_JOB: tuple | None = None  # (region map, motions) of the forked half in progress (read by the child)
+
+
+def _fork_child() -> bytes:
+    """Walk the forked half and send its walks back compactly: each crossing's piece as (state, index)."""
+    import pickle
+
+    assert _FORK_JOB is not None
+    region_map, motions = _FORK_JOB
+    where = {id(p): k for region in region_map.values() for k, p in enumerate(region.pieces)}
+    return pickle.dumps([(w.start_label, w.final_label, w.outcome, w.reason,
+                          [(c.from_label, c.to_label, c.at, c.fraction, where[id(c.piece)], c.piece_clearance_deg)
+                           for c in w.crossings]) for w in walks_from(region_map, motions)], protocol=5)
+
+
+def _half_forked(region_map: dict[str, Region], motions: list) -> list[Walk]:
+    """walks_from(region_map, motions) with the second half walked by a forked process
+    (palmopt.forked.forked_pool) while this one walks the first; its walks rebuilt here (the same
+    fields, the same piece objects)."""
+    import pickle
+
+    from palmopt.forked import forked_pool
+    from palmopt.walk import Crossing
+
+    global _FORK_JOB
+    half = len(motions) // 2
+    _FORK_JOB = (region_map, motions[half:])
+    try:
+        with forked_pool(1) as pool:
+            theirs = pool.submit(_fork_child)
+            mine = walks_from(region_map, motions[:half])
+            rows = pickle.loads(theirs.result())
+    finally:
+        _FORK_JOB = None
+    out = []
+    for start, final, outcome, reason, crossings in rows:
+        w = Walk(start, [Crossing(f, t, at, fr, region_map[f].pieces[k], cl) for f, t, at, fr, k, cl in crossings], final)
+        w.outcome, w.reason = outcome, reason
+        out.append(w)
+    return mine + out
+
+
+def forked(reps: int) -> tuple[list[str], bool]:
+    """The --fork report: the nominal walks of the planner's levels (its walks_from() batches of at
+    least FORK_MIN motions, recorded on the house's and the kite's frictionless plans, the region
+    map built first) walked in this process and half in a forked one, alternating, ``reps`` times
+    each: the least wall and CPU seconds of each (CPU: this process's, and with the forked child's),
+    and every walk compared bit for bit."""
+    rows, same_all = [], True
+    for name in ("house", "kite"):
+        region_map, batches, _, _ = record(name, {"mu_max": 0.0}, walks_from)
+        for motions in (b for b in batches if len(b) >= FORK_MIN):
+            best = {"in this process": [math.inf] * 3, "half forked": [math.inf] * 3}
+            same = True
+            for _ in range(reps):
+                for kind, fn in (("in this process", walks_from), ("half forked", _half_forked)):
+                    t0, w0 = os.times(), time.perf_counter()
+                    got = fn(region_map, motions)
+                    w1, t1 = time.perf_counter(), os.times()
+                    own = t1.user + t1.system - t0.user - t0.system
+                    child = t1.children_user + t1.children_system - t0.children_user - t0.children_system
+                    for n, v in enumerate((w1 - w0, own, own + child)):
+                        best[kind][n] = min(best[kind][n], v)
+                    if kind == "half forked":
+                        same &= [_walk_bits(w) for w in got] == [_walk_bits(w) for w in walks_from(region_map, motions)]
+            same_all &= same
+            rows.append((name, len(motions), best, same))
+            print(rows[-1], flush=True)
+    lines = [f"{RECORDED_HEADING}, walked half in a forked process (--fork, {time.strftime('%Y-%m-%d %H:%M')})", "",
+             f"`python benchmarks/walk_speed.py --fork --reps {reps}`; machine: " + "; ".join(f"{k} {v}" for k, v in machine().items())
+             + f"; load average at the end {', '.join(f'{v:.2f}' for v in os.getloadavg())}.", "",
+             "The planner's levels' nominal walks (walks_from() batches of >= %d motions of the frictionless plans, region map "
+             "built first), least of %d alternating calls each: wall s, CPU s of this process, and CPU s with the forked "
+             "child's (os.times). Half forked: palmopt.forked.forked_pool(1) walks the second half while this process walks "
+             "the first; its walks come back pickled (pieces as (state, index)) and are rebuilt here." % (FORK_MIN, reps), "",
+             "| part | motions | wall s in process -> half forked | CPU s this process | CPU s with the child | walks identical |",
+             "|---|---|---|---|---|---|"]
+    for name, n, best, same in rows:
+        a, b = best["in this process"], best["half forked"]
+        lines.append(f"| {name} | {n:,} | {a[0]:.3f} -> {b[0]:.3f} | {a[1]:.3f} -> {b[1]:.3f} | {a[2]:.3f} -> {b[2]:.3f} | "
+                     f"{'yes' if same else 'NO'} |")
+    return lines, same_all
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="a tenth of the segments and no plans")
@@ -399,7 +490,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the planner's recorded walks_from() batches against --reference (appended to the results)")
     ap.add_argument("--reference", default="557d60f", help="git revision of walk.py the recorded batches are compared with")
     ap.add_argument("--reps", type=int, default=5, help="calls per batch and implementation in the recorded replay (the least CPU is kept)")
+    ap.add_argument("--fork", action="store_true",
+                    help="only the planner's levels' nominal walks, in this process and half in a forked one (appended to the results)")
     args = ap.parse_args(argv)
+    if args.fork:
+        from pipeline import append_section
+
+        lines, ok = forked(args.reps)
+        append_section(RESULTS / "walk_speed.md", "# walk: the array implementation against the shapely reference\n\n", lines)
+        print("\n".join(lines))
+        return 0 if ok else 1
     if args.recorded:
         from pipeline import append_section
 
