@@ -440,10 +440,12 @@ class _Search:
             out.append((None, (), 0.0, why) if why else None)
         todo = [n for n, v in enumerate(out) if v is None]
         sines = _crossing_sines([keys[n] for n in todo], [nominal[n] for n in todo], self.piece_chords)
+        depths = self.depths
         for n, sine in zip(todo, sines):
             (label, _, b), w = keys[n], nominal[n]
             # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
-            margin = depth(w.final_label, b) / root2  # type: ignore[arg-type]
+            there = depths.get((w.final_label, b))  # (the memo of depth(), read directly)
+            margin = (depth(w.final_label, b) if there is None else there) / root2  # type: ignore[arg-type]
             for c, value in zip(w.crossings, sine):
                 margin = min(margin, c.piece_clearance_deg * value / root2)
             if margin < calibration:
@@ -542,7 +544,8 @@ class _Search:
         row = self.rows.setdefault(a, {})
         got = row.get(belief)
         if got is None:
-            fins, causes = zip(*(self._row(label, a) for label in sorted(belief)))
+            arrays, make = self.row_arrays, self._row
+            fins, causes = zip(*(arrays.get((label, a)) or make(label, a) for label in sorted(belief)))
             finals = np.stack(fins)
             refused = finals < 0
             ok = ~refused.any(axis=0)
@@ -719,7 +722,7 @@ def _piece_tangents(pieces: list, points: np.ndarray, memo: dict[int, tuple]) ->
     for rows in np.split(order, cuts):
         _, xy, x0, y0, x1, y1, lengths, along = _piece_chords(pieces[rows[0]], memo)
         px, py = points[rows, 0], points[rows, 1]
-        nearest = np.argmin(_segment_distances(px[:, None], py[:, None], x0, y0, x1, y1), axis=1)
+        nearest = _nearest_chords(px, py, x0, y0, x1, y1)
         ax, ay, bx, by = x0[nearest], y0[nearest], x1[nearest], y1[nearest]
         ux, uy = bx - ax, by - ay
         len2 = ux * ux + uy * uy
@@ -738,6 +741,59 @@ def _piece_tangents(pieces: list, points: np.ndarray, memo: dict[int, tuple]) ->
                 v = np.where(frac <= 0.0, c0[i], np.where(frac >= 1.0, c1[i], (c1[i] - c0[i]) * frac + c0[i]))
                 out[rows, axis] = np.where(t <= 0.0, xy[0, axis], np.where(past, xy[-1, axis], v))
     return before, after
+
+
+#: Chords of a piece from which :func:`_nearest_chords` measures only those that may be nearest.
+_NEAREST_ALL_BELOW = 12
+#: Padding (degrees) of the boxes :func:`_nearest_chords` tests, far more than the distances' rounding.
+_NEAREST_PAD_DEG = 1e-9
+
+
+def _nearest_chords(px: np.ndarray, py: np.ndarray, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
+                    y1: np.ndarray) -> np.ndarray:
+    """Per point (px, py), the index of the first chord (x0, y0) -> (x1, y1) nearest to it:
+    ``np.argmin(_segment_distances(px[:, None], py[:, None], x0, y0, x1, y1), axis=1)``, the same
+    integers, with the distances measured only to the chords that may be nearest.
+
+    A chord whose box holds the point (padded) gives a bound D on the least distance; only the
+    chords whose boxes come within D (padded) of the point can be as near, and their distances are
+    the same doubles elementwise, so the first of the least is the same chord. Points held by no
+    box (and few chords, or points not finite) are measured against every chord.
+
+    >>> x0, y0, x1, y1 = np.arange(20.0), np.zeros(20), np.arange(1.0, 21.0), np.zeros(20)
+    >>> _nearest_chords(np.array([0.5, 3.0, 19.9, 40.0]), np.array([0.1, 0.0, -1.0, 5.0]), x0, y0, x1, y1).tolist()
+    [0, 2, 19, 19]
+    """
+    if len(x0) < _NEAREST_ALL_BELOW or not (np.isfinite(px).all() and np.isfinite(py).all()):
+        return np.argmin(_segment_distances(px[:, None], py[:, None], x0, y0, x1, y1), axis=1)
+    xlo, xhi, ylo, yhi = np.minimum(x0, x1), np.maximum(x0, x1), np.minimum(y0, y1), np.maximum(y0, y1)
+    pad = _NEAREST_PAD_DEG
+    X, Y = px[:, None], py[:, None]
+    holds = (xlo - pad <= X) & (X <= xhi + pad) & (ylo - pad <= Y) & (Y <= yhi + pad)
+    held = holds.any(axis=1)
+    out = np.empty(len(px), dtype=np.intp)
+    if not held.all():
+        free = np.flatnonzero(~held)
+        out[free] = np.argmin(_segment_distances(px[free, None], py[free, None], x0, y0, x1, y1), axis=1)
+    rows = np.flatnonzero(held)
+    if not len(rows):
+        return out
+    px, py = px[rows], py[rows]
+    c = holds[rows].argmax(axis=1)
+    bound = _segment_distances(px, py, x0[c], y0[c], x1[c], y1[c])
+    reach = (bound + pad + pad * bound)[:, None]
+    X, Y = px[:, None], py[:, None]
+    near = (xlo - X <= reach) & (X - xhi <= reach) & (ylo - Y <= reach) & (Y - yhi <= reach)
+    point, chord = np.nonzero(near)  # by point, each point's chords in order (its own among them)
+    dist = _segment_distances(px[point], py[point], x0[chord], y0[chord], x1[chord], y1[chord])
+    counts = np.bincount(point, minlength=len(px))
+    starts = np.cumsum(counts) - counts
+    least = np.minimum.reduceat(dist, starts)
+    first = np.flatnonzero(dist == np.repeat(least, counts))
+    keep = np.ones(len(first), dtype=bool)
+    keep[1:] = point[first[1:]] != point[first[:-1]]
+    out[rows] = chord[first[keep]]
+    return out
 
 
 def palms_settle(q: tuple[float, float], min_palm_deg: float | None = None, min_steeper_deg: float | None = None) -> bool:
