@@ -32,7 +32,7 @@ from .device import Configuration, Palm
 from .errors import MechanicsError
 from .geometry import FloatArray, rotation
 from .part import Part
-from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, PotentialCurve, wedged_position, wrap
+from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, PotentialCurve, entry_theta, part_geometry, wedged_position
 
 #: Breakpoints of the other palm this close (radians) to the flush edge's send the construction
 #: through the whole potential curve, which merges breakpoints closer than
@@ -61,12 +61,11 @@ class FlushFormation:
 
 
 def _flush_theta(part: Part, config: Configuration, palm: Palm, edge: tuple[int, int]) -> float:
-    """Orientation at which hull edge ``edge`` lies flush on ``palm`` (PotentialCurve's expression)."""
-    pts = part.vertices
-    d = pts[edge[1]] - pts[edge[0]]
-    outward = math.atan2(-d[0], d[1])  # (d_y, -d_x) for a counter-clockwise hull
-    into_palm = -config.palm_normal(palm)
-    return wrap(math.atan2(into_palm[1], into_palm[0]) - outward)
+    """Orientation at which hull edge ``edge`` lies flush on ``palm``: its breakpoint entry's theta
+    (:func:`palmopt.potential.entry_theta`, PotentialCurve's expression)."""
+    geo = part_geometry(part)
+    entry = 2 * geo.edges.index(tuple(edge)) + (palm == "R")
+    return entry_theta(geo, entry, config.phi_left, config.phi_right)
 
 
 def _near_other_breakpoint(part: Part, config: Configuration, palm: Palm, theta: float) -> bool:

@@ -49,6 +49,9 @@ _SHORT_PIECE_RAD = 1e-7
 _SHORT_PIECE_EDGE = 1e-10
 #: Within this (radians) of a piece's ends, :meth:`PotentialCurve.piece_at` scans every piece.
 _PIECE_END_RAD = 1e-13
+#: At most this many breakpoint entries' worth of curve structures are kept per part (some 200
+#: bytes each: some 13 MB at most; the house's plan asks for about a thousand configurations).
+STRUCTURE_ENTRIES = 1 << 16
 
 
 def wrap(theta: float) -> float:
@@ -82,9 +85,10 @@ def wedged_position(part: Part, config: Configuration, theta: float) -> FloatArr
     return _wedged_translation(part.hull_points, _normal_matrix(config), theta)
 
 
-def _wedged_translation(hull_points: FloatArray, n: FloatArray, theta: float) -> FloatArray:
-    """The 2x2 solve of :func:`wedged_position` with the palm normals ``n`` as rows."""
-    pts = hull_points @ rotation(theta).T
+def _wedged_translation(hull_points: FloatArray, n: FloatArray, theta: float, rot: FloatArray | None = None) -> FloatArray:
+    """The 2x2 solve of :func:`wedged_position` with the palm normals ``n`` as rows (``rot``:
+    ``rotation(theta)`` if the caller has it)."""
+    pts = hull_points @ (rotation(theta) if rot is None else rot).T
     b = -np.min(pts @ n.T, axis=0)
     return np.linalg.solve(n, b)
 
@@ -160,20 +164,12 @@ class Piece:
 _new = object.__new__
 
 
-def _piece(start: float, length: float, support: tuple[int, int], alpha: float, beta: float) -> Piece:
-    """``Piece(start, length, support, alpha, beta)`` without the frozen dataclass's per-field
-    ``__setattr__`` (a plain instance dictionary; the dataclass has no ``__post_init__``)."""
-    p = _new(Piece)
-    d = p.__dict__  # filled key by key, in field order, it shares its keys like an __init__-built one
-    d["start"], d["length"], d["support"], d["alpha"], d["beta"] = start, length, support, alpha, beta
-    return p
+class PartGeometry:
+    """What a potential curve needs of a part that does not depend on the palm configuration
+    (computed once per part by :func:`part_geometry`)."""
 
-
-class _PartGeometry:
-    """What a potential curve needs of a part that does not depend on the palm configuration."""
-
-    __slots__ = ("edges", "entries", "outward", "rows", "hull_points", "com", "min_edge", "diameter",
-                 "labels", "entry_of", "vx", "vy", "hx", "hy", "hull", "reach", "_wanted")
+    __slots__ = ("edges", "entries", "firsts", "outward", "rows", "hull_points", "com", "min_edge", "diameter",
+                 "labels", "entry_of", "vx", "vy", "hx", "hy", "hull", "reach", "_wanted", "structures", "_structure_room")
 
     def __init__(self, part: Part) -> None:
         pts = part.vertices
@@ -185,6 +181,8 @@ class _PartGeometry:
         self.outward = outward
         #: breakpoint entry 2e is edge e on the left palm, 2e + 1 the same edge on the right one
         self.entries = [((palm, edge),) for edge in self.edges for palm in PALMS]
+        #: per entry, the vertex that touches its palm after the entry's breakpoint (the edge's first)
+        self.firsts = [edge[0] for edge in self.edges for _ in PALMS]
         #: the state label of each entry ("L:i-j") and the entry of each label
         self.labels = [f"{palm}:{edge[0]}-{edge[1]}" for edge in self.edges for palm in PALMS]
         self.entry_of = {label: e for e, label in enumerate(self.labels)}
@@ -202,6 +200,18 @@ class _PartGeometry:
         #: the largest |x| + |y| of a vertex (a scale for rounding-error bounds)
         self.reach = max(abs(x) + abs(y) for x, y in zip(self.vx, self.vy))
         self._wanted: dict[frozenset[str], frozenset[int]] = {}
+        #: the curve structures computed so far, by (phi_left, phi_right) (:class:`CurveStructure`)
+        self.structures: dict[tuple[float, float], CurveStructure] = {}
+        self._structure_room = max(64, STRUCTURE_ENTRIES // len(self.entries))
+
+    def remember(self, key: tuple[float, float], structure: "CurveStructure") -> None:
+        """Keep ``structure`` as the one at palm angles ``key``; when ``STRUCTURE_ENTRIES`` breakpoint
+        entries' worth are kept, the oldest half is let go first."""
+        structures = self.structures
+        if len(structures) >= self._structure_room:
+            for old in list(structures)[: len(structures) // 2]:  # dicts keep insertion order
+                del structures[old]
+        structures[key] = structure
 
     def wanted(self, identities: frozenset[str]) -> frozenset[int]:
         """The breakpoint entries whose state label is one of ``identities``."""
@@ -212,28 +222,48 @@ class _PartGeometry:
             return found
 
 
-_GEOMETRY: "weakref.WeakKeyDictionary[Part, _PartGeometry]" = weakref.WeakKeyDictionary()
+#: the old private names (callers outside this module should use the public ones)
+_PartGeometry = PartGeometry
+
+_GEOMETRY: "weakref.WeakKeyDictionary[Part, PartGeometry]" = weakref.WeakKeyDictionary()
 
 
-def _geometry(part: Part) -> _PartGeometry:
-    """The part's :class:`_PartGeometry`, computed once per part object."""
+def part_geometry(part: Part) -> PartGeometry:
+    """The part's :class:`PartGeometry`, computed once per part object (kept while it lives)."""
     try:
         return _GEOMETRY[part]
     except KeyError:
-        geometry = _GEOMETRY[part] = _PartGeometry(part)
+        geometry = _GEOMETRY[part] = PartGeometry(part)
         return geometry
 
 
-def breakpoint_entries(geo: _PartGeometry, phi_left: float, phi_right: float) -> tuple[list[float], list[tuple[int, ...]]]:
+_geometry = part_geometry
+
+
+def into_angle(phi: float, right: bool) -> float:
+    """The angle of a palm's inward normal reversed (``-n``), for the palm at angle ``phi``
+    (radians; the right palm if ``right``): a hull edge whose outward normal has angle ``a`` lies
+    flush on that palm at orientation ``wrap(into - a)`` (:func:`entry_theta`)."""
+    return math.atan2(-math.cos(phi), math.sin(phi) if right else -math.sin(phi))
+
+
+def entry_theta(geo: PartGeometry, entry: int, phi_left: float, phi_right: float) -> float:
+    """The orientation in [0, 2 pi) of breakpoint entry ``entry`` (hull edge ``entry // 2`` on the
+    left palm if ``entry`` is even, on the right one if odd) at palm angles ``phi_left``,
+    ``phi_right``: the same float as that entry's theta in :func:`breakpoint_entries`."""
+    into = into_angle(phi_right, True) if entry & 1 else into_angle(phi_left, False)
+    w = math.fmod(into - geo.outward[entry >> 1], TWO_PI)  # wrap(), inlined
+    return w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w)
+
+
+def breakpoint_entries(geo: PartGeometry, phi_left: float, phi_right: float) -> tuple[list[float], list[tuple[int, ...]]]:
     """The breakpoints of the curve at palm angles ``phi_left``, ``phi_right`` (radians): their
     thetas in [0, 2 pi), sorted, and per breakpoint the entries flush there (entry 2e is hull edge e
     on the left palm, 2e + 1 on the right one; two entries make a double flush, in sorted order of
     theta). The one computation behind :attr:`PotentialCurve.breakpoints` and the probes of
-    :mod:`palmopt.states`, in plain floats.
+    :mod:`palmopt.states`, in plain floats; each entry's theta is :func:`entry_theta`'s (inlined).
     """
-    # the angle of -n per palm: the orientation at which an edge's outward normal points into it
-    into_l = math.atan2(-math.cos(phi_left), -math.sin(phi_left))
-    into_r = math.atan2(-math.cos(phi_right), math.sin(phi_right))
+    into_l, into_r = into_angle(phi_left, False), into_angle(phi_right, True)
     fmod = math.fmod
     thetas: list[float] = []
     append = thetas.append
@@ -250,7 +280,8 @@ def breakpoint_entries(geo: _PartGeometry, phi_left: float, phi_right: float) ->
         theta = thetas[idx]
         if theta - last_t < COINCIDENT_BREAKPOINTS_RAD:  # sorted: |theta - last_t| = theta - last_t
             last = merged_e[-1]
-            if all((e ^ idx) & 1 for e in last):  # another palm's entry: a double flush
+            # another palm's entry: a double flush (a group of two holds both palms' already)
+            if len(last) == 1 and (last[0] ^ idx) & 1:
                 merged_e[-1] = last + (idx,)
                 continue
         merged_t.append(theta)
@@ -269,46 +300,59 @@ def breakpoint_entries(geo: _PartGeometry, phi_left: float, phi_right: float) ->
 class CurveStructure:
     """The discrete part of :class:`PotentialCurve` at palm angles ``phi_left``, ``phi_right``
     (radians), in plain floats: the breakpoints' thetas and entries
-    (:func:`breakpoint_entries`, as :attr:`PotentialCurve.breakpoints`), each piece's support
-    vertices (L, R) as :meth:`PotentialCurve._pieces` finds them from the breakpoints, the
-    shortest piece, and whether the curve is degenerate (pieces too short for that: the curve takes
-    the supports from the heights at the pieces' midpoints instead). :mod:`palmopt.states`' probes
-    read it without building the curve; tests check it against the curve."""
+    (:func:`breakpoint_entries`, as :attr:`PotentialCurve.breakpoints`), each piece's length and
+    support vertices (L, R) as found from the breakpoints (after the breakpoint of edge (i, j) on a
+    palm, vertex i touches it), the shortest piece, and whether the curve is degenerate (pieces too
+    short for that: the curve takes the supports from the heights at the pieces' midpoints
+    instead). :class:`PotentialCurve` is built on it (:attr:`PotentialCurve.structure`);
+    :mod:`palmopt.states`' probes read it without building the curve.
 
-    __slots__ = ("phi_left", "phi_right", "thetas", "groups", "supports", "shortest", "degenerate", "plain", "position")
+    Walks and probes ask for the same configurations again and again, so the structures of a part
+    are kept (:meth:`PartGeometry.remember`): ``CurveStructure(geo, a, b)`` at palm angles asked for
+    before returns that same object. It is never changed after it is built (only its
+    :meth:`positions` are filled in on demand), so sharing it changes no result."""
 
-    def __init__(self, geo: _PartGeometry, phi_left: float, phi_right: float) -> None:
+    __slots__ = ("phi_left", "phi_right", "thetas", "groups", "supports", "lengths", "shortest", "degenerate", "plain",
+                 "position")
+
+    def __new__(cls, geo: PartGeometry, phi_left: float, phi_right: float) -> "CurveStructure":
+        key = (phi_left, phi_right)
+        known = geo.structures.get(key)
+        if known is not None:  # the same floats give the same structure: the one computed before
+            return known
+        self = _new(cls)
         self.phi_left, self.phi_right = phi_left, phi_right
         self.thetas, self.groups = thetas, groups = breakpoint_entries(geo, phi_left, phi_right)
-        edges = geo.edges
+        firsts = geo.firsts
         cur: dict[int, int] = {}
         for group in reversed(groups):  # the support at 0: the one left by each palm's last breakpoint
             for e in group:
-                cur.setdefault(e & 1, edges[e >> 1][0])
+                cur.setdefault(e & 1, firsts[e])
             if len(cur) == 2:
                 break
         i, j = cur.get(0, -1), cur.get(1, -1)
         supports = []
-        shortest = math.inf
-        nexts = thetas[1:] + thetas[:1]
+        lengths = []
+        nexts = thetas[1:]
+        nexts.append(thetas[0])
         for group, start, nxt in zip(groups, thetas, nexts):
             for e in group:
                 if e & 1:
-                    j = edges[e >> 1][0]
+                    j = firsts[e]
                 else:
-                    i = edges[e >> 1][0]
+                    i = firsts[e]
             supports.append((i, j))
             length = (nxt - start) % TWO_PI
-            if length == 0.0:  # a single breakpoint (cannot happen for a polygon)
-                length = TWO_PI
-            if length < shortest:
-                shortest = length
-        self.supports, self.shortest = supports, shortest
+            lengths.append(length if length != 0.0 else TWO_PI)  # 0: a single breakpoint (not a polygon's)
+        shortest = min(lengths)
+        self.supports, self.lengths, self.shortest = supports, lengths, shortest
         self.degenerate = not (len(cur) == 2 and shortest > _SHORT_PIECE_RAD
                                and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter)
         #: whether no two entries share a breakpoint (no double flush)
-        self.plain = len(groups) == len(geo.entries)
-        self.position: dict[int, int] | None = None  # the breakpoint of each entry, for a plain curve (on demand)
+        self.plain = len(thetas) == len(geo.entries)
+        self.position = None  # the breakpoint of each entry, for a plain curve (on demand)
+        geo.remember(key, self)
+        return self
 
     def positions(self) -> dict[int, int]:
         """The breakpoint of each entry of a plain curve."""
@@ -355,6 +399,9 @@ class PotentialCurve:
         Sorted by theta in [0, 2 pi).
     pieces : list of Piece
         ``pieces[k]`` starts at ``breakpoints[k]``.
+    structure : CurveStructure
+        The breakpoints' entries and the pieces' supports in plain floats, which both are built
+        from (shared with every other curve and probe at the same palm angles).
 
     Examples
     --------
@@ -377,15 +424,18 @@ class PotentialCurve:
         self._geo = _geometry(part)
         s_l, c_l, s_r, c_r = math.sin(config.phi_left), math.cos(config.phi_left), math.sin(config.phi_right), math.cos(config.phi_right)
         self._n = np.array([[s_l, c_l], [-s_r, c_r]])  # the palm normals as rows (Configuration.palm_normal)
+        #: the breakpoints' entries and the pieces' supports, in plain floats
+        self.structure = CurveStructure(self._geo, config.phi_left, config.phi_right)
         self.breakpoints = self._breakpoints()
         self.pieces = self._pieces()
-        self._starts = [p.start for p in self.pieces]
+        self._starts = self.structure.thetas
 
     # construction -----------------------------------------------------------------------------
     def _breakpoints(self) -> list[Breakpoint]:
         entries = self._geo.entries
         out = []
-        for t, group in zip(*breakpoint_entries(self._geo, self.config.phi_left, self.config.phi_right)):
+        structure = self.structure
+        for t, group in zip(structure.thetas, structure.groups):
             b = _new(Breakpoint)  # Breakpoint(t, edges), sorted by palm when two
             d = b.__dict__
             d["theta"] = t
@@ -414,14 +464,15 @@ class PotentialCurve:
         return support[0], support[1]
 
     def _pieces(self) -> list[Piece]:
-        """The pieces between consecutive breakpoints.
+        """The pieces between consecutive breakpoints, with the supports and lengths of
+        :attr:`structure`.
 
         The support vertices follow from the breakpoints: after the breakpoint of edge (i, j) on a
         palm, vertex i touches it (n . R(theta) (v_j - v_i) grows through zero there). Where a
         piece is too short for the heights at its midpoint to tell the vertices apart reliably, the
         heights at the midpoints decide instead, as a sampled check would.
         """
-        bps = self.breakpoints
+        structure = self.structure
         geo = self._geo
         n = self._n
         rows = geo.rows
@@ -429,41 +480,20 @@ class PotentialCurve:
         on_l, on_r = (rows @ n[0]).tolist(), (rows @ n[1]).tolist()  # n . v, then n . J v, per vertex
         m0, m1 = _inverse_second_row(n)  # only the height of t is needed
         c0, c1 = geo.com
-        cur = {}
-        for b in reversed(bps):  # the support at 0: the one left by each palm's last breakpoint
-            for palm, edge in b.edges:
-                cur.setdefault(palm, edge[0])
-            if len(cur) == 2:
-                break
-        count = len(bps)
-        starts = [b.theta for b in bps]
-        nexts = starts[1:] + starts[:1]
-        i, j = cur.get("L", -1), cur.get("R", -1)
-        shortest = math.inf
+        starts = structure.thetas
+        supports = structure.supports
+        if structure.degenerate:  # the midpoints decide
+            supports = list(zip(*self._support_at_midpoints(starts)))
         pieces = []
-        for b, start, nxt in zip(bps, starts, nexts):
-            for palm, edge in b.edges:
-                if palm == "L":
-                    i = edge[0]
-                else:
-                    j = edge[0]
-            length = (nxt - start) % TWO_PI
-            if length == 0.0:  # a single breakpoint (cannot happen for a polygon)
-                length = TWO_PI
-            if length < shortest:
-                shortest = length
+        for start, length, support in zip(starts, structure.lengths, supports):
+            i, j = support
             p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta), as _piece builds it
             d = p.__dict__
             d["start"], d["length"], d["support"] = start, length, (i, j)
             d["alpha"] = c1 - (m0 * on_l[i] + m1 * on_r[j])
             d["beta"] = c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])
             pieces.append(p)
-        if len(cur) == 2 and shortest > _SHORT_PIECE_RAD and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter:
-            return pieces
-        sup_l, sup_r = self._support_at_midpoints(starts)  # degenerate: the midpoints decide
-        return [_piece(p.start, p.length, (a, b), c1 - (m0 * on_l[a] + m1 * on_r[b]),
-                       c0 - (m0 * on_l[count_v + a] + m1 * on_r[count_v + b]))
-                for p, a, b in zip(pieces, sup_l, sup_r)]
+        return pieces
 
     # evaluation -------------------------------------------------------------------------------
     def piece_at(self, theta: float, side: int = +1) -> Piece:
@@ -501,10 +531,13 @@ class PotentialCurve:
         theta = self.breakpoints[k].theta
         return self.pieces[k - 1].slope(theta), self.pieces[k].slope(theta)
 
-    def pose(self, theta: float) -> tuple[FloatArray, FloatArray]:
-        """(t, com) of the wedged part at ``theta``: translation and world centre of mass."""
-        t = _wedged_translation(self._geo.hull_points, self._n, theta)
-        return t, t + rotation(theta) @ self.part.center_of_mass
+    def pose(self, theta: float, rot: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
+        """(t, com) of the wedged part at ``theta``: translation and world centre of mass (``rot``:
+        ``rotation(theta)`` if the caller has it)."""
+        if rot is None:
+            rot = rotation(theta)
+        t = _wedged_translation(self._geo.hull_points, self._n, theta, rot)
+        return t, t + rot @ self.part.center_of_mass
 
     def sample(self, count: int) -> Iterator[tuple[float, float]]:
         """(theta, height) on an even grid of ``count`` orientations, from the direct pose solve."""

@@ -33,8 +33,8 @@ import numpy as np
 from .device import PALMS, Configuration, Device, Palm
 from .geometry import FloatArray, rotation
 from .part import Part
-from .potential import (_SHORT_PIECE_EDGE, _SHORT_PIECE_RAD, GRAVITY, TWO_PI, CurveStructure, PotentialCurve, _geometry,
-                        inverse_second_row, wrap, wrap_signed)
+from .potential import (_SHORT_PIECE_EDGE, _SHORT_PIECE_RAD, GRAVITY, TWO_PI, CurveStructure, PartGeometry, PotentialCurve,
+                        entry_theta, inverse_second_row, part_geometry, wrap, wrap_signed)
 
 StateKind = Literal["edge_left", "edge_right", "both", "vertex_vertex"]
 #: Slopes of the centre-of-mass height below this fraction of the part's diameter count as zero.
@@ -133,9 +133,9 @@ def _side(palm: Palm, edge: tuple[int, int] | None, vertex: int) -> str:
     return f"{palm}:{edge[0]}-{edge[1]}" if edge is not None else f"{palm}:{vertex}"
 
 
-def _contacts(curve: PotentialCurve, theta: float, position: FloatArray, vertices: dict[Palm, tuple[int, ...]]) -> tuple[Contact, ...]:
+def _contacts(curve: PotentialCurve, rot: FloatArray, position: FloatArray, vertices: dict[Palm, tuple[int, ...]]) -> tuple[Contact, ...]:
+    """The contacts of ``vertices`` (per palm) of the part rotated by ``rot`` and at ``position``."""
     out = []
-    rot = rotation(theta)
     for palm in PALMS:
         u = curve.config.palm_direction(palm)
         n = curve.config.palm_normal(palm)
@@ -147,9 +147,10 @@ def _contacts(curve: PotentialCurve, theta: float, position: FloatArray, vertice
 
 def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict[Palm, tuple[int, int] | None],
                 support: dict[Palm, int], stability: float) -> State:
-    position, com = curve.pose(theta)
+    rot = rotation(theta)
+    position, com = curve.pose(theta, rot)
     touching = {p: (edges[p] if edges[p] is not None else (support[p],)) for p in PALMS}
-    contacts = _contacts(curve, theta, position, touching)  # type: ignore[arg-type]
+    contacts = _contacts(curve, rot, position, touching)  # type: ignore[arg-type]
     formation = "|".join(_side(p, edges[p], support[p]) for p in PALMS)
     flush = [p for p in PALMS if edges[p] is not None]
     kind: StateKind
@@ -242,37 +243,13 @@ class _Undecided:
 UNDECIDED = _Undecided()
 
 
-def _less(x: float, y: float, error: float) -> bool | None:
-    """``x < y`` (or ``x <= y``: the same where it is decided) for a value ``x`` known to within
-    ``error``: True, False, or None where ``|x - y| <= error`` (not sure)."""
-    if x + error < y:
-        return True
-    if x - error > y:
-        return False
-    return None
-
-
-def _and(*terms: bool | None) -> bool | None:
-    """Three-valued conjunction (None: unknown)."""
-    if False in terms:
-        return False
-    return None if None in terms else True
-
-
-def _or(*terms: bool | None) -> bool | None:
-    """Three-valued disjunction (None: unknown)."""
-    if True in terms:
-        return True
-    return None if None in terms else False
-
-
 #: Bound on the difference between a computed breakpoint theta and the exact one of the same
 #: float palm angles (radians): the palm angle along a segment, sine, cosine, atan2, a subtraction
 #: and the wrap each round by an ulp of 2 pi or less, some 5e-15 in all.
 _THETA_ERROR = 1e-13
 
 
-def same_structure_between(a: CurveStructure, b: CurveStructure, geo) -> bool:
+def same_structure_between(a: CurveStructure, b: CurveStructure, geo: PartGeometry) -> bool:
     """Whether every configuration on the straight segment between those of ``a`` and ``b`` has
     the same curve structure as ``a`` (breakpoint order, no double flush, the same supports, not
     degenerate), so that :func:`probe_held_with` may use ``a`` there.
@@ -324,7 +301,7 @@ def probe_held_structure(part: Part, device: Device, config: Configuration, iden
     """:func:`probe_held`, and the curve structure it computed at ``config`` (None if none)."""
     if not 0.0 < config.opening_deg < 180.0:
         return UNDECIDED, None  # the exact path says why there is no curve
-    geo = _geometry(part)
+    geo = part_geometry(part)
     structure = CurveStructure(geo, config.phi_left, config.phi_right)
     wanted = geo.wanted(identities)
     if not wanted:
@@ -341,25 +318,18 @@ def probe_held_with(structure: CurveStructure, part: Part, device: Device, confi
     the operations of :func:`palmopt.potential.breakpoint_entries`."""
     if not 0.0 < config.opening_deg < 180.0:
         return UNDECIDED
-    geo = _geometry(part)
+    geo = part_geometry(part)
     wanted = geo.wanted(identities)
     if not wanted:
         return None
     assert structure.plain
     position = structure.positions()
-    candidates = []
-    for k in sorted(position[e] for e in wanted):
-        e = structure.groups[k][0]
-        if e & 1:
-            into = math.atan2(-math.cos(config.phi_right), math.sin(config.phi_right))
-        else:
-            into = math.atan2(-math.cos(config.phi_left), -math.sin(config.phi_left))
-        w = math.fmod(into - geo.outward[e >> 1], TWO_PI)
-        candidates.append((k, w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w)))
+    phi_l, phi_r, groups = config.phi_left, config.phi_right, structure.groups
+    candidates = [(k, entry_theta(geo, groups[k][0], phi_l, phi_r)) for k in sorted(position[e] for e in wanted)]
     return _decide(geo, device, structure, config, candidates)
 
 
-def _decide(geo, device: Device, structure: CurveStructure, config: Configuration,
+def _decide(geo: PartGeometry, device: Device, structure: CurveStructure, config: Configuration,
             candidates: list[tuple[int, float]]) -> frozenset[str] | None | _Undecided:
     """The rest of :func:`probe_held`: the first candidate breakpoint (index, theta) with a kink
     minimum decides."""
@@ -409,18 +379,23 @@ def _decide(geo, device: Device, structure: CurveStructure, config: Configuratio
         sin_t, cos_t = math.sin(theta), math.cos(theta)
         before, e_before = slope(supports[k - 1], sin_t, cos_t)
         after, e_after = slope(supports[k], sin_t, cos_t)
-        # is_kink_minimum: before <= tol, after >= -tol, and before < -tol or after > tol
-        kink = _and(_less(before, tol, e_before), _less(-tol, after, e_after),
-                    _or(_less(before, -tol, e_before), _less(tol, after, e_after)))
-        if kink is None:
-            return UNDECIDED
-        if not kink:
+        # is_kink_minimum: before <= tol, after >= -tol, and before < -tol or after > tol, each
+        # comparison of a value known to within its error True, False or None (within the error:
+        # not sure); a False term makes the conjunction False, else a None one makes it unsure
+        first = True if before + e_before < tol else (False if before - e_before > tol else None)
+        second = True if -tol + e_after < after else (False if -tol - e_after > after else None)
+        left = True if before + e_before < -tol else (False if before - e_before > -tol else None)
+        right = True if tol + e_after < after else (False if tol - e_after > after else None)
+        either = True if (left or right) else (None if left is None or right is None else False)
+        if first is False or second is False or either is False:
             continue
+        if first is None or second is None or either is None:
+            return UNDECIDED
         return _probe_on_palms(geo, device, structure.groups[k], supports[k], theta, (s_l, c_l, s_r, c_r), det)
     return None
 
 
-def _midpoint_support(geo, thetas: list[float], m: int, normals: tuple[tuple[float, float], ...]) -> tuple[int, int] | None:
+def _midpoint_support(geo: PartGeometry, thetas: list[float], m: int, normals: tuple[tuple[float, float], ...]) -> tuple[int, int] | None:
     """The support vertices (L, R) of piece ``m`` as PotentialCurve._support_at_midpoints picks
     them (the lowest hull corner over each palm at the piece's midpoint, the first on a tie), or
     None where two corners are too nearly equally low for plain floats to be sure."""
@@ -443,7 +418,7 @@ def _midpoint_support(geo, thetas: list[float], m: int, normals: tuple[tuple[flo
     return out[0], out[1]
 
 
-def _probe_on_palms(geo, device: Device, group: tuple[int, ...], support: tuple[int, int], theta: float,
+def _probe_on_palms(geo: PartGeometry, device: Device, group: tuple[int, ...], support: tuple[int, int], theta: float,
                     trig: tuple[float, float, float, float], det: float) -> frozenset[str] | None | _Undecided:
     """The rest of :func:`probe_held` for the kink minimum at a breakpoint with entries ``group``
     and the support vertices ``support`` after it: the state's identities if its contacts lie on
@@ -471,18 +446,18 @@ def _probe_on_palms(geo, device: Device, group: tuple[int, ...], support: tuple[
     slack = 1e-9 * geo.diameter
     low, high = -slack, device.palm_length + slack
     vx, vy = geo.vx, geo.vy
-    verdicts = []
+    unsure = False  # whether some contact is within its error of a palm's end (and none beyond it for sure)
     for (ux, uy), vertices in (((-c_l, s_l), touching[0]), ((c_r, s_r), touching[1])):
         for k in vertices:
             px, py = tx + (vx[k] * c - vy[k] * s), ty + (vx[k] * s + vy[k] * c)
             distance = px * ux + py * uy
             error = scale * (size + abs(px) + abs(py))  # each side within about 100 u (size + |p|) / det
-            verdicts += [_less(low, distance, error), _less(distance, high, error)]
-    on_palms = _and(*verdicts)
-    if on_palms is None:
+            if low - error > distance or distance - error > high:
+                return None  # off the palms for sure (a False term decides the conjunction)
+            if not (low + error < distance and distance + error < high):
+                unsure = True
+    if unsure:
         return UNDECIDED
-    if not on_palms:
-        return None
     labels = geo.labels
     return frozenset(labels[e] for e in group)
 
