@@ -459,7 +459,8 @@ class _Boundary:
         self.piece_rings = [bool(v) for v in shapely.is_ring(lines)]
         self.lines: list[tuple[int, int, int, int] | None] = [None] * len(piece)
         chords = [j for j in range(len(piece)) if piece[j] >= 0]
-        self.neighbours: dict[int, list[int]] = {j: [] for j in chords}
+        self._chords = chords
+        self._neighbours: dict[int, list[int]] | None = None  # made from near_first, near_index when asked
         # a crossing of chord j decides by its side iff its distances from the ends exceed these
         self.side_from = [math.inf] * len(piece)
         self.side_to = [math.inf] * len(piece)
@@ -472,9 +473,11 @@ class _Boundary:
         self.piece_lengths_a, self.piece_rings_a = np.array(self.piece_lengths + [0.0]), np.array(self.piece_rings + [False])
         self.pos_a = np.array(pos, dtype=np.intp)
         # the neighbour lists in one array: chord j's are near_index[near_first[j]:near_first[j + 1]]
-        sizes = [len(self.neighbours.get(j, ())) for j in range(len(piece))]
-        self.near_first = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
-        self.near_index = np.array([c for j in range(len(piece)) for c in self.neighbours.get(j, ())], dtype=np.intp)
+        if chords:  # (_neighbourhoods found them: per chord in order, each one's in the order found)
+            self.near_first = np.concatenate([[0], np.cumsum(self._near_counts)]).astype(np.intp)
+            self.near_index = self._near_found.astype(np.intp)
+        else:
+            self.near_first, self.near_index = np.zeros(len(piece) + 1, dtype=np.intp), np.zeros(0, dtype=np.intp)
         self.prepared = region._prepared
         self._geos: np.ndarray | None = None
         self.inside_at: dict[tuple[float, float], bool] = {}
@@ -496,16 +499,28 @@ class _Boundary:
         self.xlo, self.ylo = low[:, 0].copy(), low[:, 1].copy()
         self.xhi, self.yhi = high[:, 0].copy(), high[:, 1].copy()
 
+    @property
+    def neighbours(self) -> dict[int, list[int]]:
+        """Per chord, the chords within ``_NEIGHBOUR_DEG`` of it (itself among them), in the order
+        the STR tree found them."""
+        if self._neighbours is None:
+            listed, first = self.near_index.tolist(), self.near_first.tolist()
+            self._neighbours = {j: listed[first[j]:first[j + 1]] for j in self._chords}
+        return self._neighbours
+
     def _neighbourhoods(self, region: Region, chords: list[int]) -> None:
         ends = np.stack([self.xy[chords], self.xy[np.add(chords, 1)]], 1)
         lines = shapely.linestrings(ends)
         near = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=_NEIGHBOUR_DEG)
-        clear = dict.fromkeys(chords, _NEIGHBOUR_DEG)
-        need = {j: [2.0 * STEP_PAST_DEG, 2.0 * STEP_PAST_DEG] for j in chords}  # at an end: how far from it
+        rows = len(self.piece)
+        clear = np.full(rows, _NEIGHBOUR_DEG)
+        need = np.full((2, rows), 2.0 * STEP_PAST_DEG)  # per chord, at each end: how far from it
         chord = np.array(chords, dtype=np.intp)
         J, C = chord[near[0]], chord[near[1]]
-        for j, c in zip(J.tolist(), C.tolist()):  # in the order found
-            self.neighbours[j].append(c)
+        # each chord's neighbours in the order found: the pairs sorted stably by chord
+        found = C[np.argsort(J, kind="stable")]
+        self._near_counts = np.bincount(J, minlength=rows)
+        self._near_found = found
         other = J != C
         J, C, I, N = J[other], C[other], near[0][other], near[1][other]
         xa, ya = self.xy[:, 0], self.xy[:, 1]
@@ -529,16 +544,14 @@ class _Boundary:
                     factor = np.where(cos <= 0.0, 1.0, sin)
                     value = np.where(factor > 0.0, _CLEAR_DEG / factor, math.inf)
                 value = np.where((nj == 0.0) | (nc == 0.0), math.inf, value)
-                for j, v in zip(J[same].tolist(), value.tolist()):
-                    if v > need[j][end]:
-                        need[j][end] = v
+                np.fmax.at(need[end], J[same], value)  # the largest (a NaN never counts, as v > need did not)
         gaps = np.nonzero(~shared)[0]
         if len(gaps):
-            for j, dist in zip(J[gaps].tolist(), shapely.distance(lines[I[gaps]], lines[N[gaps]]).tolist()):
-                clear[j] = min(clear[j], dist)
+            np.fmin.at(clear, J[gaps], shapely.distance(lines[I[gaps]], lines[N[gaps]]))  # the least, NaN never
         # check that the region lies on the left of every chord where the test will be used
-        ok = [j for j in chords if clear[j] > _CLEAR_DEG and 0.5 * self.length[j] > max(need[j]) + _CLEAR_DEG]
-        if not ok:
+        length = np.array(self.length)
+        ok = chord[(clear[chord] > _CLEAR_DEG) & (0.5 * length[chord] > np.maximum(need[0, chord], need[1, chord]) + _CLEAR_DEG)]
+        if not len(ok):
             return
         ax, ay = self.xy[ok, 0], self.xy[ok, 1]
         bx, by = self.xy[np.add(ok, 1), 0], self.xy[np.add(ok, 1), 1]
@@ -547,9 +560,10 @@ class _Boundary:
         nx, ny = -(by - ay) / norm * STEP_PAST_DEG, (bx - ax) / norm * STEP_PAST_DEG
         left = shapely.contains_xy(region._prepared, mx + nx, my + ny)
         right = shapely.contains_xy(region._prepared, mx - nx, my - ny)
-        for j, lft, rgt in zip(ok, left.tolist(), right.tolist()):
-            if lft and not rgt:
-                self.side_from[j], self.side_to[j] = need[j][0] + STEP_PAST_DEG, need[j][1] + STEP_PAST_DEG
+        deciding = ok[left & ~right]
+        side_from, side_to = np.array(self.side_from), np.array(self.side_to)
+        side_from[deciding], side_to[deciding] = need[0, deciding] + STEP_PAST_DEG, need[1, deciding] + STEP_PAST_DEG
+        self.side_from, self.side_to = side_from.tolist(), side_to.tolist()
 
     def _same_chords(self, region: Region, chords: list[int]) -> bool:
         """Whether the pieces' chords are exactly the region geometry's boundary chords (they are
