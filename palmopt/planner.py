@@ -439,17 +439,18 @@ class _Search:
                     break
             out.append((None, (), 0.0, why) if why else None)
         todo = [n for n, v in enumerate(out) if v is None]
-        sines = _crossing_sines([keys[n] for n in todo], [nominal[n] for n in todo], self.piece_chords)
+        walked = [nominal[n] for n in todo]
+        sine, counts = _crossing_sine_array([keys[n] for n in todo], walked, self.piece_chords)
         depths = self.depths
-        for n, sine in zip(todo, sines):
-            (label, _, b), w = keys[n], nominal[n]
-            # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
-            there = depths.get((w.final_label, b))  # (the memo of depth(), read directly)
-            margin = (depth(w.final_label, b) if there is None else there) / root2  # type: ignore[arg-type]
-            for c, value in zip(w.crossings, sine):
-                margin = min(margin, c.piece_clearance_deg * value / root2)
+        # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
+        ends = []
+        for n, w in zip(todo, walked):
+            there = depths.get((w.final_label, keys[n][2]))  # (the memo of depth(), read directly)
+            ends.append(depth(w.final_label, keys[n][2]) if there is None else there)  # type: ignore[arg-type]
+        margins = _margins(np.array(ends, dtype=float) / root2, sine, counts, walked, root2)
+        for n, w, margin in zip(todo, walked, margins):
             if margin < calibration:
-                out[n] = (None, (), margin, f"{label}: calibration margin below {calibration:g} deg ({margin:.3g} deg)")
+                out[n] = (None, (), margin, f"{keys[n][0]}: calibration margin below {calibration:g} deg ({margin:.3g} deg)")
             else:
                 out[n] = (w.final_label, tuple(w.crossings), margin, "")
         return out  # type: ignore[return-value]
@@ -531,8 +532,10 @@ class _Search:
         if row is not None:
             row[0][j], row[1][j] = -1, self._cause(cause)
         for belief, (js, words) in list(self.rows.get(a, {}).items()):
+            if label not in belief:
+                continue
             k = int(np.searchsorted(js, j))
-            if label in belief and k < len(js) and js[k] == j:  # that move of the belief is refused now
+            if k < len(js) and js[k] == j:  # that move of the belief is refused now
                 self.rows[a][belief] = (np.delete(js, k), np.delete(words, k, axis=0))
                 self._count(a, belief, b, cause)
 
@@ -658,6 +661,39 @@ def _may_hold(label: str, until: tuple[float, float]) -> str:
     return f"friction up to mu_max = 0 may hold {label} at {tuple(round(v, 3) for v in until)}"
 
 
+def _margins(ends: np.ndarray, sine: np.ndarray, counts: list[int], walked: list[Walk], root2: float) -> list[float]:
+    """Per walk, its calibration margin: the least of ``ends`` (its end's depth over sqrt 2) and of
+    each crossing's clearance along its piece times its ``sine`` over sqrt 2 (``counts`` crossings
+    per walk, in order), as the loop ``margin = min(margin, clearance * sine / sqrt 2)`` gives it.
+    The least of doubles is one of them whatever the order, so the arrays' minimum is the loop's
+    but where a zero (whose sign the loop's order decides) or a NaN (which it skips but at the
+    start) is involved: those walks take the loop.
+
+    >>> w = Walk("L:0-1", [], "L:0-1")
+    >>> _margins(np.array([2.0, 0.0]), np.empty(0), [0, 0], [w, w], 2 ** 0.5)
+    [2.0, 0.0]
+    """
+    values = np.fromiter((c.piece_clearance_deg for w in walked for c in w.crossings), dtype=float, count=len(sine))
+    with np.errstate(invalid="ignore"):  # (inf times 0 is NaN, as in the loop)
+        values = values * sine / root2
+    margins = ends.copy()
+    some = np.flatnonzero(np.asarray(counts) > 0)
+    if len(some):
+        starts = (np.cumsum(counts) - counts)[some]
+        margins[some] = np.minimum(ends[some], np.minimum.reduceat(values, starts))
+    odd = (margins == 0.0) | np.isnan(ends)
+    if np.isnan(values).any():
+        odd[np.repeat(np.arange(len(counts)), counts)[np.isnan(values)]] = True
+    out = margins.tolist()
+    for n in np.flatnonzero(odd).tolist():  # the loop itself
+        k = int(np.sum(counts[:n]))
+        margin = float(ends[n])
+        for value in values[k:k + counts[n]].tolist():
+            margin = min(margin, value)
+        out[n] = margin
+    return out
+
+
 def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk],
                     pieces: dict[int, tuple] | None = None) -> list[list[float]]:
     """Per walk (of each motion ``(label, from, to)`` of ``keys``), |sin| of the angle between the
@@ -668,10 +704,23 @@ def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, floa
     ``line_interpolate_point`` (GEOS's LengthIndexedLine), computed with the same floating-point
     operations as numpy arrays, piece by piece (:func:`_piece_tangents`; ``pieces`` memoises each
     piece's chords), so the same doubles (tests/test_planner_sines.py compares them with shapely's)."""
+    sine, counts = _crossing_sine_array(keys, nominal, pieces)
+    listed = sine.tolist()
+    out: list[list[float]] = []
+    k = 0
+    for n in counts:
+        out.append(listed[k:k + n])
+        k += n
+    return out
+
+
+def _crossing_sine_array(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk],
+                         pieces: dict[int, tuple] | None = None) -> tuple[np.ndarray, list[int]]:
+    """:func:`_crossing_sines` as one array, the walks' crossings in order, with the count per walk."""
     counts = [len(w.crossings) if w.outcome == "resting" and w.final_label is not None else 0 for w in nominal]
     total = sum(counts)
     if not total:
-        return [[] for _ in nominal]
+        return np.empty(0), counts
     crossings = [c for w, n in zip(nominal, counts) if n for c in w.crossings]
     p, q = _piece_tangents([c.piece for c in crossings], np.array([c.at for c in crossings], dtype=float),
                            {} if pieces is None else pieces)
@@ -682,13 +731,7 @@ def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, floa
     direction = np.repeat(motion, [n for n in counts if n], axis=0)
     safe = np.where(norm == 0.0, 1.0, norm)[:, None]
     tangent = tangent / safe
-    sine = np.where(norm == 0.0, 1.0, np.abs(tangent[:, 0] * direction[:, 1] - tangent[:, 1] * direction[:, 0])).tolist()
-    out: list[list[float]] = []
-    k = 0
-    for n in counts:
-        out.append(sine[k:k + n])
-        k += n
-    return out
+    return np.where(norm == 0.0, 1.0, np.abs(tangent[:, 0] * direction[:, 1] - tangent[:, 1] * direction[:, 0])), counts
 
 
 def _piece_chords(piece, memo: dict[int, tuple]) -> tuple:

@@ -1,4 +1,5 @@
-"""``planner._nearest_chords`` picks the same chord as the argmin over every chord of a piece.
+"""``planner._nearest_chords`` picks the same chord as the argmin over every chord of a piece, and
+``planner._margins`` gives the calibration margins the loop over each walk's crossings gives.
 
 The crossings' sines locate each crossing on its boundary piece by the first chord nearest to it
 (GEOS's ``line_locate_point``); ``_nearest_chords`` measures only the chords whose boxes come
@@ -10,6 +11,7 @@ near and far from them.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -52,3 +54,32 @@ def test_ties_go_to_the_first_chord() -> None:
     assert got.tolist() == list(range(28))  # vertex k + 1 ends chord k and starts chord k + 1: chord k
     far = _nearest_chords(np.array([100.0, -5.0]), np.array([0.5, 0.5]), x0, y0, x1, y1)
     assert far.tolist() == [28, 0]
+
+
+def test_margins_are_the_loops() -> None:
+    """planner._margins against the loop it replaces (``margin = min(margin, clearance * sine /
+    sqrt 2)`` from the end's depth), to the bit (repr), with zeros of either sign, NaN and infinities."""
+    from palmopt.planner import _margins
+    from palmopt.walk import Crossing, Walk
+
+    rng = np.random.default_rng(7)
+    special = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e-300]
+    root2 = math.sqrt(2.0)
+    walked, counts, ends, sines = [], [], [], []
+    for n in range(3000):
+        k = int(rng.integers(0, 5))
+        pick = lambda: special[int(rng.integers(len(special)))] if rng.random() < 0.1 else float(rng.normal(2.0, 1.5))  # noqa: E731
+        crossings = [Crossing("L:0-1", "L:1-2", (0.0, 0.0), 0.5, None, pick()) for _ in range(k)]  # type: ignore[arg-type]
+        walked.append(Walk("L:0-1", crossings, "L:1-2"))
+        counts.append(k)
+        ends.append(pick())
+        sines += [abs(pick()) for _ in range(k)]
+    sine = np.array(sines)
+    got = _margins(np.array(ends) / root2, sine, counts, walked, root2)
+    at = 0
+    for w, end, k, value in zip(walked, ends, counts, got):
+        margin = end / root2
+        for c, s in zip(w.crossings, sines[at:at + k]):
+            margin = min(margin, c.piece_clearance_deg * s / root2)
+        at += k
+        assert repr(value) == repr(margin), (w, end, value, margin)
