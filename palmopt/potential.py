@@ -49,9 +49,6 @@ _SHORT_PIECE_RAD = 1e-7
 _SHORT_PIECE_EDGE = 1e-10
 #: Within this (radians) of a piece's ends, :meth:`PotentialCurve.piece_at` scans every piece.
 _PIECE_END_RAD = 1e-13
-#: At most this many breakpoint entries' worth of curve structures are kept per part (some 200
-#: bytes each: some 13 MB at most; the house's plan asks for about a thousand configurations).
-STRUCTURE_ENTRIES = 1 << 16
 
 
 def wrap(theta: float) -> float:
@@ -168,8 +165,8 @@ class PartGeometry:
     """What a potential curve needs of a part that does not depend on the palm configuration
     (computed once per part by :func:`part_geometry`)."""
 
-    __slots__ = ("edges", "entries", "firsts", "outward", "rows", "hull_points", "com", "min_edge", "diameter",
-                 "labels", "entry_of", "vx", "vy", "hx", "hy", "hull", "reach", "_wanted", "structures", "_structure_room")
+    __slots__ = ("edges", "entries", "firsts", "singles", "outward", "rows", "hull_points", "com", "min_edge", "diameter",
+                 "labels", "entry_of", "vx", "vy", "hx", "hy", "hull", "reach", "_wanted")
 
     def __init__(self, part: Part) -> None:
         pts = part.vertices
@@ -183,6 +180,8 @@ class PartGeometry:
         self.entries = [((palm, edge),) for edge in self.edges for palm in PALMS]
         #: per entry, the vertex that touches its palm after the entry's breakpoint (the edge's first)
         self.firsts = [edge[0] for edge in self.edges for _ in PALMS]
+        #: per entry, the breakpoint group of that entry alone
+        self.singles = [(e,) for e in range(len(self.entries))]
         #: the state label of each entry ("L:i-j") and the entry of each label
         self.labels = [f"{palm}:{edge[0]}-{edge[1]}" for edge in self.edges for palm in PALMS]
         self.entry_of = {label: e for e, label in enumerate(self.labels)}
@@ -200,18 +199,6 @@ class PartGeometry:
         #: the largest |x| + |y| of a vertex (a scale for rounding-error bounds)
         self.reach = max(abs(x) + abs(y) for x, y in zip(self.vx, self.vy))
         self._wanted: dict[frozenset[str], frozenset[int]] = {}
-        #: the curve structures computed so far, by (phi_left, phi_right) (:class:`CurveStructure`)
-        self.structures: dict[tuple[float, float], CurveStructure] = {}
-        self._structure_room = max(64, STRUCTURE_ENTRIES // len(self.entries))
-
-    def remember(self, key: tuple[float, float], structure: "CurveStructure") -> None:
-        """Keep ``structure`` as the one at palm angles ``key``; when ``STRUCTURE_ENTRIES`` breakpoint
-        entries' worth are kept, the oldest half is let go first."""
-        structures = self.structures
-        if len(structures) >= self._structure_room:
-            for old in list(structures)[: len(structures) // 2]:  # dicts keep insertion order
-                del structures[old]
-        structures[key] = structure
 
     def wanted(self, identities: frozenset[str]) -> frozenset[int]:
         """The breakpoint entries whose state label is one of ``identities``."""
@@ -273,6 +260,7 @@ def breakpoint_entries(geo: PartGeometry, phi_left: float, phi_right: float) -> 
         w = fmod(into_r - outward, TWO_PI)
         append(w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w))
     order = sorted(range(len(thetas)), key=thetas.__getitem__)  # stable, as list.sort
+    singles = geo.singles
     merged_t: list[float] = []
     merged_e: list[tuple[int, ...]] = []
     last_t = -math.inf
@@ -285,7 +273,7 @@ def breakpoint_entries(geo: PartGeometry, phi_left: float, phi_right: float) -> 
                 merged_e[-1] = last + (idx,)
                 continue
         merged_t.append(theta)
-        merged_e.append((idx,))
+        merged_e.append(singles[idx])
         last_t = theta
     if len(merged_t) > 1 and TWO_PI - merged_t[-1] + merged_t[0] < COINCIDENT_BREAKPOINTS_RAD:
         last_theta, last = merged_t.pop(), merged_e.pop()
@@ -305,22 +293,12 @@ class CurveStructure:
     palm, vertex i touches it), the shortest piece, and whether the curve is degenerate (pieces too
     short for that: the curve takes the supports from the heights at the pieces' midpoints
     instead). :class:`PotentialCurve` is built on it (:attr:`PotentialCurve.structure`);
-    :mod:`palmopt.states`' probes read it without building the curve.
-
-    Walks and probes ask for the same configurations again and again, so the structures of a part
-    are kept (:meth:`PartGeometry.remember`): ``CurveStructure(geo, a, b)`` at palm angles asked for
-    before returns that same object. It is never changed after it is built (only its
-    :meth:`positions` are filled in on demand), so sharing it changes no result."""
+    :mod:`palmopt.states`' probes read it without building the curve."""
 
     __slots__ = ("phi_left", "phi_right", "thetas", "groups", "supports", "lengths", "shortest", "degenerate", "plain",
                  "position")
 
-    def __new__(cls, geo: PartGeometry, phi_left: float, phi_right: float) -> "CurveStructure":
-        key = (phi_left, phi_right)
-        known = geo.structures.get(key)
-        if known is not None:  # the same floats give the same structure: the one computed before
-            return known
-        self = _new(cls)
+    def __init__(self, geo: PartGeometry, phi_left: float, phi_right: float) -> None:
         self.phi_left, self.phi_right = phi_left, phi_right
         self.thetas, self.groups = thetas, groups = breakpoint_entries(geo, phi_left, phi_right)
         firsts = geo.firsts
@@ -350,9 +328,7 @@ class CurveStructure:
                                and shortest * geo.min_edge > _SHORT_PIECE_EDGE * geo.diameter)
         #: whether no two entries share a breakpoint (no double flush)
         self.plain = len(thetas) == len(geo.entries)
-        self.position = None  # the breakpoint of each entry, for a plain curve (on demand)
-        geo.remember(key, self)
-        return self
+        self.position: dict[int, int] | None = None  # the breakpoint of each entry, for a plain curve (on demand)
 
     def positions(self) -> dict[int, int]:
         """The breakpoint of each entry of a plain curve."""
@@ -401,7 +377,7 @@ class PotentialCurve:
         ``pieces[k]`` starts at ``breakpoints[k]``.
     structure : CurveStructure
         The breakpoints' entries and the pieces' supports in plain floats, which both are built
-        from (shared with every other curve and probe at the same palm angles).
+        from.
 
     Examples
     --------
@@ -487,9 +463,9 @@ class PotentialCurve:
         pieces = []
         for start, length, support in zip(starts, structure.lengths, supports):
             i, j = support
-            p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta), as _piece builds it
-            d = p.__dict__
-            d["start"], d["length"], d["support"] = start, length, (i, j)
+            p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta) without the frozen per-field __setattr__
+            d = p.__dict__  # filled in field order, as __init__ would (the dataclass has no __post_init__)
+            d["start"], d["length"], d["support"] = start, length, support
             d["alpha"] = c1 - (m0 * on_l[i] + m1 * on_r[j])
             d["beta"] = c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])
             pieces.append(p)

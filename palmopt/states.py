@@ -133,15 +133,22 @@ def _side(palm: Palm, edge: tuple[int, int] | None, vertex: int) -> str:
     return f"{palm}:{edge[0]}-{edge[1]}" if edge is not None else f"{palm}:{vertex}"
 
 
+_new = object.__new__
+
+
 def _contacts(curve: PotentialCurve, rot: FloatArray, position: FloatArray, vertices: dict[Palm, tuple[int, ...]]) -> tuple[Contact, ...]:
     """The contacts of ``vertices`` (per palm) of the part rotated by ``rot`` and at ``position``."""
     out = []
+    config, points = curve.config, curve.part.vertices
     for palm in PALMS:
-        u = curve.config.palm_direction(palm)
-        n = curve.config.palm_normal(palm)
+        u = config.palm_direction(palm)
+        n = config.palm_normal(palm)
         for k in vertices[palm]:
-            p = position + rot @ curve.part.vertices[k]
-            out.append(Contact(palm, k, p, float(u @ p), n))
+            p = position + rot @ points[k]
+            c = _new(Contact)  # Contact(palm, k, p, float(u @ p), n) without the frozen per-field __setattr__
+            d = c.__dict__  # filled in field order, as __init__ would (the dataclass has no __post_init__)
+            d["palm"], d["vertex"], d["point"], d["distance"], d["normal"] = palm, k, p, float(u @ p), n
+            out.append(c)
     return tuple(out)
 
 
@@ -163,8 +170,11 @@ def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict
         identities = frozenset({label})
     slack = 1e-9 * curve.part.diameter  # a vertex exactly at the hinge is on both palms
     on_palms = all(-slack <= c.distance <= device.palm_length + slack for c in contacts)
-    return State(label, formation, kind, theta, position, com, curve.part.mass * GRAVITY * float(com[1]),
-                 contacts, identities, stability, on_palms, curve.config)
+    state = _new(State)  # State(...) without the frozen per-field __setattr__, fields in order
+    state.__dict__.update(label=label, formation=formation, kind=kind, theta=theta, position=position, com=com,
+                          potential=curve.part.mass * GRAVITY * float(com[1]), contacts=contacts,
+                          identities=identities, stability=stability, on_palms=on_palms, config=curve.config)
+    return state
 
 
 def is_kink_minimum(before, after, diameter: float):
@@ -222,10 +232,14 @@ def kink_formation(curve: PotentialCurve, k: int) -> str:
 def find_state(curve: PotentialCurve, device: Device, identities: frozenset[str]) -> State | None:
     """The minimum at the curve's configuration belonging to one of ``identities``, if any.
 
-    Only the breakpoints of the named flush edges are examined, so this is cheap.
+    Only the breakpoints of the named flush edges are examined (those holding an entry whose label
+    is one of ``identities``), so this is cheap.
     """
-    for k, b in enumerate(curve.breakpoints):
-        if any(_side(p, e, 0) in identities for p, e in b.edges):
+    wanted = curve._geo.wanted(identities)
+    if not wanted:
+        return None
+    for k, group in enumerate(curve.structure.groups):
+        if not wanted.isdisjoint(group):
             state = kink_state(curve, device, k)
             if state is not None and state.identities & identities:
                 return state
@@ -325,7 +339,10 @@ def probe_held_with(structure: CurveStructure, part: Part, device: Device, confi
     assert structure.plain
     position = structure.positions()
     phi_l, phi_r, groups = config.phi_left, config.phi_right, structure.groups
-    candidates = [(k, entry_theta(geo, groups[k][0], phi_l, phi_r)) for k in sorted(position[e] for e in wanted)]
+    order = [position[e] for e in wanted]
+    if len(order) > 1:
+        order.sort()
+    candidates = [(k, entry_theta(geo, groups[k][0], phi_l, phi_r)) for k in order]
     return _decide(geo, device, structure, config, candidates)
 
 
@@ -484,9 +501,7 @@ def maxima(curve: PotentialCurve) -> list[Barrier]:
     for k, b in enumerate(curve.breakpoints):
         before, after = curve.slopes_at_breakpoint(k)
         if before >= -tol and after <= tol and (before > tol or after < -tol):
-            piece = curve.pieces[k]
-            formation = "|".join(_side(p, b.edge_on(p), piece.support[i]) for i, p in enumerate(PALMS))
-            found.append(Barrier(b.theta, formation, False, piece.height(b.theta)))
+            found.append(Barrier(b.theta, kink_formation(curve, k), False, curve.pieces[k].height(b.theta)))
         piece = curve.pieces[k]
         if piece.slope(piece.start) > tol and piece.slope(piece.end) < -tol:
             theta = piece.start + wrap(math.atan2(piece.beta, piece.alpha) - piece.start)

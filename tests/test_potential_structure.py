@@ -1,10 +1,10 @@
-"""The plain-float structure of a potential curve: each entry's flush orientation, the kept
-structures, and the probes built on them against the exact curve.
+"""The plain-float structure of a potential curve: each entry's flush orientation, the curve
+built on the structure, and the probes built on it against the exact curve.
 
 ``entry_theta`` is checked against the geometry (the edge lies along the palm, the part on the V's
-side of it) and against the breakpoints; ``CurveStructure`` against a structure computed afresh
-for a copy of the part and against the curve built on it; the probes against ``find_state`` on the
-whole curve.
+side of it) and against the breakpoints; ``PotentialCurve.structure`` against a structure computed
+for a copy of the part and against the lowest hull vertices mid-piece; the probes against
+``find_state`` on the whole curve.
 """
 
 from __future__ import annotations
@@ -66,33 +66,25 @@ def test_entry_theta_puts_the_edge_flush_on_its_palm_at_its_breakpoint(part):
 
 
 @pytest.mark.parametrize("part", PARTS, ids=lambda p: p.name)
-def test_a_structure_is_kept_and_equals_one_computed_afresh(part):
+def test_the_curve_is_built_on_its_structure(part):
     geo = potential.part_geometry(part)
     for config in _configs(2, 30):
-        a = potential.CurveStructure(geo, config.phi_left, config.phi_right)
-        assert potential.CurveStructure(geo, config.phi_left, config.phi_right) is a
         curve = potential.PotentialCurve(part, config)
-        assert curve.structure is a
+        a = curve.structure
         fresh = potential.CurveStructure(potential.part_geometry(_copy(part)), config.phi_left, config.phi_right)
-        assert fresh is not a
         for name in ("thetas", "groups", "supports", "lengths", "shortest", "degenerate", "plain"):
             assert getattr(fresh, name) == getattr(a, name)
-        # the curve is built on it: a piece per breakpoint, with its length and supports
+        assert (a.thetas, a.groups) == potential.breakpoint_entries(geo, config.phi_left, config.phi_right)
+        # a piece per breakpoint, with its length and supports; the lengths go once round
         assert [b.theta for b in curve.breakpoints] == a.thetas
         assert [p.length for p in curve.pieces] == a.lengths and math.isclose(sum(a.lengths), 2 * math.pi)
+        assert a.shortest == min(a.lengths) and not a.degenerate
         assert [p.support for p in curve.pieces] == a.supports
-
-
-def test_kept_structures_are_bounded_and_the_newest_kept():
-    part = _copy(default_part())
-    geo = potential.part_geometry(part)
-    geo._structure_room = 8
-    configs = _configs(3, 20)
-    built = [potential.CurveStructure(geo, q.phi_left, q.phi_right) for q in configs]
-    assert len(geo.structures) <= 8
-    assert potential.CurveStructure(geo, configs[-1].phi_left, configs[-1].phi_right) is built[-1]
-    again = potential.CurveStructure(geo, configs[0].phi_left, configs[0].phi_right)  # let go: computed again
-    assert again is not built[0] and again.thetas == built[0].thetas and again.supports == built[0].supports
+        # each support is the lowest hull vertex over its palm in the middle of its piece
+        for p in curve.pieces:
+            mid = p.start + 0.5 * p.length
+            for palm, vertex in zip("LR", p.support):
+                assert vertex == curve.support_vertex(palm, mid)
 
 
 @pytest.mark.parametrize("part", PARTS, ids=lambda p: p.name)
