@@ -4,12 +4,14 @@ The fingerprint (sha256 of the plan's JSON) shows whether a speed-up changed any
 before and after a change and compare the ``plan sha256`` column. Results are appended to
 benchmarks/results/plan_time.md, one table per run with the commit it ran at.
 
-    python benchmarks/plan_time.py [--parts house kite] [--mu 0] [--known] [--phases]
+    python benchmarks/plan_time.py [--parts house kite] [--mu 0] [--known] [--phases] [--stage] [--workers 1]
 
 ``carries`` counts the planner's carries (one state on one move, walked nominally) and ``walked
 shifted`` those whose four calibration-shifted copies were walked too. ``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
 request with no plan the fingerprint is that of the message with its counts left out (the counts of
 refused moves depend on how the search got there; the verdict and its reasons do not).
+``--stage`` times the plan stage alone, as benchmarks/pipeline.py hands the region map and transition graph
+to plan() (both built first, not timed); ``--workers`` is plan()'s (and then the map's and graph's).
 ``--phases`` also counts the children of the search's levels screened out before they are sorted (where the
 revision screens them).
 """
@@ -43,6 +45,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--mu", type=float, default=0.0)
     parser.add_argument("--known", action="store_true", help="add two known-start plans at mu_max 0.3")
     parser.add_argument("--phases", action="store_true", help="also say where the CPU time went (inclusive, overlapping)")
+    parser.add_argument("--stage", action="store_true", help="the plan stage alone: region map and graph built first, not timed")
+    parser.add_argument("--workers", type=int, default=1, help="plan()'s workers")
     args = parser.parse_args(argv)
     phases = _time_phases() if args.phases else None
     screened = _count_screened() if args.phases else None
@@ -53,6 +57,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows, spent = [], []
     for name, title, kwargs in cases:
         part = palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json")
+        kwargs = dict(kwargs, workers=args.workers)
+        if args.stage:
+            kwargs.update(_stage(part, kwargs["mu_max"], args.workers))
         searches, carries = _count_searches(), _count_carries()
         cpu, wall = time.process_time(), time.perf_counter()
         try:
@@ -68,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             phases.clear()
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
-    lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}", "",
+    what = ", the plan stage (map and graph handed in)" if args.stage else ""
+    lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}{what}", "",
              f"`python benchmarks/plan_time.py {' '.join(sys.argv[1:])}` on {platform.machine()}, {os.cpu_count()} cores "
              f"(load average at the end {load}), Python {platform.python_version()}.", "",
              "| part | CPU s | wall s | searches | carries | walked shifted | outcome | plan sha256 |",
@@ -87,15 +95,29 @@ def main(argv: Sequence[str] | None = None) -> None:
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
 
 
+def _stage(part, mu: float, workers: int) -> dict:
+    """plan()'s region_map and graph for ``part`` at ``mu``, built as benchmarks/pipeline.py builds them."""
+    from palmopt import Device, planner
+    from palmopt.graph import transition_graph
+    from palmopt.regions import regions
+
+    device = Device()
+    region_map = regions(part, device, workers=workers)
+    graph = transition_graph(part, device, mu, region_map, calibration_deg=planner.DEFAULT_CALIBRATION_DEG, workers=workers)
+    return {"region_map": region_map, "graph": graph}
+
+
 #: (module, function) timed by --phases, those the revision has (quick_reject and friction_held were
 #: called per crossing and per configuration before the planner batched them in quick_rejects and
 #: friction_held_many); _breadth_first is every search, _children and _claim the search's levels
-#: (inside it), _quasistatic_agrees the candidates' follow() re-runs
+#: (inside it), _quasistatic_agrees the candidates' follow() re-runs; _crossing_sine_array and _margins
+#: are the carries' margin tests since 5de0a4a (_crossing_sines before)
 PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("palmopt.planner", "quick_reject"),
           ("palmopt.planner", "quick_rejects"),
           ("palmopt.planner", "certify_transition"), ("palmopt.planner", "follow"), ("palmopt.planner", "stable_states"),
           ("palmopt.planner", "friction_held"), ("palmopt.planner", "friction_held_many"),
           ("palmopt.planner", "verify_quasistatic"), ("palmopt.planner", "_crossing_sines"),
+          ("palmopt.planner", "_crossing_sine_array"), ("palmopt.planner", "_margins"),
           ("palmopt.planner", "_children"), ("palmopt.planner", "_claim"), ("palmopt.planner", "_breadth_first"),
           ("palmopt.planner", "_quasistatic_agrees")]
 
