@@ -47,9 +47,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--phases", action="store_true", help="also say where the CPU time went (inclusive, overlapping)")
     parser.add_argument("--stage", action="store_true", help="the plan stage alone: region map and graph built first, not timed")
     parser.add_argument("--workers", type=int, default=1, help="plan()'s workers")
+    parser.add_argument("--needed", action="store_true",
+                        help="also count the carries the search's moves need up to their first refusal, and the shifted walks _not_clear spares")
     args = parser.parse_args(argv)
     phases = _time_phases() if args.phases else None
     screened = _count_screened() if args.phases else None
+    counted: list[tuple[str, tuple[int, ...]]] = []
     cases = [(name, f"{name}", {"mu_max": args.mu}) for name in args.parts]
     if args.known:
         cases += [(name, f"{name} {start} -> {goal} at mu 0.3", {"mu_max": 0.3, "start": start, "goal": goal, "start_deg": (45.0, 50.0)})
@@ -61,6 +64,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         if args.stage:
             kwargs.update(_stage(part, kwargs["mu_max"], args.workers))
         searches, carries = _count_searches(), _count_carries()
+        needed = _count_needed() if args.needed else None  # (after _count_carries: it wraps its _not_clear)
         cpu, wall = time.process_time(), time.perf_counter()
         try:
             p = palmopt.plan(part, **kwargs)
@@ -73,6 +77,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         if phases is not None:
             spent.append((title, dict(phases), screened() if screened else None))
             phases.clear()
+        if needed is not None:
+            counted.append((title, needed()))
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     what = ", the plan stage (map and graph handed in)" if args.stage else ""
@@ -91,6 +97,12 @@ def main(argv: Sequence[str] | None = None) -> None:
             lines += ["", "Children of the search's levels screened out before they are sorted (their belief contains one reached "
                           "before at their waypoint), of all children made: " +
                       "; ".join(f"{title} {n[0]:,} of {n[1]:,}" for title, _, n in spent if n)]
+    if counted:
+        lines += ["", "Carries the search's moves need (per (belief, waypoint) it expanded, each state's carry to every other "
+                      "waypoint in label order up to the first refused) of the carries computed, and the calibration-shifted "
+                      "checks _not_clear spares (quiet carries farther than the shifts from every chord, of the quiet ones "
+                      "asked; each spares four walks): " +
+                  "; ".join(f"{title} {n:,} of {c:,} needed, {p:,} of {q:,} spared" for title, (n, c, p, q) in counted)]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
 
@@ -194,6 +206,55 @@ def _count_carries():
 
     planner._Search._carries, planner._Search._not_clear = counted_carries, counted_clear
     return lambda: tuple(count)
+
+
+def _count_needed():
+    """For the next plan, record the (belief, waypoint) pairs whose moves the search makes
+    (_Search.successor_arrays) and what _not_clear is asked and spares; returns a function giving,
+    for the plan since its last call, (carries needed up to each move's first refusal, carries
+    computed, quiet carries spared their shifted walks, quiet carries asked)."""
+    from palmopt import planner
+
+    asked: list = []
+    spared = [0, 0]
+    successors = getattr(planner._Search, "_plain_successor_arrays", planner._Search.successor_arrays)
+    planner._Search._plain_successor_arrays = successors
+
+    def recorded(self, belief, a):
+        asked.append((self, belief, a))
+        return successors(self, belief, a)
+
+    current = planner._Search._not_clear  # (perhaps _count_carries' wrapper of it)
+
+    def recorded_clear(self, label, keys, reach):
+        walked = current(self, label, keys, reach)
+        quiet = sum(1 for k in keys if not self.cache[k][1])
+        spared[0] += len(keys) - len(walked)
+        spared[1] += quiet
+        return walked
+
+    planner._Search.successor_arrays, planner._Search._not_clear = recorded, recorded_clear
+
+    def since():
+        need: set = set()
+        computed: set = set()
+        for search, belief, a in dict.fromkeys(asked):
+            for b in search.waypoints:
+                if b == a:
+                    continue
+                for label in sorted(belief):
+                    key = (label, a, b)
+                    need.add(key)
+                    got = search.cache.get(key)
+                    if got is None or got[0] is None:
+                        break
+            computed.update((label, a, b) for label in belief for b in search.waypoints if b != a)
+        out = (len(need), len(computed), spared[0], spared[1])
+        asked.clear()
+        spared[:] = [0, 0]
+        return out
+
+    return since
 
 
 def _count_searches():
