@@ -37,6 +37,7 @@ wall-clock times swing with the load) and wall seconds beside them.
     python benchmarks/walk_speed.py [--quick] [--baseline REV]
     python benchmarks/walk_speed.py --recorded [--reference REV] [--reps N] [--quick]
     python benchmarks/walk_speed.py --fork [--reps N]
+    python benchmarks/walk_speed.py --boundaries [--reference REV] [--reps N]
 
 (e) Forked (``--fork``): the nominal walks of the planner's levels (its batches of >= FORK_MIN motions on
     the house's and the kite's frictionless plans) walked in this process and with half of them in a
@@ -482,6 +483,66 @@ def forked(reps: int) -> tuple[list[str], bool]:
     return lines, same_all
 
 
+def _same_value(a: object, b: object) -> bool:
+    """Whether two attribute values are the same: arrays of one dtype and shape equal (NaN where
+    NaN), lists, tuples and dicts item by item, floats to the bit (repr)."""
+    if isinstance(a, np.ndarray):
+        return (isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape
+                and bool(np.array_equal(a, b, equal_nan=a.dtype.kind == "f")))
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b))  # type: ignore[arg-type]
+    if isinstance(a, dict):
+        return isinstance(b, dict) and list(a) == list(b) and all(_same_value(a[k], b[k]) for k in a)
+    if isinstance(a, float):
+        return isinstance(b, float) and repr(a) == repr(b)
+    return a == b
+
+
+def boundaries(reference_rev: str, reps: int) -> tuple[list[str], bool]:
+    """The --boundaries report: every region's :class:`palmopt.walk._Boundary` (the arrays a walk
+    reads) built by walk.py now and at ``reference_rev``, every attribute compared (``neighbours``
+    too), and the CPU seconds to build all of a part's boundaries (least of ``reps``, alternating,
+    the collector off as in walks_from)."""
+    import gc
+
+    from palmopt import walk as now
+
+    ref = baseline_walk(reference_rev, "palmopt._walk_boundaries_rev")
+    rows, same_all = [], True
+    for name in PARTS:
+        region_map = regions(palmopt.load_part(ROOT / "examples" / "parts" / f"{name}.json"), Device())
+        compared = differ = 0
+        for region in region_map.values():
+            old, new = ref._Boundary(region), now._Boundary(region)
+            for key in sorted((set(vars(old)) - {"prepared", "_geos", "inside_at"}) | {"neighbours"}):
+                compared += 1
+                differ += not _same_value(getattr(old, key), getattr(new, key))
+        best = {"reference": math.inf, "now": math.inf}
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            for _ in range(reps):
+                for kind, module in (("reference", ref), ("now", now)):
+                    c0 = time.process_time()
+                    for region in region_map.values():
+                        module._Boundary(region)
+                    best[kind] = min(best[kind], time.process_time() - c0)
+        finally:
+            if enabled:
+                gc.enable()
+        same_all &= not differ
+        rows.append((name, len(region_map), compared, differ, best["reference"], best["now"]))
+        print(rows[-1], flush=True)
+    lines = [f"## Region boundaries' arrays (--boundaries, {time.strftime('%Y-%m-%d %H:%M')}): walk.py now against {reference_rev}", "",
+             f"`python benchmarks/walk_speed.py --boundaries --reference {reference_rev} --reps {reps}`; machine: "
+             + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
+             "Every region's _Boundary built by both, every attribute compared (arrays by dtype, shape and value, floats "
+             "to the bit); CPU s to build all of a part's, least of %d alternating rounds, collector off." % reps, "",
+             "| part | regions | attributes compared | different | CPU s reference -> now |", "|---|---|---|---|---|"]
+    lines += [f"| {n} | {r} | {c:,} | {d} | {a:.4f} -> {b:.4f} |" for n, r, c, d, a, b in rows]
+    return lines, same_all
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="a tenth of the segments and no plans")
@@ -492,7 +553,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reps", type=int, default=5, help="calls per batch and implementation in the recorded replay (the least CPU is kept)")
     ap.add_argument("--fork", action="store_true",
                     help="only the planner's levels' nominal walks, in this process and half in a forked one (appended to the results)")
+    ap.add_argument("--boundaries", action="store_true",
+                    help="only every region's boundary arrays against --reference, identity and build time (appended to the results)")
     args = ap.parse_args(argv)
+    if args.boundaries:
+        from pipeline import append_section
+
+        lines, ok = boundaries(args.reference, args.reps)
+        append_section(RESULTS / "walk_speed.md", "# walk: the array implementation against the shapely reference\n\n", lines)
+        print("\n".join(lines))
+        return 0 if ok else 1
     if args.fork:
         from pipeline import append_section
 
