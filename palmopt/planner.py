@@ -1000,11 +1000,12 @@ def plan(part: Part, goal: str | None = None, start: str | None = None, mu_max: 
 
     Examples
     --------
-    Planning takes seconds, so this is not run as a doctest (tests/test_planner.py runs it)::
+    The house from an unknown start, frictionless (about 2 s):
 
-        from palmopt.parts import default_part
-        p = plan(default_part(), mu_max=0.0, calibration_deg=1.0)
-        p.goal, p.waypoints        # 'L:1-2', [(30.0, 10.0), (50.0, 70.0), (30.0, 10.0), (10.0, 30.0)]
+    >>> from palmopt.parts import default_part
+    >>> p = plan(default_part(), mu_max=0.0, calibration_deg=1.0)
+    >>> p.goal, p.start_deg, p.waypoints
+    ('R:4-0', (40.0, 40.0), [(10.0, 30.0), (60.0, 60.0), (30.0, 10.0), (10.0, 30.0)])
     """
     device = device or Device()
     mu = checked_request(part, mu_max, calibration_deg)
