@@ -229,12 +229,6 @@ def release_fraction(part: Part, device: Device, label: str, x: np.ndarray, b: n
     raise AssertionError("unreachable: level 0 is always confirmed")  # pragma: no cover
 
 
-#: Closed-form bisections kept (keyed on part, label, motion, mu and steps): the graph runs the
-#: bisections of all of a state's transitions at once, their certifications ask for them one by one.
-BRACKETS_KEPT = 256
-_BRACKETS = Memo(BRACKETS_KEPT)
-
-
 def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.ndarray]], mu: float,
                      steps: int = BISECTION_STEPS) -> list[list[tuple[float, float]]]:
     """The closed form's bisection of :func:`release_fraction` on each motion (x, b) (degrees): the
@@ -250,19 +244,11 @@ def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.
     (True, 31)
     """
     out: list[list[tuple[float, float]] | None] = [None] * len(motions)
-    pending = []
-    for n, (x, b) in enumerate(motions):
-        x, b = np.asarray(x, dtype=float), np.asarray(b, dtype=float)
-        key = (id(part), label, float(x[0]), float(x[1]), float(b[0]), float(b[1]), float(mu), steps)
-        kept = _BRACKETS.get(key, part)
-        if kept is not MISSING:
-            out[n] = kept
-        else:
-            pending.append((n, key, x, b, [(0.0, 1.0)]))
+    pending = [(n, np.asarray(x, dtype=float), np.asarray(b, dtype=float), [(0.0, 1.0)]) for n, (x, b) in enumerate(motions)]
     levels = BISECTION_ROUND if len(pending) <= 1 else (3 if len(pending) <= 4 else 2)
     while pending:
         rounds, points = [], []
-        for n, key, x, b, brackets in pending:
+        for n, x, b, brackets in pending:
             lo, hi = brackets[-1]
             r = min(levels, steps + 1 - len(brackets))
             count = 2 ** r
@@ -272,16 +258,15 @@ def release_brackets(part: Part, label: str, motions: list[tuple[np.ndarray, np.
         status, _ = held_margins(part, label, np.concatenate(points) if len(points) > 1 else points[0], mu)
         status = status.tolist()
         start, still = 0, []
-        for (n, key, x, b, brackets), (r, fractions) in zip(pending, rounds):
+        for (n, x, b, brackets), (r, fractions) in zip(pending, rounds):
             lo, hi = brackets[-1]
             at = dict(zip(fractions.tolist(), status[start:start + len(fractions)]))
             start += len(fractions)
             brackets += _bisect_statuses(lo, hi, r, at.__getitem__)
             if len(brackets) <= steps:
-                still.append((n, key, x, b, brackets))
+                still.append((n, x, b, brackets))
             else:
                 out[n] = brackets
-                _BRACKETS.put(key, brackets, part)
         pending = still
     return out  # type: ignore[return-value]
 

@@ -689,7 +689,7 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     ``RELEASE_LEVELS_PER_CALL`` halvings may visit is judged by one vectorised call of the same
     rule (:class:`_ExistenceJudge`, find_state itself for the close calls), so it visits the same
     points and returns the same release point as one find_state per midpoint.
-    :func:`release_points` finds many at once; the last ``RELEASE_POINTS_KEPT`` answers are kept.
+    :func:`release_points` finds many at once.
 
     >>> from palmopt.parts import default_part
     >>> from palmopt.device import Device
@@ -698,12 +698,6 @@ def release_point(part: Part, device: Device, label: str, crossing_deg: tuple[fl
     [15.944, 20.924999]
     """
     return release_points(part, device, label, [(crossing_deg, end_deg)])[0]
-
-
-#: Release points kept (keyed on part, device, label and motion): the graph finds the release
-#: points of all of a state's transitions at once, their certifications ask for them one by one.
-RELEASE_POINTS_KEPT = 256
-_RELEASE_POINTS = Memo(RELEASE_POINTS_KEPT)
 
 
 def release_points(part: Part, device: Device, label: str,
@@ -719,36 +713,30 @@ def release_points(part: Part, device: Device, label: str,
     True
     """
     out: list[tuple[float, float] | None] = [None] * len(motions)
-    searches: dict[int, tuple] = {}  # motion index -> (key, judge, generator, s it asks for)
+    searches: dict[int, tuple] = {}  # motion index -> (judge, generator, s it asks for)
     for n, (crossing, end) in enumerate(motions):
         x, b = np.asarray(crossing, dtype=float), np.asarray(end, dtype=float)
-        key = (id(part), device, label, float(x[0]), float(x[1]), float(b[0]), float(b[1]))
-        kept = _RELEASE_POINTS.get(key, part)
-        if kept is not MISSING:
-            out[n] = kept
-            continue
         length = float(np.hypot(*(b - x)))
         if length <= 0.0:
             continue
-        searches[n] = (key, _ExistenceJudge(part, device, label, x, b), x, b, length)
+        searches[n] = (_ExistenceJudge(part, device, label, x, b), x, b, length)
     # alone: six levels per call, the first with the ends; side by side the batch's cost grows with
     # its points, so fewer levels per call, and the ends first (most motions end there)
     levels, first_levels = ((RELEASE_LEVELS_PER_CALL, RELEASE_LEVELS_PER_CALL) if len(searches) <= 1
                             else (4 if len(searches) <= 4 else 3, 0))
-    for n, (key, judge, x, b, length) in list(searches.items()):
+    for n, (judge, x, b, length) in list(searches.items()):
         search = _release_search(judge, x, b, 1e-6 / length, levels, first_levels)
-        searches[n] = (key, judge, search, next(search))
+        searches[n] = (judge, search, next(search))
     while searches:
         active = list(searches)
-        verdicts = _batch_many([searches[n][1] for n in active], [searches[n][3] for n in active])
+        verdicts = _batch_many([searches[n][0] for n in active], [searches[n][2] for n in active])
         for n, verdict in zip(active, verdicts):
-            key, judge, search, _ = searches[n]
+            judge, search, _ = searches[n]
             try:
-                searches[n] = (key, judge, search, search.send(verdict))
+                searches[n] = (judge, search, search.send(verdict))
             except StopIteration as done:
                 del searches[n]
                 out[n] = done.value
-                _RELEASE_POINTS.put(key, done.value, part)
     return out
 
 

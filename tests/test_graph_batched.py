@@ -30,8 +30,7 @@ from palmopt.regions import regions
 
 HOUSE = default_part()
 DEVICE = Device()
-MEMOS = [impact._RELEASES, impact._RELEASE_POINTS, certify._BRACKETS, certify._WALKS, certify._END_FORMATIONS,
-         friction._PREPARED]
+MEMOS = [impact._RELEASES, certify._WALKS, certify._END_FORMATIONS, friction._PREPARED]
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +39,7 @@ def house_map():
 
 
 def _clear_memos() -> None:
-    for table in (impact._RELEASES, impact._RELEASE_POINTS, certify._BRACKETS, certify._WALKS,
-                  certify._END_FORMATIONS, friction._PREPARED, impact._CACHE):
+    for table in (impact._RELEASES, certify._WALKS, certify._END_FORMATIONS, friction._PREPARED, impact._CACHE):
         table.clear()
 
 
@@ -78,8 +76,7 @@ def _house_motions(house_map, mu: float) -> dict[str, list]:
     return out
 
 
-def test_release_points_side_by_side_are_each_bisection_of_its_own(house_map, monkeypatch):
-    monkeypatch.setattr(impact._RELEASE_POINTS, "size", 0)
+def test_release_points_side_by_side_are_each_bisection_of_its_own(house_map):
     checked = 0
     for label, motions in _house_motions(house_map, 0.0).items():
         pairs = [((float(x[0]), float(x[1])), (float(b[0]), float(b[1]))) for x, b in motions]
@@ -90,8 +87,7 @@ def test_release_points_side_by_side_are_each_bisection_of_its_own(house_map, mo
     assert checked > 10
 
 
-def test_release_brackets_side_by_side_are_each_bisection_of_its_own(house_map, monkeypatch):
-    monkeypatch.setattr(certify._BRACKETS, "size", 0)
+def test_release_brackets_side_by_side_are_each_bisection_of_its_own(house_map):
     checked = 0
     for label, motions in _house_motions(house_map, 0.3).items():
         if not motions:
