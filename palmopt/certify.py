@@ -682,8 +682,10 @@ def add_friction_margin(part: Part, device: Device, cert: TransitionCertificate)
 
 
 #: End formations kept (keyed on part, device, label, end and mu_max), with clarabel's answer
-#: whether mu_max holds them: the graph prepares those of all of a state's transitions at once
-#: (:func:`prepare_ends`), their certifications use them.
+#: whether mu_max holds them. The graph hands its certifications the ones :func:`prepare_ends`
+#: computes (:attr:`Prepared.end`), so this memo earns its keep through :func:`add_friction_margin`,
+#: which asks again for the end formation of a certification made with ``friction_margin=False``
+#: (the planner's).
 END_FORMATIONS_KEPT = 256
 _END_FORMATIONS = Memo(END_FORMATIONS_KEPT)
 
