@@ -14,11 +14,23 @@ relative difference is reported. Times are CPU seconds (``time.process_time``): 
 round's fastest repeat is reported. Writes benchmarks/results/potential_speed.md.
 
     python benchmarks/potential_speed.py [--before-tree DIR] [--repeats N] [--rounds N]
+
+``--probes`` measures instead what the walks, ``follow()`` and the regions call of
+:mod:`palmopt.potential` and :mod:`palmopt.states` (CPU microseconds per call of ``CurveStructure``,
+``PotentialCurve``, ``probe_held_structure``, ``probe_held_with``, ``find_state`` and
+``stable_states`` at fresh configurations, so that nothing kept from an earlier call answers them)
+and the CPU seconds of ``palmopt.plan(part, mu_max=0.0)`` and ``palmopt.regions(part)`` for the
+house and the 30-gon (one worker), before (``--before-tree DIR``, or a temporary worktree of
+``--before REV``) and after (this tree), in alternating subprocesses; the section is appended to
+benchmarks/results/potential_speed.md (as every run's section is).
+
+    python benchmarks/potential_speed.py --probes --before REV [--rounds N] [--no-regions]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import glob
 import json
 import math
@@ -110,6 +122,133 @@ def _worker(spec_path: str, out_path: str, repeats: int, with_numbers: bool) -> 
     Path(out_path).write_bytes(pickle.dumps(report))
 
 
+def _probe_worker(out_path: str, regions_too: bool) -> None:
+    """Per-call CPU of the probes and the curve, and of one plan and one region map per part."""
+    import importlib
+
+    import numpy as np
+
+    import palmopt
+    from palmopt.device import Device
+    from palmopt.part import Part
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from pipeline import polygon_30
+
+    potential = importlib.import_module("palmopt.potential")
+    states = importlib.import_module("palmopt.states")
+    geometry_of = getattr(potential, "part_geometry", None) or potential._geometry
+    device = Device()
+    report: dict = {"palmopt": palmopt.__file__, "calls": {}, "whole": {}}
+    for base in (palmopt.default_part(), polygon_30()):
+        rng = np.random.default_rng(11)
+        calls: dict[str, list[float]] = {}
+        for repeat in range(5):  # a fresh part (nothing kept per part from a repeat before) and fresh configurations
+            part = Part.from_vertices(base.vertices, base.center_of_mass, base.mass, base.mu_max, name=base.name)
+            geo = geometry_of(part)
+            labels = geo.labels
+            degrees = rng.uniform(1.0, 89.0, (6, 200, 2))
+            sets = [[device.configuration(float(a), float(b)) for a, b in block] for block in degrees]
+            ids = [frozenset({labels[k % len(labels)]}) for k in range(200)]
+            near = []  # a structure and a configuration it is valid at (same_structure_between)
+            for q in sets[3]:
+                q2 = device.configuration(q.phi_left_deg + 0.01, q.phi_right_deg + 0.01)
+                here = states.CurveStructure(geo, q.phi_left, q.phi_right)
+                if states.same_structure_between(here, states.CurveStructure(geo, q2.phi_left, q2.phi_right), geo):
+                    near.append((here, device.configuration(q.phi_left_deg + 0.005, q.phi_right_deg + 0.005)))
+            # each call's result is dropped at once (as the walks mostly do), so that no job's garbage
+            # collections depend on what an earlier one kept
+            jobs = [("CurveStructure", lambda: [None for q in sets[0] if potential.CurveStructure(geo, q.phi_left, q.phi_right) is None], 200),
+                    ("PotentialCurve", lambda: [None for q in sets[1] if potential.PotentialCurve(part, q) is None], 200),
+                    ("probe_held_structure", lambda: [None for q, i in zip(sets[2], ids) if states.probe_held_structure(part, device, q, i) is None], 200),
+                    ("probe_held_with", lambda: [None for (a, q), i in zip(near, ids) if states.probe_held_with(a, part, device, q, i) is None], len(near)),
+                    ("find_state", lambda: [None for q, i in zip(sets[4], ids) if states.find_state(potential.PotentialCurve(part, q), device, i) is None], 200),
+                    ("stable_states", lambda: [None for q in sets[5][:100] if states.stable_states(part, device, q) is None], 100)]
+            for name, job, count in jobs:
+                gc.collect()
+                t0 = time.process_time()
+                job()
+                calls.setdefault(name, []).append((time.process_time() - t0) / max(count, 1))
+        report["calls"][base.name] = {name: min(v) for name, v in calls.items()}
+        whole = {}
+        part = Part.from_vertices(base.vertices, base.center_of_mass, base.mass, base.mu_max, name=base.name)
+        t0 = time.process_time()
+        try:
+            palmopt.plan(part, mu_max=0.0)
+        except palmopt.NoPlanError:
+            pass
+        whole["plan mu 0"] = time.process_time() - t0
+        if regions_too:
+            part = Part.from_vertices(base.vertices, base.center_of_mass, base.mass, base.mu_max, name=base.name)
+            t0 = time.process_time()
+            palmopt.regions(part, device)
+            whole["regions"] = time.process_time() - t0
+        report["whole"][base.name] = whole
+    Path(out_path).write_bytes(pickle.dumps(report))
+
+
+def _probes_main(args: argparse.Namespace) -> None:
+    """``--probes``: the probes, one plan and one region map per part, before and after."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from pipeline import append_section, machine, revision
+
+    cpu0 = time.process_time()
+    with tempfile.TemporaryDirectory(prefix="potential_probes_") as tmp_name:
+        tmp = Path(tmp_name)
+        before_tree = args.before_tree
+        if before_tree is None:
+            before_tree = tmp / "before"
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before_tree), args.before],
+                           check=True, capture_output=True)
+        runs: dict[str, list[dict]] = {"before": [], "after": []}
+        try:
+            for _ in range(args.rounds):  # alternate, so that a change of load hits both sides alike
+                for side, tree in (("before", before_tree.resolve()), ("after", ROOT)):
+                    out = tmp / f"{side}.pkl"
+                    command = [sys.executable, str(Path(__file__).resolve()), "--probe-worker", str(out)]
+                    subprocess.run(command + (["--no-regions"] if args.no_regions else []), check=True,
+                                   env=dict(os.environ, PYTHONPATH=str(tree)), cwd=str(tmp))
+                    report = pickle.loads(out.read_bytes())
+                    if not report["palmopt"].startswith(str(tree)):
+                        raise SystemExit(f"the {side} run imported palmopt from {report['palmopt']}, not from {tree}")
+                    runs[side].append(report)
+        finally:
+            if args.before_tree is None:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before_tree)], capture_output=True)
+    median = statistics.median
+    parts = list(runs["after"][0]["calls"])
+    names = list(runs["after"][0]["calls"][parts[0]])
+    before_name = args.before if args.before_tree is None else str(args.before_tree)
+    if args.before_label:
+        before_name += f" ({args.before_label})"
+    lines = [f"## Probes and curves, {time.strftime('%Y-%m-%d %H:%M')}: {before_name} -> {revision()}", "",
+             f"`python benchmarks/potential_speed.py {' '.join(sys.argv[1:])}`: CPU (`time.process_time`), the median over "
+             f"{args.rounds} alternating before/after rounds (subprocesses). Per call: microseconds, the fastest of 5 "
+             "repeats, each on a fresh part object and 100-200 fresh random configurations of the default device (so "
+             "nothing kept from an earlier call answers; each result dropped at once). Whole: seconds of one `palmopt.plan(part, mu_max=0.0)` and one "
+             "`palmopt.regions(part, Device())` (one worker), each on a fresh part object.", "",
+             "| part | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for part in parts:
+        cells = [f"{median(r['calls'][part][n] for r in runs['before']) * 1e6:.1f} -> "
+                 f"{median(r['calls'][part][n] for r in runs['after']) * 1e6:.1f}" for n in names]
+        lines.append(f"| {part} | " + " | ".join(cells) + " |")
+    wholes = list(runs["after"][0]["whole"][parts[0]])
+    lines += ["", "Whole runs: the median, and in brackets the fastest and slowest round.", "",
+              "| part | " + " | ".join(f"{w} CPU s" for w in wholes) + " |", "|---|" + "---:|" * len(wholes)]
+
+    def spread(side: str, part: str, what: str) -> str:
+        values = [r["whole"][part][what] for r in runs[side]]
+        return f"{median(values):.2f} [{min(values):.2f}-{max(values):.2f}]"
+
+    for part in parts:
+        cells = [f"{spread('before', part, w)} -> {spread('after', part, w)}" for w in wholes]
+        lines.append(f"| {part} | " + " | ".join(cells) + " |")
+    lines += ["", "Machine: " + "; ".join(f"{k} {v}" for k, v in machine().items()) +
+              f"; the driver's own CPU {time.process_time() - cpu0:.1f} s; shared by several sessions (2 cores)."]
+    append_section(RESULTS / "potential_speed.md", "# PotentialCurve construction speed\n\n", lines)
+    print("\n".join(lines))
+
+
 # driver ------------------------------------------------------------------------------------------
 def _parts_spec() -> dict:
     sys.path.insert(0, str(ROOT))
@@ -180,9 +319,20 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="alternating before/after timing rounds (the median is kept)")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--numbers", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--probes", action="store_true", help="time the probes, one plan and one region map per part instead")
+    parser.add_argument("--before", default=BEFORE_COMMIT, help="with --probes: the revision to compare with (a temporary worktree)")
+    parser.add_argument("--no-regions", action="store_true", help="with --probes: leave out the region maps")
+    parser.add_argument("--before-label", help="with --probes: what the before tree is, for the report")
+    parser.add_argument("--probe-worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         _worker(args.worker[0], args.worker[1], args.repeats, args.numbers)
+        return
+    if args.probe_worker:
+        _probe_worker(args.probe_worker, not args.no_regions)
+        return
+    if args.probes:
+        _probes_main(args)
         return
     cpu0 = time.process_time()
     with tempfile.TemporaryDirectory(prefix="potential_speed_") as tmp_name:
@@ -239,8 +389,10 @@ def main() -> None:
               "## Machine", ""]
     lines += [f"- {k}: {v}" for k, v in machine().items()]
     lines += [f"- this script's own CPU time (driver only): {time.process_time() - cpu0:.1f} s; shared load (2 cores, 5 sessions)"]
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "potential_speed.md").write_text("\n".join(lines) + "\n")
+    from pipeline import append_section
+
+    lines[0] = f"## PotentialCurve construction, {time.strftime('%Y-%m-%d %H:%M')}"  # a section of the collected runs
+    append_section(RESULTS / "potential_speed.md", "# PotentialCurve construction speed\n\n", lines)
     print("\n".join(lines))
 
 
