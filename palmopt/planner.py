@@ -52,7 +52,7 @@ from .errors import NoPlanError, PalmoptError, PlanningError
 from .part import Part
 from .regions import Region, regions
 from .states import State, stable_states
-from .walk import Walk, _segment_distances, walks_from
+from .walk import Walk, piece_path, walks_from
 
 DEFAULT_CALIBRATION_DEG = 1.0
 DEFAULT_GRID_STEP_DEG = 10.0
@@ -239,7 +239,6 @@ class _Search:
         self.causes: dict[str, int] = {"": 0}  # rejection cause -> id in the rows
         # (label, from) whose carries to every other waypoint are known (in ``cache``, or refused in ``uncertified``)
         self.filled: set[tuple[str, tuple[float, float]]] = set()
-        self.piece_chords: dict[int, tuple] = {}  # boundary pieces' chords as arrays (see _crossing_sines)
         self.seen_arrays: tuple | None = None  # the beliefs known at each waypoint before a level, as arrays (_reached_before)
         # per (waypoint, belief): the targets whose refused move is counted in ``rejections`` (each once)
         self.counted: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
@@ -416,7 +415,7 @@ class _Search:
         changes (with friction, no formation change where a palm is flatter than atan(mu_max) +
         calibration), and keep the calibration margin at its end and along each crossed piece (the
         clearance along the piece times the sine of the angle between the motion and the boundary
-        there, :func:`_crossing_sines`, computed for the walks that pass the other tests)."""
+        there, :func:`_crossing_sine_array`, computed for the walks that pass the other tests)."""
         steep = math.degrees(math.atan(self.mu_max)) + self.calibration
         friction = self.mu_max > 0
         root2 = math.sqrt(2.0)
@@ -440,7 +439,7 @@ class _Search:
             out.append((None, (), 0.0, why) if why else None)
         todo = [n for n, v in enumerate(out) if v is None]
         walked = [nominal[n] for n in todo]
-        sine, counts = _crossing_sine_array([keys[n] for n in todo], walked, self.piece_chords)
+        sine, counts = _crossing_sine_array([keys[n] for n in todo], walked, self.region_map)
         depths = self.depths
         # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
         ends = []
@@ -694,36 +693,19 @@ def _margins(ends: np.ndarray, sine: np.ndarray, counts: list[int], walked: list
     return out
 
 
-def _crossing_sines(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk],
-                    pieces: dict[int, tuple] | None = None) -> list[list[float]]:
-    """Per walk (of each motion ``(label, from, to)`` of ``keys``), |sin| of the angle between the
-    motion and the boundary at each of its crossings: the boundary's direction is the chord from
-    1e-3 before to 1e-3 after the crossing along its piece (for resting walks; [] for others).
-
-    The points along the piece are those of ``shapely.line_locate_point`` and
-    ``line_interpolate_point`` (GEOS's LengthIndexedLine), computed with the same floating-point
-    operations as numpy arrays, piece by piece (:func:`_piece_tangents`; ``pieces`` memoises each
-    piece's chords), so the same doubles (tests/test_planner_sines.py compares them with shapely's)."""
-    sine, counts = _crossing_sine_array(keys, nominal, pieces)
-    listed = sine.tolist()
-    out: list[list[float]] = []
-    k = 0
-    for n in counts:
-        out.append(listed[k:k + n])
-        k += n
-    return out
-
-
 def _crossing_sine_array(keys: list[tuple[str, tuple[float, float], tuple[float, float]]], nominal: list[Walk],
-                         pieces: dict[int, tuple] | None = None) -> tuple[np.ndarray, list[int]]:
-    """:func:`_crossing_sines` as one array, the walks' crossings in order, with the count per walk."""
+                         region_map: dict[str, Region]) -> tuple[np.ndarray, list[int]]:
+    """|sin| of the angle between each motion ``(label, from, to)`` of ``keys`` and the boundary at
+    each crossing of its walk ``nominal`` (of ``region_map``), the walks' crossings in order as one
+    array, with the count per walk (0 for walks not resting). The boundary's direction is the chord
+    from 1e-3 before to 1e-3 after the crossing along its piece (:func:`_piece_tangents`), as
+    ``shapely.line_interpolate_point`` gives the points, to the bit (tests/test_planner_sines.py)."""
     counts = [len(w.crossings) if w.outcome == "resting" and w.final_label is not None else 0 for w in nominal]
     total = sum(counts)
     if not total:
         return np.empty(0), counts
     crossings = [c for w, n in zip(nominal, counts) if n for c in w.crossings]
-    p, q = _piece_tangents([c.piece for c in crossings], np.array([c.at for c in crossings], dtype=float),
-                           {} if pieces is None else pieces)
+    p, q = _piece_tangents(crossings, region_map)
     tangent = q - p
     norm = np.hypot(tangent[:, 0], tangent[:, 1])
     motion = np.array([(b[0] - a[0], b[1] - a[1]) for (_, a, b), n in zip(keys, counts) if n], dtype=float)
@@ -734,108 +716,40 @@ def _crossing_sine_array(keys: list[tuple[str, tuple[float, float], tuple[float,
     return np.where(norm == 0.0, 1.0, np.abs(tangent[:, 0] * direction[:, 1] - tangent[:, 1] * direction[:, 0])), counts
 
 
-def _piece_chords(piece, memo: dict[int, tuple]) -> tuple:
-    """(piece, vertices, x0, y0, x1, y1, chord lengths, length along the piece at each vertex) of a
-    boundary piece, memoised in ``memo`` by id (the entry keeps the piece, so the id stays its own).
-    The lengths add up chord by chord, as GEOS measures along a line."""
-    got = memo.get(id(piece))
-    if got is None:
-        xy = shapely.get_coordinates(piece.line)
-        x0, y0, x1, y1 = xy[:-1, 0], xy[:-1, 1], xy[1:, 0], xy[1:, 1]
-        dx, dy = x1 - x0, y1 - y0
-        lengths = np.sqrt(dx * dx + dy * dy)
-        got = memo[id(piece)] = (piece, xy, x0, y0, x1, y1, lengths, np.concatenate([[0.0], np.add.accumulate(lengths)]))
-    return got
-
-
-def _piece_tangents(pieces: list, points: np.ndarray, memo: dict[int, tuple]) -> tuple[np.ndarray, np.ndarray]:
-    """The points 1e-3 before and after each of ``points`` along its piece of ``pieces`` (rows of
-    (x, y)): ``line_interpolate_point(line, max(0, s - 1e-3))`` and ``(line, min(length, s +
-    1e-3))`` with ``s = line_locate_point(line, point)``, in GEOS's arithmetic.
-
-    Locating: the first chord nearest to the point (GEOS's ``Distance::pointToSegment``, as
-    :func:`palmopt.walk._segment_distances`), the length up to it plus its projection factor
-    times its length (``LengthIndexOfPoint``). Interpolating: the first chord whose end lies
-    farther along than the length asked, the point at that fraction of it
-    (``LengthLocationMap::getLocationForward``, ``LinearLocation::pointAlongSegmentByFraction``)."""
-    before, after = np.empty_like(points), np.empty_like(points)
-    ids = np.fromiter(map(id, pieces), dtype=np.int64, count=len(pieces))
+def _piece_tangents(crossings: list, region_map: dict[str, Region]) -> tuple[np.ndarray, np.ndarray]:
+    """The points 1e-3 before and after each of ``crossings`` along its piece (rows of (x, y)):
+    ``line_interpolate_point(line, max(0, s - 1e-3))`` and ``(line, min(length, s + 1e-3))`` with
+    ``s`` the crossing's ``piece_along_deg`` (``line_locate_point``, which the walk measured), on the
+    piece's chords as the walk measures them (:func:`palmopt.walk.piece_path`)."""
+    along_at = np.fromiter((c.piece_along_deg for c in crossings), dtype=float, count=len(crossings))
+    before, after = np.empty((len(crossings), 2)), np.empty((len(crossings), 2))
+    ids = np.fromiter((id(c.piece) for c in crossings), dtype=np.int64, count=len(crossings))
     order = np.argsort(ids, kind="stable")
     cuts = np.flatnonzero(np.diff(ids[order])) + 1
     for rows in np.split(order, cuts):
-        _, xy, x0, y0, x1, y1, lengths, along = _piece_chords(pieces[rows[0]], memo)
-        px, py = points[rows, 0], points[rows, 1]
-        nearest = _nearest_chords(px, py, x0, y0, x1, y1)
-        ax, ay, bx, by = x0[nearest], y0[nearest], x1[nearest], y1[nearest]
-        ux, uy = bx - ax, by - ay
-        len2 = ux * ux + uy * uy
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(len2 > 0.0, ((px - ax) * ux + (py - ay) * uy) / np.where(len2 > 0.0, len2, 1.0), math.nan)
-        r = np.where((px == ax) & (py == ay), 0.0, np.where((px == bx) & (py == by), 1.0, r))
-        start, length = along[nearest], lengths[nearest]
-        s = np.where(r <= 0.0, start, np.where(r <= 1.0, start + r * length, start + length))
-        for out, t in ((before, np.maximum(0.0, s - 1e-3)), (after, np.minimum(along[-1], s + 1e-3))):
-            i = np.searchsorted(along[1:], t, side="right")  # the first chord ending beyond t
-            past = i >= len(lengths)
-            i = np.minimum(i, len(lengths) - 1)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                frac = (t - along[i]) / lengths[i]
-            for axis, (c0, c1) in enumerate(((x0, x1), (y0, y1))):
-                v = np.where(frac <= 0.0, c0[i], np.where(frac >= 1.0, c1[i], (c1[i] - c0[i]) * frac + c0[i]))
-                out[rows, axis] = np.where(t <= 0.0, xy[0, axis], np.where(past, xy[-1, axis], v))
+        c = crossings[rows[0]]
+        xy, lengths, along = piece_path(region_map[c.from_label], c.piece)
+        s = along_at[rows]
+        before[rows] = _points_along(xy, lengths, along, np.maximum(0.0, s - 1e-3))
+        after[rows] = _points_along(xy, lengths, along, np.minimum(along[-1], s + 1e-3))
     return before, after
 
 
-#: Chords of a piece from which :func:`_nearest_chords` measures only those that may be nearest.
-_NEAREST_ALL_BELOW = 12
-#: Padding (degrees) of the boxes :func:`_nearest_chords` tests, far more than the distances' rounding.
-_NEAREST_PAD_DEG = 1e-9
-
-
-def _nearest_chords(px: np.ndarray, py: np.ndarray, x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
-                    y1: np.ndarray) -> np.ndarray:
-    """Per point (px, py), the index of the first chord (x0, y0) -> (x1, y1) nearest to it:
-    ``np.argmin(_segment_distances(px[:, None], py[:, None], x0, y0, x1, y1), axis=1)``, the same
-    integers, with the distances measured only to the chords that may be nearest.
-
-    A chord whose box holds the point (padded) gives a bound D on the least distance; only the
-    chords whose boxes come within D (padded) of the point can be as near, and their distances are
-    the same doubles elementwise, so the first of the least is the same chord. Points held by no
-    box (and few chords, or points not finite) are measured against every chord.
-
-    >>> x0, y0, x1, y1 = np.arange(20.0), np.zeros(20), np.arange(1.0, 21.0), np.zeros(20)
-    >>> _nearest_chords(np.array([0.5, 3.0, 19.9, 40.0]), np.array([0.1, 0.0, -1.0, 5.0]), x0, y0, x1, y1).tolist()
-    [0, 2, 19, 19]
-    """
-    if len(x0) < _NEAREST_ALL_BELOW or not (np.isfinite(px).all() and np.isfinite(py).all()):
-        return np.argmin(_segment_distances(px[:, None], py[:, None], x0, y0, x1, y1), axis=1)
-    xlo, xhi, ylo, yhi = np.minimum(x0, x1), np.maximum(x0, x1), np.minimum(y0, y1), np.maximum(y0, y1)
-    pad = _NEAREST_PAD_DEG
-    X, Y = px[:, None], py[:, None]
-    holds = (xlo - pad <= X) & (X <= xhi + pad) & (ylo - pad <= Y) & (Y <= yhi + pad)
-    held = holds.any(axis=1)
-    out = np.empty(len(px), dtype=np.intp)
-    if not held.all():
-        free = np.flatnonzero(~held)
-        out[free] = np.argmin(_segment_distances(px[free, None], py[free, None], x0, y0, x1, y1), axis=1)
-    rows = np.flatnonzero(held)
-    if not len(rows):
-        return out
-    px, py = px[rows], py[rows]
-    c = holds[rows].argmax(axis=1)
-    bound = _segment_distances(px, py, x0[c], y0[c], x1[c], y1[c])
-    reach = (bound + pad + pad * bound)[:, None]
-    X, Y = px[:, None], py[:, None]
-    near = (xlo - X <= reach) & (X - xhi <= reach) & (ylo - Y <= reach) & (Y - yhi <= reach)
-    point, chord = np.nonzero(near)  # by point, each point's chords in order (its own among them)
-    dist = _segment_distances(px[point], py[point], x0[chord], y0[chord], x1[chord], y1[chord])
-    counts = np.bincount(point, minlength=len(px))
-    starts = np.cumsum(counts) - counts
-    least = np.minimum.reduceat(dist, starts)
-    first = np.flatnonzero(dist == np.repeat(least, counts))
-    keep = np.ones(len(first), dtype=bool)
-    keep[1:] = point[first[1:]] != point[first[:-1]]
-    out[rows] = chord[first[keep]]
+def _points_along(xy: np.ndarray, lengths: np.ndarray, along: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The points at lengths ``t`` along a polyline (vertices ``xy``, chord ``lengths``, ``along`` it
+    at each vertex): ``shapely.line_interpolate_point`` in GEOS's arithmetic, the first chord whose
+    end lies farther along than the length asked, the point at that fraction of it
+    (``LengthLocationMap::getLocationForward``, ``LinearLocation::pointAlongSegmentByFraction``)."""
+    x0, y0, x1, y1 = xy[:-1, 0], xy[:-1, 1], xy[1:, 0], xy[1:, 1]
+    out = np.empty((len(t), 2))
+    i = np.searchsorted(along[1:], t, side="right")  # the first chord ending beyond t
+    past = i >= len(lengths)
+    i = np.minimum(i, len(lengths) - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = (t - along[i]) / lengths[i]
+    for axis, (c0, c1) in enumerate(((x0, x1), (y0, y1))):
+        v = np.where(frac <= 0.0, c0[i], np.where(frac >= 1.0, c1[i], (c1[i] - c0[i]) * frac + c0[i]))
+        out[:, axis] = np.where(t <= 0.0, xy[0, axis], np.where(past, xy[-1, axis], v))
     return out
 
 

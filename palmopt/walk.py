@@ -63,7 +63,9 @@ class Crossing:
     ``at`` is the configuration (degrees) where the motion leaves the region of ``from_label``;
     ``piece`` is the boundary piece crossed; ``piece_clearance_deg`` the distance from ``at`` to
     the nearest end of that piece (how far a shifted motion may slide along the boundary and still
-    cross the same piece); ``fraction`` the position along the segment.
+    cross the same piece); ``fraction`` the position along the segment; ``piece_along_deg`` the
+    length along the piece from its start to ``at`` (``shapely.line_locate_point``, in GEOS's
+    arithmetic; NaN where not known).
     """
 
     from_label: str
@@ -72,6 +74,7 @@ class Crossing:
     fraction: float
     piece: BoundaryPiece
     piece_clearance_deg: float
+    piece_along_deg: float = math.nan
 
 
 @dataclass
@@ -439,7 +442,10 @@ class _Boundary:
 
     def __init__(self, region: Region) -> None:
         rows, piece, pos, start, length = [], [], [], [], []
+        self.piece_rows: list[int] = []  # per piece, the row of its first vertex in ``xy``
+        self.piece_ids = {id(p): k for k, p in enumerate(region.pieces)}  # (the region keeps its pieces)
         for k, p in enumerate(region.pieces):
+            self.piece_rows.append(len(rows))
             coords = [tuple(c) for c in np.asarray(p.line.coords, dtype=float)[:, :2].tolist()]
             run = 0.0
             for i, ((ax, ay), (bx, by)) in enumerate(zip(coords[:-1], coords[1:])):
@@ -738,36 +744,59 @@ class _Boundary:
             known.update(zip(todo, shapely.contains_xy(self.prepared, xs, ys).tolist()))
         return [known[q] for q in points]
 
-    def piece_and_clearance(self, region: Region, j: int, at0: float, at1: float) -> tuple[int, float]:
+    def piece_and_clearance(self, region: Region, j: int, at0: float, at1: float) -> tuple[int, float, float]:
         """The piece nearest to ``at`` (a point on chord ``j``; the first piece on a tie, as
-        :meth:`Region.piece_index_at`) and the distance along it to its nearer end."""
+        :meth:`Region.piece_index_at`), the distance along it to its nearer end (inf on a ring) and
+        the length along it to ``at`` (``shapely.line_locate_point``)."""
         x, y = self.x, self.y
         if _point_distance(at0, at1, x[j], y[j]) > self.side_from[j] and _point_distance(at0, at1, x[j + 1], y[j + 1]) > self.side_to[j]:
             # every other chord is farther than _CLEAR_DEG: chord j is the nearest, alone
             k = self.piece[j]
-            if self.piece_rings[k]:
-                return k, math.inf
             s = _measure(self.start[j], self.length[j], _projection_factor(at0, at1, x[j], y[j], x[j + 1], y[j + 1]))
-            return k, float(min(s, self.piece_lengths[k] - s))
+            return k, math.inf if self.piece_rings[k] else float(min(s, self.piece_lengths[k] - s)), s
         near = self.neighbours[j]
         dist = [_point_segment_distance(at0, at1, x[c], y[c], x[c + 1], y[c + 1]) for c in near]
         best = min(dist)
         if not best < 0.1 * _NEIGHBOUR_DEG:  # pragma: no cover - a crossing lies on its chord
             k = region.piece_index_at(at0, at1)
             assert k is not None
-            return k, _clearance_reference(region, k, np.array([at0, at1]))
+            return (k, *_clearance_reference(region, k, np.array([at0, at1])))
         k = min(self.piece[c] for c, v in zip(near, dist) if v == best)
-        if self.piece_rings[k]:
-            return k, math.inf
         # line_locate_point: the first chord of piece k nearest to ``at``, and the length up to there
         mine = sorted((self.pos[c], c, v) for c, v in zip(near, dist) if self.piece[c] == k)
         least = min(v for _, _, v in mine)
         c = next(c for _, c, v in mine if v == least)
         s = _measure(self.start[c], self.length[c], _projection_factor(at0, at1, x[c], y[c], x[c + 1], y[c + 1]))
-        return k, float(min(s, self.piece_lengths[k] - s))
+        return k, math.inf if self.piece_rings[k] else float(min(s, self.piece_lengths[k] - s)), s
+
+    def piece_path(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Piece ``k``'s vertices (rows of (x, y)), its chords' lengths and the length along it at
+        each vertex: the numbers :meth:`piece_and_clearance` measures with."""
+        r0 = self.piece_rows[k]
+        r1 = (self.piece_rows[k + 1] if k + 1 < len(self.piece_rows) else len(self.xy)) - 1  # (a NaN row after each)
+        lengths = self.length_a[r0:r1 - 1]
+        along = np.append(self.start_a[r0:r1 - 1], self.start_a[r1 - 2] + self.length_a[r1 - 2]) if r1 - r0 > 1 else np.zeros(1)
+        return self.xy[r0:r1], lengths, along
 
 
 _BOUNDARIES: dict[int, tuple[weakref.ref, _Boundary]] = {}
+
+
+def piece_path(region: Region, piece: BoundaryPiece) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The vertices (rows of (x, y)) of ``piece``, one of ``region``'s pieces, its chords' lengths and
+    the length along it at each vertex, as GEOS measures along a line (the lengths added chord by
+    chord): the numbers a :class:`Crossing`'s ``piece_along_deg`` is measured with.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> from palmopt.regions import regions
+    >>> region = regions(default_part(), Device())["L:1-2"]
+    >>> xy, lengths, along = piece_path(region, region.pieces[0])
+    >>> len(xy) == len(lengths) + 1 == len(along), float(along[-1]) == float(np.add.accumulate(lengths)[-1])
+    (True, True)
+    """
+    bnd = _boundary(region)
+    return bnd.piece_path(bnd.piece_ids[id(piece)])
 
 
 def _boundary(region: Region) -> _Boundary:
@@ -1076,7 +1105,7 @@ class _Stack:
         k = k[keep]
         return i[k], f[k], j[k]
 
-    def pieces_and_clearances(self, j: np.ndarray, at0: np.ndarray, at1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def pieces_and_clearances(self, j: np.ndarray, at0: np.ndarray, at1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`piece_and_clearance` of points on chords ``j``, elementwise (the same arithmetic);
         piece -1 where none of the chords near ``j`` passes within 1e-7 degrees (ask that method).
 
@@ -1086,12 +1115,12 @@ class _Stack:
         >>> region = regions(default_part(), Device())["L:1-2"]
         >>> b, one = _boundary(region), _Stack([region])  # one region: its chords and pieces keep their indices
         >>> j = b.rows[:3]; at0, at1 = b.xa[j], b.ya[j]   # at chord ends: the neighbours decide
-        >>> k, clearance = one.pieces_and_clearances(j, at0, at1)
-        >>> list(zip(k.tolist(), clearance.tolist())) == [b.piece_and_clearance(None, *v) for v in zip(j.tolist(), at0.tolist(), at1.tolist())]
+        >>> k, clearance, along = one.pieces_and_clearances(j, at0, at1)
+        >>> list(zip(k.tolist(), clearance.tolist(), along.tolist())) == [b.piece_and_clearance(None, *v) for v in zip(j.tolist(), at0.tolist(), at1.tolist())]
         True
         """
         if not len(j):
-            return j, np.empty(0)
+            return j, np.empty(0), np.empty(0)
         x0, y0, x1, y1 = self.xa[j], self.ya[j], self.xa[j + 1], self.ya[j + 1]
         dx, dy, ex, ey = at0 - x0, at1 - y0, at0 - x1, at1 - y1
         alone = (np.sqrt(dx * dx + dy * dy) > self.side_from_a[j]) & (np.sqrt(ex * ex + ey * ey) > self.side_to_a[j])
@@ -1128,7 +1157,7 @@ class _Stack:
         s = np.where(r <= 0.0, start, np.where(r <= 1.0, start + r * length, start + length))
         total = self.piece_lengths_a[np.maximum(k, 0)]
         clearance = np.where(self.piece_rings_a[np.maximum(k, 0)], math.inf, np.minimum(s, total - s))
-        return k, clearance
+        return k, clearance, s
 
 
 _STACKS: list[tuple[tuple[weakref.ref, ...], _Stack]] = []
@@ -1244,8 +1273,7 @@ def _step(region: Region, label: str, runs: list[_Run]) -> None:
             continue
         f, j = min(decided)
         at0, at1 = r.a0 + f * r.d0, r.a1 + f * r.d1
-        k, clearance = bnd.piece_and_clearance(region, j, at0, at1)
-        _cross(r, region, f, at0, at1, k, clearance)
+        _cross(r, region, f, at0, at1, *bnd.piece_and_clearance(region, j, at0, at1))
 
 
 class _Batch:
@@ -1337,18 +1365,18 @@ class _Batch:
               at0: np.ndarray, at1: np.ndarray) -> None:
         """Motions ``idx`` cross chords ``j`` of the stacked regions at fractions ``f``, points
         ``at``: each is in the state the piece crossed leads to, or ends as it says (:func:`_cross`)."""
-        k, clearance = stack.pieces_and_clearances(j, at0, at1)
+        k, clearance, along = stack.pieces_and_clearances(j, at0, at1)
         if (k < 0).any():  # pragma: no cover - a crossing lies on its chord
             for m in np.nonzero(k < 0)[0].tolist():
                 r = int(stack.row_region[j[m]])
-                kk, clearance[m] = stack.bounds[r].piece_and_clearance(regions[r], int(j[m] - stack.rows_at[r]), float(at0[m]), float(at1[m]))
+                kk, clearance[m], along[m] = stack.bounds[r].piece_and_clearance(regions[r], int(j[m] - stack.rows_at[r]), float(at0[m]), float(at1[m]))
                 k[m] = kk + stack.pieces_at[r]
         if self.next_state is None or self.next_state[0] is not stack:  # per piece: the state it leads to
             self.next_state = (stack, np.array([self.id(p.next_label) for p in stack.pieces], dtype=np.intp))
         pieces, names, crossings, new = stack.pieces, self.names, self.crossings, object.__new__
-        for i, s, ff, x, y, kk, c in zip(idx.tolist(), self.state[idx].tolist(), f.tolist(), at0.tolist(), at1.tolist(),
-                                         k.tolist(), clearance.tolist()):
-            # Crossing(names[s], piece.next_label, (x, y), ff, piece, c), its fields set as the
+        for i, s, ff, x, y, kk, c, sa in zip(idx.tolist(), self.state[idx].tolist(), f.tolist(), at0.tolist(), at1.tolist(),
+                                             k.tolist(), clearance.tolist(), along.tolist()):
+            # Crossing(names[s], piece.next_label, (x, y), ff, piece, c, sa), its fields set as the
             # frozen dataclass's __init__ sets them (object.__setattr__ each), in less time
             piece = pieces[kk]
             crossing = new(Crossing)
@@ -1359,6 +1387,7 @@ class _Batch:
             fields["fraction"] = ff
             fields["piece"] = piece
             fields["piece_clearance_deg"] = c
+            fields["piece_along_deg"] = sa
             crossings[i].append(crossing)
         moves = stack.piece_moves[k]
         self.state[idx[moves]], self.fraction[idx[moves]] = self.next_state[1][k[moves]], f[moves]
@@ -1439,12 +1468,12 @@ def _reference_step(region: Region, r: _Run) -> None:
     at0, at1 = r.a0 + f * r.d0, r.a1 + f * r.d1
     k = region.piece_index_at(at0, at1)
     assert k is not None
-    _cross(r, region, f, at0, at1, k, _clearance_reference(region, k, np.array([at0, at1])))
+    _cross(r, region, f, at0, at1, k, *_clearance_reference(region, k, np.array([at0, at1])))
 
 
-def _cross(r: _Run, region: Region, f: float, at0: float, at1: float, k: int, clearance: float) -> None:
+def _cross(r: _Run, region: Region, f: float, at0: float, at1: float, k: int, clearance: float, along: float) -> None:
     piece = region.pieces[k]
-    r.result.crossings.append(Crossing(r.label, piece.next_label, (at0, at1), f, piece, clearance))  # type: ignore[arg-type]
+    r.result.crossings.append(Crossing(r.label, piece.next_label, (at0, at1), f, piece, clearance, along))  # type: ignore[arg-type]
     if piece.kind not in ("transition", "formation change"):
         r.finish(piece.kind, piece.reason or piece.kind)  # type: ignore[arg-type]
         return
@@ -1605,13 +1634,12 @@ def _exit_fraction_reference(region: Region, a: np.ndarray, b: np.ndarray, after
     return float(f[outside].min()) if outside.any() else None
 
 
-def _clearance_reference(region: Region, k: int, at: np.ndarray) -> float:
-    """Distance along the boundary from ``at`` to the nearer end of piece ``k`` (degrees)."""
+def _clearance_reference(region: Region, k: int, at: np.ndarray) -> tuple[float, float]:
+    """Distance along the boundary from ``at`` to the nearer end of piece ``k`` (degrees; inf on a
+    ring) and the length along the piece to ``at``."""
     lines, lengths, rings = region._piece_lines
-    if rings[k]:
-        return math.inf
     s = float(shapely.line_locate_point(lines[k], shapely.points(at)))
-    return float(min(s, float(lengths[k]) - s))
+    return math.inf if rings[k] else float(min(s, float(lengths[k]) - s)), s
 
 
 def _walk_reference(region_map: dict[str, Region], start_label: str, start_deg: tuple[float, float],
@@ -1643,7 +1671,7 @@ def _walk_reference(region_map: dict[str, Region], start_label: str, start_deg: 
         k = region.piece_index_at(*at)
         assert k is not None
         piece = region.pieces[k]
-        crossing = Crossing(label, piece.next_label, (float(at[0]), float(at[1])), f, piece, _clearance_reference(region, k, at))  # type: ignore[arg-type]
+        crossing = Crossing(label, piece.next_label, (float(at[0]), float(at[1])), f, piece, *_clearance_reference(region, k, at))  # type: ignore[arg-type]
         result.crossings.append(crossing)
         if piece.kind not in ("transition", "formation change"):
             result.outcome, result.reason = piece.kind, piece.reason or piece.kind  # type: ignore[assignment]

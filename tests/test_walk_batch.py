@@ -136,11 +136,11 @@ def test_pieces_and_clearances_are_piece_and_clearance(name):
         t = np.concatenate([np.full(len(j), 0.5), np.zeros(len(j)), np.ones(len(j)), np.full(len(j), 1e-9)])
         j = np.tile(j, 4)
         at0, at1 = b.xa[j] + t * (b.xa[j + 1] - b.xa[j]), b.ya[j] + t * (b.ya[j + 1] - b.ya[j])
-        k, clearance = stack.pieces_and_clearances(j + stack.rows_at[r], at0, at1)
+        k, clearance, along = stack.pieces_and_clearances(j + stack.rows_at[r], at0, at1)
         assert (k >= 0).all()
         expected = [b.piece_and_clearance(region, int(c), float(x), float(y)) for c, x, y in zip(j, at0, at1)]
-        assert list(zip((k - stack.pieces_at[r]).tolist(), clearance.tolist())) == expected
-        assert all(stack.pieces[kk] is region.pieces[e] for kk, (e, _) in zip(k.tolist(), expected))
+        assert list(zip((k - stack.pieces_at[r]).tolist(), clearance.tolist(), along.tolist())) == expected
+        assert all(stack.pieces[kk] is region.pieces[e] for kk, (e, _, _) in zip(k.tolist(), expected))
 
 
 def test_small_batches_take_the_scalar_path_and_large_ones_the_arrays(monkeypatch):
@@ -248,7 +248,7 @@ def test_batched_crossings_are_ordinary_crossings_and_the_collector_is_restored(
     crossings = [c for w in together for c in w.crossings]
     assert len(crossings) >= len(motions)
     for c in crossings:
-        fields = {f: getattr(c, f) for f in ("from_label", "to_label", "at", "fraction", "piece", "piece_clearance_deg")}
+        fields = {f: getattr(c, f) for f in ("from_label", "to_label", "at", "fraction", "piece", "piece_clearance_deg", "piece_along_deg")}
         assert c == Crossing(**fields) and repr(c) == repr(Crossing(**fields)) and hash(c) == hash(Crossing(**fields))
         with pytest.raises(AttributeError):
             c.fraction = 0.0  # type: ignore[misc]
