@@ -39,6 +39,7 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -117,11 +118,14 @@ def _mode_lp(formation, mode, mu_lo, mu_hi, env, context: _Context | None = None
     # relative acceleration of contact i, in units of W/m: J_i x + r0_i (r0 along n and t: along[i])
     J = np.zeros((formation.k, 2, nv))
     J[:, :, :e] = dirs.T[None] + rotation * turned[:, :, None] * torque[None, None]
+    owned: list[list[int]] = [[] for _ in mode]             # each contact's force columns
+    for col, (i, _, _) in enumerate(columns):
+        owned[i].append(col)
     # rows in order: per contact its equalities (stick: n and t; slide: n), its strict inequality
-    # (separate: n; slide: t), then per contact its force bounds, then eps <= 1; ineq: <=
-    eq_count = sum(2 if m == "stick" else 1 if m != "separate" else 0 for m in mode)
-    in_count = sum((m != "stick") + (4 if m == "stick" else 0 if m == "separate" else 2 + (1 if mu_hi == mu_lo else 2))
-                   for m in mode) + 1
+    # (separate: n; slide: t), then per contact its force bounds (stick: two cone sides, fn >= eps,
+    # fn <= cap; slide: its columns' sum >= eps and <= cap, each column >= 0), then eps <= 1; ineq: <=
+    eq_count = sum(2 if m == "stick" else 0 if m == "separate" else 1 for m in mode)
+    in_count = sum(4 if m == "stick" else 1 if m == "separate" else 3 + len(owned[i]) for i, m in enumerate(mode)) + 1
     A_eq, b_eq = np.zeros((eq_count, nv)), np.zeros(eq_count)
     A_in, h_in = np.zeros((in_count, nv)), np.zeros(in_count)
     q, r_in = 0, 0
@@ -143,11 +147,9 @@ def _mode_lp(formation, mode, mu_lo, mu_hi, env, context: _Context | None = None
             row = -sign * Jt; row[e] += 1.0
             A_in[r_in], h_in[r_in] = row, sign * r0t
             r_in += 1
-    c = 0                                                       # the columns are in contact order
-    for m in mode:
+    for m, idx in zip(mode, owned):
         if m == "stick":
-            fn, ft = c, c + 1
-            c += 2
+            fn, ft = idx
             mu = mu_hi
             for sign in (1.0, -1.0):                         # mu (fn - eps) +- ft >= 0
                 A_in[r_in, fn], A_in[r_in, ft], A_in[r_in, e] = -mu, -sign, mu
@@ -156,8 +158,6 @@ def _mode_lp(formation, mode, mu_lo, mu_hi, env, context: _Context | None = None
             A_in[r_in + 1, fn], h_in[r_in + 1] = 1.0, FORCE_CAP
             r_in += 2
         elif m in ("slide+", "slide-"):
-            idx = [c] if mu_hi == mu_lo else [c, c + 1]
-            c += len(idx)
             A_in[r_in, idx], A_in[r_in, e] = -1.0, 1.0
             A_in[r_in + 1, idx], h_in[r_in + 1] = 1.0, FORCE_CAP
             r_in += 2
@@ -165,6 +165,7 @@ def _mode_lp(formation, mode, mu_lo, mu_hi, env, context: _Context | None = None
                 A_in[r_in, col] = -1.0
                 r_in += 1
     A_in[r_in, e], h_in[r_in] = 1.0, 1.0
+    assert q == eq_count and r_in + 1 == in_count, (mode, q, r_in)
     objective = np.zeros(nv); objective[e] = 1.0
     return DenseLP(objective, A_eq, b_eq, A_in, h_in), columns
 
@@ -241,52 +242,47 @@ class _Context:
 
     def __init__(self, formation: ContactFormation, env: np.ndarray) -> None:
         self.formation, self.env = formation, env
-        self._contacts: list | None = None
-        self._accelerations: tuple | None = None
         self.scale = 1.0 + float(np.abs(env).max()) * formation.mass / formation.force_unit
-        self.solved: dict[tuple[str, ...], tuple[bool, np.ndarray, np.ndarray]] = {}
+        self._solved: dict[tuple[str, ...], tuple[bool, np.ndarray, np.ndarray]] = {}
 
-    @property
+    @cached_property
     def contacts(self) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
         """Per contact: its acceleration rows along n and t, (n, n . arm) and (t, t . arm), and
         the environment's acceleration along them."""
-        if self._contacts is None:
-            f, env = self.formation, self.env
-            self._contacts = []
-            for i in range(f.k):
-                n, t = f.normals[i], f.tangents[i]
-                arm = perpendicular(f.arms[i])
-                self._contacts.append((np.concatenate([n, [n @ arm]]), np.concatenate([t, [t @ arm]]), n @ env[i], t @ env[i]))
-        return self._contacts
+        f, env = self.formation, self.env
+        contacts = []
+        for i in range(f.k):
+            n, t = f.normals[i], f.tangents[i]
+            arm = perpendicular(f.arms[i])
+            contacts.append((np.concatenate([n, [n @ arm]]), np.concatenate([t, [t @ arm]]), n @ env[i], t @ env[i]))
+        return contacts
 
-    @property
+    @cached_property
     def accelerations(self) -> tuple[float, np.ndarray, list[tuple[float, float]]]:
         """(m L^2 / I, the arms turned by 90 degrees (k, 2), per contact the acceleration the load
         and the environment give it from rest along n and t, in W/m)."""
-        if self._accelerations is None:
-            f = self.formation
-            rotation = f.mass * f.length_scale ** 2 / f.inertia
-            turned = perpendicular(f.arms)                    # (k, 2), the arms in units of L
-            load = -f.load_scaled
-            r0 = load[:2][None] + rotation * load[2] * turned - self.env * f.mass / f.force_unit
-            self._accelerations = (rotation, turned, [(f.normals[i] @ r0[i], f.tangents[i] @ r0[i]) for i in range(f.k)])
-        return self._accelerations
+        f = self.formation
+        rotation = f.mass * f.length_scale ** 2 / f.inertia
+        turned = perpendicular(f.arms)                        # (k, 2), the arms in units of L
+        load = -f.load_scaled
+        r0 = load[:2][None] + rotation * load[2] * turned - self.env * f.mass / f.force_unit
+        return rotation, turned, [(f.normals[i] @ r0[i], f.tangents[i] @ r0[i]) for i in range(f.k)]
 
     def _affine(self, kinds: tuple[str, ...], rows: list, rhs: list) -> tuple[bool, np.ndarray, np.ndarray]:
         """(whether the equalities contradict, a particular solution q0, a basis of their null space)."""
-        if kinds not in self.solved:
+        if kinds not in self._solved:
             if rows:
                 K, k = np.array(rows), np.array(rhs)
                 q0, *_ = np.linalg.lstsq(K, k, rcond=None)
                 if np.abs(K @ q0 - k).max() > 1e-9 * self.scale:
-                    self.solved[kinds] = (True, q0, np.zeros((3, 0)))
+                    self._solved[kinds] = (True, q0, np.zeros((3, 0)))
                 else:
                     _, sv, vt = np.linalg.svd(K)
                     rank = int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
-                    self.solved[kinds] = (False, q0, vt[rank:].T)
+                    self._solved[kinds] = (False, q0, vt[rank:].T)
             else:
-                self.solved[kinds] = (False, np.zeros(3), np.eye(3))
-        return self.solved[kinds]
+                self._solved[kinds] = (False, np.zeros(3), np.eye(3))
+        return self._solved[kinds]
 
     def blocked(self, mode: tuple[str, ...]) -> bool:
         """:func:`kinematically_blocked` of a normalised ``mode``."""
@@ -407,19 +403,24 @@ def mode_consistency(formation: ContactFormation, mode, mu: float | tuple[float,
     return _mode_consistency(formation, mode, mu, quantifier, env_acceleration, backend, band)
 
 
+def _checked_env(formation: ContactFormation, env_acceleration) -> np.ndarray:
+    """``env_acceleration`` (default zeros) as the finite (k, 2) float array mode analysis needs."""
+    env = np.zeros((formation.k, 2)) if env_acceleration is None else np.asarray(env_acceleration, float)
+    if env.shape != (formation.k, 2) or not np.all(np.isfinite(env)):
+        raise FormulationError(f"env_acceleration must be a finite ({formation.k}, 2) array, got shape {env.shape}")
+    return env
+
+
 def _mode_consistency(formation: ContactFormation, mode, mu, quantifier: str, env_acceleration, backend: str, band: float,
                       context: _Context | None = None) -> Result:
-    """:func:`mode_consistency` with ``context`` (the formation's and environment's
-    :class:`_Context`, shared by the modes of :func:`enumerate_modes`) if given."""
+    """:func:`mode_consistency` with ``context`` (the formation's and checked environment's
+    :class:`_Context`, shared by the modes of :func:`enumerate_modes`) if given, whose ``env``
+    is used in place of ``env_acceleration``."""
     start = time.perf_counter()
     mode = normalise_mode(formation, mode)
     if quantifier not in ("some", "all"):
         raise FormulationError(f"quantifier must be 'some' or 'all', got {quantifier!r}")
-    env = np.zeros((formation.k, 2)) if env_acceleration is None else \
-        np.asarray(env_acceleration, float)
-    if env.shape != (formation.k, 2) or not np.all(np.isfinite(env)):
-        raise FormulationError(f"env_acceleration must be a finite ({formation.k}, 2) array, "
-                               f"got shape {env.shape}")
+    env = _checked_env(formation, env_acceleration) if context is None else context.env
     mu = float(formation.mu[0]) if mu is None else mu
     lo, hi = (float(mu), float(mu)) if np.ndim(mu) == 0 else (float(mu[0]), float(mu[1]))
     if not (0 <= lo <= hi) or not np.isfinite(hi):
@@ -482,15 +483,13 @@ def enumerate_modes(formation: ContactFormation, mu: float | tuple[float, float]
     'pivot'
     """
     possible, doubtful = [], []
-    env = np.zeros((formation.k, 2)) if env_acceleration is None else np.asarray(env_acceleration, float)
-    valid = env.shape == (formation.k, 2) and bool(np.all(np.isfinite(env)))  # else mode_consistency says why not
     # the modes share the formation's kinematic tests and load terms: the answers of one mode_consistency each
-    context = _Context(formation, env) if valid else None
+    context = _Context(formation, _checked_env(formation, env_acceleration))
     for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
         sticking = {tuple(formation.points[i]) for i, m in enumerate(mode) if m == "stick"}
         if len(sticking) >= 2 and any(m != "stick" for m in mode):
             continue
-        status = _mode_consistency(formation, mode, mu, "some", env_acceleration, backend, band, context).status
+        status = _mode_consistency(formation, mode, mu, "some", context.env, backend, band, context).status
         if status == "feasible":
             possible.append(mode)
         elif status == "uncertain":

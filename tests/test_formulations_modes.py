@@ -104,3 +104,19 @@ def test_enumeration_shares_its_formation_context_without_changing_an_answer():
             assert fm.mode_consistency(formation, mode, mu=(0.0, 0.3)).status == "feasible"
         for mode in analysis.doubtful:
             assert fm.mode_consistency(formation, mode, mu=(0.0, 0.3)).status == "uncertain"
+
+
+def test_a_bad_environment_acceleration_is_refused_by_the_enumeration_as_by_one_mode():
+    # enumerate_modes checks env_acceleration once (formulations.modes._checked_env), with the
+    # error mode_consistency gives; a valid one gives every mode the answer of a call of its own
+    formation = box(push=0.3 * 9.81, mu=0.3)
+    for bad in (np.zeros((3, 2)), np.full((2, 2), np.nan)):
+        for call in (lambda: fm.enumerate_modes(formation, env_acceleration=bad),
+                     lambda: fm.mode_consistency(formation, "ss", env_acceleration=bad)):
+            with pytest.raises(fm.FormulationError, match=r"env_acceleration must be a finite \(2, 2\) array"):
+                call()
+    env = np.array([[1.5, -0.5], [1.5, -0.5]])          # the floor accelerates under the box
+    analysis = fm.enumerate_modes(formation, mu=(0.0, 0.3), env_acceleration=env)
+    assert analysis.possible
+    for mode in analysis.possible:
+        assert fm.mode_consistency(formation, mode, mu=(0.0, 0.3), env_acceleration=env).status == "feasible"
