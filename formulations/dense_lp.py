@@ -13,6 +13,7 @@ shape) or a DPP cvxpy model with Parameters ``A_eq, b_eq, A_in, h_in``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -33,19 +34,14 @@ class DenseLP:
     in_rhs: np.ndarray
 
 
-_INDICES: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
-
-
+@lru_cache(maxsize=None)
 def _indices(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """The row and column index of every entry of a dense matrix of ``shape``, row-major
-    (``np.indices(shape)`` flattened; read-only, computed once per shape)."""
-    found = _INDICES.get(shape)
-    if found is None:
-        found = tuple(a.ravel() for a in np.indices(shape))
-        for a in found:
-            a.flags.writeable = False
-        _INDICES[shape] = found  # type: ignore[assignment]
-    return found
+    (``np.indices(shape)`` flattened; read-only, since the arrays are computed once per shape and shared)."""
+    found = tuple(a.ravel() for a in np.indices(shape))
+    for a in found:
+        a.flags.writeable = False
+    return found  # type: ignore[return-value]
 
 
 def _program(lp: DenseLP, tag: str) -> ConeProgram:
