@@ -127,9 +127,8 @@ def _prepare(part: Part, device: Device, mu: float, label: str, motions: list[tu
     side by side with the others. Every answer is the one a certification computes alone; where
     the batch meets an error the certification would meet alone (a PalmoptError at an end, a
     MechanicsError in the release bisections at mu 0) the answer is left to the certification."""
-    prepared = [Prepared()] * len(motions)
     if not motions:
-        return prepared
+        return []
     ends = prepare_ends(part, device, label, [b for _, b in motions], mu)
     moving = [n for n, end in enumerate(ends) if end is not None and must_move(end[1])]
     prepared = [Prepared(end=end) for end in ends]
