@@ -51,6 +51,7 @@ from palmopt.errors import PalmoptError  # noqa: E402
 from palmopt import impact as impact_module  # noqa: E402
 from palmopt.impact import impact_descent, release_point  # noqa: E402
 from palmopt.potential import GRAVITY  # noqa: E402
+from formulations.memo import MISSING  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 #: (seconds, impacts) of every uncached impact descent computed by :func:`evaluate`.
@@ -97,8 +98,8 @@ def evaluate(rows: list[dict[str, Any]], parts_dir: Path) -> list[dict[str, Any]
                     q = None
                 if q is not None:
                     config = device.configuration(float(q[0]), float(q[1]))
-                    fresh = (impact_module._part_key(part), device.palm_length, config.phi_left, config.phi_right,
-                             r["from"]) not in impact_module._CACHE
+                    fresh = impact_module._CACHE.get((impact_module._part_key(part), device.palm_length, config.phi_left,
+                                                      config.phi_right, r["from"]), refresh=False) is MISSING
                     t0 = time.perf_counter()
                     d = impact_descent(part, device, config, r["from"])
                     if fresh and d is not None:

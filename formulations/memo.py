@@ -20,8 +20,15 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Any, Callable, Hashable
 
+class Missing:
+    """The type of :data:`MISSING` (for annotations of a value that may be MISSING)."""
+
+    def __repr__(self) -> str:
+        return "MISSING"
+
+
 #: What :meth:`Memo.get` returns for a key it does not hold (answers may be None).
-MISSING: Any = type("Missing", (), {"__repr__": lambda self: "MISSING"})()
+MISSING: Any = Missing()
 
 
 class Memo:
@@ -69,6 +76,3 @@ class Memo:
 
     def __len__(self) -> int:
         return len(self._entries)
-
-    def __contains__(self, key: Hashable) -> bool:
-        return key in self._entries

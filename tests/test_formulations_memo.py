@@ -16,7 +16,7 @@ def test_the_least_recently_used_answer_goes_first_and_none_is_an_answer():
     assert memo.get("b") is MISSING and memo.get("a") is None and memo.get("c") == 3
     assert memo.get("a", refresh=False) is None
     memo.put("d", 4)                        # "a" was not refreshed by the last look: it goes
-    assert memo.get("a") is MISSING and len(memo) == 2 and "d" in memo
+    assert memo.get("a") is MISSING and len(memo) == 2 and memo.get("d") == 4
 
 
 def test_an_identity_key_answers_only_for_its_living_owner():
