@@ -56,7 +56,7 @@ import numpy as np
 
 import formulations as fm
 from formulations.friction import prepare_min_friction
-from formulations.memo import MISSING, Memo
+from formulations.memo import MISSING, Memo, Missing
 
 from .device import Device, Palm
 from .errors import MechanicsError, PalmoptError
@@ -526,15 +526,27 @@ def _walk_end(region_map: dict, label: str, start: tuple[float, float], end: tup
 class Prepared(NamedTuple):
     """Answers for one :func:`certify_transition` that its caller computed in a batch with other
     transitions' (:func:`palmopt.graph.transition_graph`), each the very answer the certification
-    would compute itself; a field left at its default is computed by the certification."""
+    would compute itself; a field left at its default (None, or MISSING for ``motion_impact``,
+    whose None is an answer) is not prepared: the certification computes it.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> part, device, crossing, end = default_part(), Device(), (15.944, 20.925), (14.591, 17.16)
+    >>> ready = Prepared(end=end_hold(part, device, "L:2-3", np.array(end), 0.0))
+    >>> ready.motion_impact is MISSING, ready.brackets is None     # not prepared
+    (True, True)
+    >>> alone = certify_transition(part, device, 0.0, "L:2-3", "L:1-2", crossing, end)
+    >>> certify_transition(part, device, 0.0, "L:2-3", "L:1-2", crossing, end, prepared=ready).to_dict() == alone.to_dict()
+    True
+    """
 
     #: :func:`end_hold`'s (formation, clarabel's must-move answer) at the end
     end: tuple[fm.ContactFormation, fm.Result] | None = None
     #: :func:`release_brackets`' closed-form bisection of the motion (with friction)
     brackets: list[tuple[float, float]] | None = None
     #: the impact descent released on the motion (:func:`palmopt.impact.transition_impact`; None
-    #: without a release, a landing or an answer from the impact's solver)
-    motion_impact: ImpactDescent | None = MISSING
+    #: without a release, a landing or an answer from the impact's solver); MISSING: not prepared
+    motion_impact: ImpactDescent | None | Missing = MISSING
 
 
 def is_modelled_motion(mode: tuple[str, ...], labels: tuple[str, ...], support: set[str]) -> bool:
@@ -720,7 +732,13 @@ def prepare_ends(part: Part, device: Device, label: str, ends: list[np.ndarray],
 
 def must_move(held: fm.Result) -> bool:
     """Whether clarabel's answer ``held`` (:func:`end_hold`'s) proves the formation cannot be held:
-    the certification goes on past its must-move check."""
+    the certification goes on past its must-move check.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> [must_move(end_hold(default_part(), Device(), "L:2-3", np.array([14.591, 17.16]), mu)[1]) for mu in (0.0, 0.3)]
+    [True, False]
+    """
     return held.status == "infeasible" and held.certificate_ok
 
 
