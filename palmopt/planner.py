@@ -327,8 +327,10 @@ class _Search:
         to its first refusal (:meth:`_transition_reasons`): in rounds, the k-th transition of every
         carry still unrefused in round k, all of a round's screened by one
         :func:`palmopt.certify.quick_rejects` call. The same checks, and so the same verdicts, as
-        one carry and one transition at a time. (Without friction each check is a memoised lookup:
-        each carry's transitions are looked at in turn.)"""
+        one carry and one transition at a time. (Without friction, where quick_rejects passes
+        everything, the check is certification's first test in closed form: the part must move by
+        ``until``, else it is refused there, after a search that relied on it; a memoised lookup,
+        each carry's transitions looked at in turn.)"""
         if self.mu_max <= 0:
             statuses = self.held_statuses
             for n, (todo, verdict) in enumerate(zip(transitions, verdicts)):
@@ -352,14 +354,10 @@ class _Search:
         return verdicts
 
     def _transition_reasons(self, crossings: list) -> list[str]:
-        """Why each transition crossing (crossing, until) cannot be relied on ("" if it may be):
-        with friction, :func:`palmopt.certify.quick_rejects` (memoised per crossing: a pure function
-        of it); without (where quick_rejects passes everything), certification's first test in
-        closed form: the part must move by ``until`` (else it is refused there, after a search
-        that relied on it)."""
-        if self.mu_max <= 0:
-            return ["" if self.held_status(c.from_label, until) == "infeasible" else _may_hold(c.from_label, until)
-                    for c, until in crossings]
+        """Why each transition crossing (crossing, until) cannot be relied on with friction ("" if it
+        may be): :func:`palmopt.certify.quick_rejects`, memoised per crossing (a pure function of
+        it). (Without friction, where quick_rejects passes everything, :meth:`_friction_verdicts`
+        applies certification's first test in closed form itself.)"""
         checks = [QuickCheck(c.from_label, c.at, until, c.to_label, self.held_status(c.from_label, until)) for c, until in crossings]
         todo = list(dict.fromkeys(check for check in checks if check not in self.quick))
         for check, why in zip(todo, quick_rejects(self.part, self.device, self.mu_max, todo, self.calibration, self.region_map)):
