@@ -15,6 +15,7 @@ stops without a traceback from each worker (``palmopt`` prints one line, exit co
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import signal
 from concurrent.futures import ProcessPoolExecutor
@@ -27,6 +28,28 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 _BATCH: Callable | None = None  # the function of the forked_batches call in progress (read by the workers)
+
+
+@contextmanager
+def paused_gc() -> Iterator[None]:
+    """The cyclic garbage collector paused for the block (enabled again after it only if it was
+    before): for work that makes many small objects and keeps most of them, which the collector
+    would traverse again and again, with next to no cycles to find.
+
+    >>> was = gc.isenabled()
+    >>> with paused_gc():
+    ...     gc.isenabled()
+    False
+    >>> gc.isenabled() == was
+    True
+    """
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if collecting:
+            gc.enable()
 
 
 def forked_batches(function: Callable[[list[T]], list[R]], items: Sequence[T], workers: int) -> list[R]:

@@ -32,7 +32,6 @@ that fails any of these runs is never returned.
 
 from __future__ import annotations
 
-import gc
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -44,7 +43,7 @@ import formulations as fm
 
 from .certify import QuickCheck, TransitionCertificate, add_friction_margin, certify_transition, held_closed_form, quick_rejects
 from .continuation import follow
-from .forked import checked_workers, forked_batches
+from .forked import checked_workers, forked_batches, paused_gc
 from .friction_held import HeldConfiguration, friction_held_many, held_beside
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
@@ -1030,13 +1029,8 @@ def _solve(ctx: _Context, goal: str | None) -> Plan:
     with the cyclic garbage collector paused: the search makes several hundred thousand small
     objects (nodes, keys, walks) and holds most of them to the end, which the collector would
     traverse again and again (house, mu 0: ~0.15 of 2.2 CPU s); there are next to no cycles to find."""
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
+    with paused_gc():
         return _solve_collected(ctx, goal)
-    finally:
-        if collecting:
-            gc.enable()
 
 
 def _solve_collected(ctx: _Context, goal: str | None) -> Plan:

@@ -35,7 +35,6 @@ The results are those of one :func:`walk` per motion, bit for bit.
 
 from __future__ import annotations
 
-import gc
 import math
 import weakref
 from bisect import bisect_left, bisect_right
@@ -46,6 +45,7 @@ from typing import Literal, Sequence
 import numpy as np
 import shapely
 
+from .forked import paused_gc
 from .regions import BoundaryPiece, Region
 
 WalkOutcome = Literal["resting", "left the palms", "uncertain", "joint limit"]
@@ -1505,13 +1505,8 @@ def walks_from(region_map: dict[str, Region],
     """
     if len(motions) < _VECTOR_MIN:  # never enough for the arrays: one by one, without the batch's arrays
         return _walks_one_by_one(region_map, motions)
-    collecting = gc.isenabled()
-    gc.disable()  # the results are many small objects: the collector would traverse the heap again and again
-    try:
+    with paused_gc():  # the results are many small objects: the collector would traverse the heap again and again
         return _walks_from(region_map, motions)
-    finally:
-        if collecting:
-            gc.enable()
 
 
 def _walks_one_by_one(region_map: dict[str, Region],
