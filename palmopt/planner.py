@@ -289,6 +289,8 @@ class _Search:
         not known yet: one batch shares the vectorised walks best."""
         need: list[tuple[str, tuple[float, float]]] = []
         for q, belief in nodes:
+            # rows known are skipped here, not left to _fill's check of each carry: without this the
+            # l-bracket's plan stage took 2.0 CPU s, not 1.0 (benchmarks/plan_time.py --stage)
             known = self.rows.get(q)
             if known is None or belief not in known:
                 need += [(label, q) for label in sorted(belief) if (label, q) not in self.row_arrays]
@@ -437,12 +439,8 @@ class _Search:
         todo = [n for n, v in enumerate(out) if v is None]
         walked = [nominal[n] for n in todo]
         sine, counts = _crossing_sine_array([keys[n] for n in todo], walked, self.region_map)
-        depths = self.depths
         # margins are per-palm errors tolerated: a box of half-width e fits in a disc of radius e sqrt 2
-        ends = []
-        for n, w in zip(todo, walked):
-            there = depths.get((w.final_label, keys[n][2]))  # (the memo of depth(), read directly)
-            ends.append(depth(w.final_label, keys[n][2]) if there is None else there)  # type: ignore[arg-type]
+        ends = [depth(w.final_label, keys[n][2]) for n, w in zip(todo, walked)]  # type: ignore[arg-type]
         margins = _margins(np.array(ends, dtype=float) / root2, sine, counts, walked, root2)
         for n, w, margin in zip(todo, walked, margins):
             if margin < calibration:
@@ -543,8 +541,7 @@ class _Search:
         row = self.rows.setdefault(a, {})
         got = row.get(belief)
         if got is None:
-            arrays, make = self.row_arrays, self._row
-            fins, causes = zip(*(arrays.get((label, a)) or make(label, a) for label in sorted(belief)))
+            fins, causes = zip(*(self._row(label, a) for label in sorted(belief)))
             finals = np.stack(fins)
             refused = finals < 0
             ok = ~refused.any(axis=0)
@@ -1182,12 +1179,10 @@ def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.nd
     belief) go together, so :func:`_first_children` picks the same from the others."""
     counts, targets, masks, extras = [], [], [], {}
     search.fill_rows((node[1], node[2]) for node in level)
-    successors, rows = search.successor_arrays, search.rows
+    successors = search.successor_arrays
     for n, node in enumerate(level):
         q, belief, parent = node[1], node[2], node[3]
-        known = rows.get(q)
-        got = known.get(belief) if known is not None else None
-        js, words = got if got is not None else successors(belief, q)
+        js, words = successors(belief, q)
         if parent is None and held and held.get(q):  # the first move must release what friction holds
             keep, words = [], words.copy()
             for t, j in enumerate(js.tolist()):
