@@ -1168,7 +1168,7 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
 
 
 def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.ndarray, home_of: dict,
-              held: dict | None, seen: dict | None = None):
+              held: dict | None, seen: dict):
     """The children of a level of the search as arrays (one per robust move of each node): parent
     index, waypoint index, belief mask words, palm motion so far, home distance of the start, the
     positions of those that may claim their (waypoint, belief), and the extra records of first moves
@@ -1207,7 +1207,7 @@ def _children(search: _Search, level: list, waypoints, wx: np.ndarray, wy: np.nd
             + np.maximum(np.abs(wx[target] - at[parent_of, 0]), np.abs(wy[target] - at[parent_of, 1])))
     home = np.array([home_of[node[5]] for node in level])[parent_of]
     index = np.arange(len(cost))
-    if seen is not None and search.words == 1:
+    if search.words == 1:
         index = np.flatnonzero(~_reached_before(search, seen, waypoints, target, mask[:, 0]))
     return parent_of, target, mask, cost, home, index, extras
 
@@ -1262,7 +1262,7 @@ def _reached_before(search: _Search, seen: dict, waypoints, target: np.ndarray, 
     """Per child (its waypoint's index ``target``, its belief as a one-word ``mask``), whether some
     belief ``seen`` at its waypoint is contained in its own: all children against all the masks of
     their waypoints at once (the masks as arrays memoised in ``search.seen_arrays`` for this ``seen``)."""
-    memo = getattr(search, "seen_arrays", None)
+    memo = search.seen_arrays
     if memo is None or memo[0] is not seen:  # a search's ``seen`` is never changed once made (trials are copies)
         count = np.zeros(len(waypoints), dtype=np.int64)
         known: list[int] = []

@@ -15,11 +15,13 @@ from palmopt import planner
 
 
 class _Index:
-    """The part of a search ``_reached_before`` and ``_claim`` read: waypoint indices, belief labels."""
+    """The part of a search ``_reached_before`` and ``_claim`` read: waypoint indices, belief labels
+    (and the memo of the seen masks as arrays)."""
 
     def __init__(self, waypoints):
         self.waypoint_index = {q: j for j, q in enumerate(waypoints)}
         self.words = 1
+        self.seen_arrays = None
 
     def belief_of(self, mask: int) -> frozenset[str]:
         return frozenset(f"S{k}" for k in range(mask.bit_length()) if mask >> k & 1)
