@@ -671,15 +671,15 @@ def _margins(ends: np.ndarray, sine: np.ndarray, counts: list[int], walked: list
         values = values * sine / root2
     margins = ends.copy()
     some = np.flatnonzero(np.asarray(counts) > 0)
+    first = np.cumsum(counts) - counts  # per walk, its first crossing's index in ``values``
     if len(some):
-        starts = (np.cumsum(counts) - counts)[some]
-        margins[some] = np.minimum(ends[some], np.minimum.reduceat(values, starts))
+        margins[some] = np.minimum(ends[some], np.minimum.reduceat(values, first[some]))
     odd = (margins == 0.0) | np.isnan(ends)
     if np.isnan(values).any():
         odd[np.repeat(np.arange(len(counts)), counts)[np.isnan(values)]] = True
     out = margins.tolist()
     for n in np.flatnonzero(odd).tolist():  # the loop itself
-        k = int(np.sum(counts[:n]))
+        k = int(first[n])
         margin = float(ends[n])
         for value in values[k:k + counts[n]].tolist():
             margin = min(margin, value)
