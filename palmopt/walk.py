@@ -465,25 +465,21 @@ class _Boundary:
         self.piece_rings = [bool(v) for v in shapely.is_ring(lines)]
         self.lines: list[tuple[int, int, int, int] | None] = [None] * len(piece)
         chords = [j for j in range(len(piece)) if piece[j] >= 0]
-        self._chords = chords
-        self._neighbours: dict[int, list[int]] | None = None  # made from near_first, near_index when asked
-        # a crossing of chord j decides by its side iff its distances from the ends exceed these
-        self.side_from = [math.inf] * len(piece)
-        self.side_to = [math.inf] * len(piece)
-        if chords:
-            self._neighbourhoods(region, chords)
-        self.exact = self._same_chords(region, chords)
-        self.xa, self.ya = self.xy[:, 0].copy(), self.xy[:, 1].copy()
-        self.side_from_a, self.side_to_a = np.array(self.side_from), np.array(self.side_to)
         self.piece_a, self.start_a, self.length_a = np.array(piece, dtype=np.intp), np.array(start), np.array(length)
-        self.piece_lengths_a, self.piece_rings_a = np.array(self.piece_lengths + [0.0]), np.array(self.piece_rings + [False])
-        self.pos_a = np.array(pos, dtype=np.intp)
+        # a crossing of chord j decides by its side iff its distances from the ends exceed these
+        self.side_from_a, self.side_to_a = np.full(len(piece), math.inf), np.full(len(piece), math.inf)
         # the neighbour lists in one array: chord j's are near_index[near_first[j]:near_first[j + 1]]
-        if chords:  # (_neighbourhoods found them: per chord in order, each one's in the order found)
-            self.near_first = np.concatenate([[0], np.cumsum(self._near_counts)]).astype(np.intp)
-            self.near_index = self._near_found.astype(np.intp)
+        if chords:  # (per chord in order, each one's in the order found)
+            counts, found = self._neighbourhoods(region, chords)
+            self.near_first = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+            self.near_index = found.astype(np.intp)
         else:
             self.near_first, self.near_index = np.zeros(len(piece) + 1, dtype=np.intp), np.zeros(0, dtype=np.intp)
+        self.side_from, self.side_to = self.side_from_a.tolist(), self.side_to_a.tolist()
+        self.exact = self._same_chords(region, chords)
+        self.xa, self.ya = self.xy[:, 0].copy(), self.xy[:, 1].copy()
+        self.piece_lengths_a, self.piece_rings_a = np.array(self.piece_lengths + [0.0]), np.array(self.piece_rings + [False])
+        self.pos_a = np.array(pos, dtype=np.intp)
         self.prepared = region._prepared
         self._geos: np.ndarray | None = None
         self.inside_at: dict[tuple[float, float], bool] = {}
@@ -505,16 +501,10 @@ class _Boundary:
         self.xlo, self.ylo = low[:, 0].copy(), low[:, 1].copy()
         self.xhi, self.yhi = high[:, 0].copy(), high[:, 1].copy()
 
-    @property
-    def neighbours(self) -> dict[int, list[int]]:
-        """Per chord, the chords within ``_NEIGHBOUR_DEG`` of it (itself among them), in the order
-        the STR tree found them."""
-        if self._neighbours is None:
-            listed, first = self.near_index.tolist(), self.near_first.tolist()
-            self._neighbours = {j: listed[first[j]:first[j + 1]] for j in self._chords}
-        return self._neighbours
-
-    def _neighbourhoods(self, region: Region, chords: list[int]) -> None:
+    def _neighbourhoods(self, region: Region, chords: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Per chord, the chords within ``_NEIGHBOUR_DEG`` of it (itself among them): how many
+        (per row), and all of them, chord by chord, each one's in the order the STR tree found them.
+        Sets ``side_from_a`` and ``side_to_a`` of the chords whose side decides."""
         ends = np.stack([self.xy[chords], self.xy[np.add(chords, 1)]], 1)
         lines = shapely.linestrings(ends)
         near = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=_NEIGHBOUR_DEG)
@@ -525,8 +515,7 @@ class _Boundary:
         J, C = chord[near[0]], chord[near[1]]
         # each chord's neighbours in the order found: the pairs sorted stably by chord
         found = C[np.argsort(J, kind="stable")]
-        self._near_counts = np.bincount(J, minlength=rows)
-        self._near_found = found
+        counts = np.bincount(J, minlength=rows)
         other = J != C
         J, C, I, N = J[other], C[other], near[0][other], near[1][other]
         xa, ya = self.xy[:, 0], self.xy[:, 1]
@@ -555,10 +544,10 @@ class _Boundary:
         if len(gaps):
             np.fmin.at(clear, J[gaps], shapely.distance(lines[I[gaps]], lines[N[gaps]]))  # the least, NaN never
         # check that the region lies on the left of every chord where the test will be used
-        length = np.array(self.length)
+        length = self.length_a
         ok = chord[(clear[chord] > _CLEAR_DEG) & (0.5 * length[chord] > np.maximum(need[0, chord], need[1, chord]) + _CLEAR_DEG)]
         if not len(ok):
-            return
+            return counts, found
         ax, ay = self.xy[ok, 0], self.xy[ok, 1]
         bx, by = self.xy[np.add(ok, 1), 0], self.xy[np.add(ok, 1), 1]
         mx, my = 0.5 * (ax + bx), 0.5 * (ay + by)
@@ -567,9 +556,8 @@ class _Boundary:
         left = shapely.contains_xy(region._prepared, mx + nx, my + ny)
         right = shapely.contains_xy(region._prepared, mx - nx, my - ny)
         deciding = ok[left & ~right]
-        side_from, side_to = np.array(self.side_from), np.array(self.side_to)
-        side_from[deciding], side_to[deciding] = need[0, deciding] + STEP_PAST_DEG, need[1, deciding] + STEP_PAST_DEG
-        self.side_from, self.side_to = side_from.tolist(), side_to.tolist()
+        self.side_from_a[deciding], self.side_to_a[deciding] = need[0, deciding] + STEP_PAST_DEG, need[1, deciding] + STEP_PAST_DEG
+        return counts, found
 
     def _same_chords(self, region: Region, chords: list[int]) -> bool:
         """Whether the pieces' chords are exactly the region geometry's boundary chords (they are
@@ -754,7 +742,7 @@ class _Boundary:
             k = self.piece[j]
             s = _measure(self.start[j], self.length[j], _projection_factor(at0, at1, x[j], y[j], x[j + 1], y[j + 1]))
             return k, math.inf if self.piece_rings[k] else float(min(s, self.piece_lengths[k] - s)), s
-        near = self.neighbours[j]
+        near = self.near_index[self.near_first[j]:self.near_first[j + 1]].tolist()
         dist = [_point_segment_distance(at0, at1, x[c], y[c], x[c + 1], y[c + 1]) for c in near]
         best = min(dist)
         if not best < 0.1 * _NEIGHBOUR_DEG:  # pragma: no cover - a crossing lies on its chord

@@ -313,7 +313,7 @@ def test_chord_neighbourhoods_are_the_pair_by_pair_ones(name):
         b = _boundary(region)
         chords = b.rows.tolist()
         neighbours, clear, need = _needs_one_by_one(b, chords)
-        assert b.neighbours == neighbours
+        assert {j: b.near_index[b.near_first[j]:b.near_first[j + 1]].tolist() for j in chords} == neighbours
         # a chord decides by its side where it is clear of the others; then from these distances
         ok = {j for j in chords if clear[j] > walk_module._CLEAR_DEG and 0.5 * b.length[j] > max(need[j]) + walk_module._CLEAR_DEG}
         deciding = [j for j in chords if b.side_from[j] < math.inf]
