@@ -108,7 +108,7 @@ class _Memo:
     __slots__ = ("held", "scans", "states", "events")
 
     def __init__(self) -> None:
-        self.held: dict[tuple, frozenset[str] | None] = {}
+        self.held: dict[tuple, bool] = {}
         self.scans: dict[tuple, tuple[int, np.ndarray]] = {}
         self.states: dict[tuple, State] = {}
         self.events: dict[tuple, tuple] = {}
@@ -217,8 +217,8 @@ class _Segment:
         return CurveStructure(self.geo, q.phi_left, q.phi_right)
 
     def held(self, s: float, identities: frozenset[str], structure: CurveStructure | None = None
-             ) -> tuple[frozenset[str] | None, CurveStructure | None]:
-        """The identities of :meth:`holds`'s state, or None: the same decision, mostly taken by
+             ) -> tuple[bool, CurveStructure | None]:
+        """Whether :meth:`holds` finds a state: the same decision, mostly taken by
         :func:`palmopt.states.probe_held` without building the curve (with ``structure``, valid
         at ``s``, by :func:`palmopt.states.probe_held_with`). Also the curve structure at ``s``
         where the probe computed it (else None)."""
@@ -235,12 +235,10 @@ class _Segment:
             found, computed = probe_held_structure(self.part, self.device, q, identities)
         else:
             found = probe_held_with(structure, self.part, self.device, q, identities)
-        if found is UNDECIDED:
-            m = self.holds(s, identities)
-            found = None if m is None else m.identities
+        held = self.holds(s, identities) is not None if found is UNDECIDED else found is not None
         if keep:
-            self.memo.put("held", key, found)
-        return found, computed  # type: ignore[return-value]
+            self.memo.put("held", key, held)
+        return held, computed
 
 
 def _within_palms(part, config: Configuration, device: Device) -> bool:
@@ -341,7 +339,7 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 k, s_prev, at_prev = skip_to, (skip_to - 1) / steps, None
             s = k / steps
             held, at_s = seg.held(s, identities)
-            if held is not None:  # (a double flush holds two identities: the pose keeps its own)
+            if held:  # (a double flush holds two identities: the pose keeps its own)
                 found, s_prev, at_prev, k = (seg, s, identities), s, at_s, k + 1
                 continue
             lo, hi = s_prev, s
@@ -355,7 +353,7 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 held, at_mid = seg.held(mid, identities, same)
                 if same is None:
                     at_mid = at_mid or seg.structure(mid)
-                if held is not None:
+                if held:
                     found, lo, at_lo = (seg, mid, identities), mid, at_mid
                 else:
                     hi, at_hi = mid, at_mid
