@@ -765,9 +765,10 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
     nodes, a wedge between them) can give the contour the wrong topology there: a hole where the
     notch is open, a bridge across a strip, a cut across a strip or wedge. Refining chords then
     leaves a piece of the map on the wrong side of the rule (the house's R:0-1 notch,
-    tests/test_regions_slivers.py). The check costs no extra evaluation of the rule: the points
-    the refinement sampled (along chord normals and either side of every chord,
-    ``CHORD_CHECK_DEG``) and the seeds are compared with the finished map (:func:`_failed_cells`).
+    tests/test_regions_slivers.py). The check reuses the points the refinement sampled along chord
+    normals and adds two evaluations of the rule per chord of the refined map (either side of its
+    middle, ``CHORD_CHECK_DEG``); these and the seeds are compared with the finished map
+    (:func:`_failed_cells`).
     Each cell where they disagree farther than ``BOUNDARY_TOLERANCE_DEG`` from the map's boundary
     is contoured again on a grid ``WINDOW_REFINEMENT`` times finer (neighbouring cells together,
     as one window), refined the same way, and put in place of the map inside the window. The
