@@ -500,8 +500,8 @@ def _same_value(a: object, b: object) -> bool:
 
 def boundaries(reference_rev: str, reps: int) -> tuple[list[str], bool]:
     """The --boundaries report: every region's :class:`palmopt.walk._Boundary` (the arrays a walk
-    reads) built by walk.py now and at ``reference_rev``, every attribute compared (``neighbours``
-    too), and the CPU seconds to build all of a part's boundaries (least of ``reps``, alternating,
+    reads) built by walk.py now and at ``reference_rev``, every attribute both versions have compared
+    (one held by only one version, e.g. the ``neighbours`` dict walk.py dropped, is not), and the CPU seconds to build all of a part's boundaries (least of ``reps``, alternating,
     the collector off as in walks_from)."""
     import gc
 
@@ -514,7 +514,7 @@ def boundaries(reference_rev: str, reps: int) -> tuple[list[str], bool]:
         compared = differ = 0
         for region in region_map.values():
             old, new = ref._Boundary(region), now._Boundary(region)
-            for key in sorted((set(vars(old)) - {"prepared", "_geos", "inside_at"}) | {"neighbours"}):
+            for key in sorted((set(vars(old)) & set(vars(new))) - {"prepared", "_geos", "inside_at"}):
                 compared += 1
                 differ += not _same_value(getattr(old, key), getattr(new, key))
         best = {"reference": math.inf, "now": math.inf}

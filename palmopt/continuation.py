@@ -44,7 +44,7 @@ import numpy as np
 from .device import Configuration, Device
 from .errors import MechanicsError
 from .flush import flush_state_exists
-from .potential import PotentialCurve, _geometry, wedged_hulls, wrap
+from .potential import PotentialCurve, part_geometry, wedged_hulls, wrap
 from .states import (UNDECIDED, Contact, CurveStructure, State, find_state, is_kink_minimum, kink_formation, kink_identities,
                      kink_state, minima, minimum_breakpoints, probe_held_structure, probe_held_with, same_structure_between)
 
@@ -161,7 +161,7 @@ class _Segment:
     def __init__(self, part, device: Device, a: Configuration, b: Configuration) -> None:
         self.part, self.device, self.a, self.b = part, device, a, b
         self.memo = _memo(part)
-        self.geo = _geometry(part)
+        self.geo = part_geometry(part)
         self._curves: dict[float, PotentialCurve] = {}
         self._keep = all((a.phi_left, a.phi_right, b.phi_left, b.phi_right))  # no zero angle (see _Memo)
 

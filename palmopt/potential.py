@@ -209,9 +209,6 @@ class PartGeometry:
             return found
 
 
-#: the old private names (callers outside this module should use the public ones)
-_PartGeometry = PartGeometry
-
 _GEOMETRY: "weakref.WeakKeyDictionary[Part, PartGeometry]" = weakref.WeakKeyDictionary()
 
 
@@ -223,8 +220,6 @@ def part_geometry(part: Part) -> PartGeometry:
         geometry = _GEOMETRY[part] = PartGeometry(part)
         return geometry
 
-
-_geometry = part_geometry
 
 
 def into_angle(phi: float, right: bool) -> float:
@@ -397,7 +392,7 @@ class PotentialCurve:
             raise MechanicsError(f"no wedged pose: the opening must be in (0, 180) deg, got {opening:g}")
         self.part = part
         self.config = config
-        self._geo = _geometry(part)
+        self._geo = part_geometry(part)
         s_l, c_l, s_r, c_r = math.sin(config.phi_left), math.cos(config.phi_left), math.sin(config.phi_right), math.cos(config.phi_right)
         self._n = np.array([[s_l, c_l], [-s_r, c_r]])  # the palm normals as rows (Configuration.palm_normal)
         #: the breakpoints' entries and the pieces' supports, in plain floats

@@ -28,7 +28,7 @@ from palmopt.device import Configuration, Device
 from palmopt.flush import flush_state_exists
 from palmopt.part import Part
 from palmopt.part_io import load_part
-from palmopt.potential import TWO_PI, PotentialCurve, _geometry, breakpoint_entries, wedged_hulls, wrap
+from palmopt.potential import TWO_PI, PotentialCurve, breakpoint_entries, part_geometry, wedged_hulls, wrap
 from palmopt.states import (UNDECIDED, CurveStructure, find_state, is_kink_minimum, kink_state, minima, probe_held,
                             probe_held_with, same_structure_between, stable_states)
 
@@ -129,7 +129,7 @@ def test_probe_near_a_vanishing_point_is_right_or_undecided():
 def test_breakpoint_entries_are_the_curves_breakpoints():
     rng = np.random.default_rng(5)
     for part in (HOUSE, L_BRACKET, SQUARE):
-        geo = _geometry(part)
+        geo = part_geometry(part)
         for a, b in [(45.0, 45.0), (0.0, 30.0)] + [tuple(rng.uniform(0.0, 90.0, 2)) for _ in range(50)]:
             config = DEVICE.configuration(a, b)
             thetas, groups = breakpoint_entries(geo, config.phi_left, config.phi_right)
@@ -146,7 +146,7 @@ def test_a_structure_proved_the_same_along_a_segment_is_the_structure_there(part
     """Where same_structure_between accepts two ends of a short segment, every point between has
     the same breakpoint order and supports, and probe_held_with answers exactly as probe_held."""
     rng = np.random.default_rng(11)
-    geo = _geometry(part)
+    geo = part_geometry(part)
     labels = _labels(part)
     accepted = rejected = 0
     for _ in range(150):
@@ -170,7 +170,7 @@ def test_a_structure_proved_the_same_along_a_segment_is_the_structure_there(part
 def test_a_breakpoint_crossing_between_the_ends_is_not_accepted():
     """Two ends either side of an exact double flush (the square at opening 90 deg): the order of
     the breakpoints differs, so the structure is not reused across."""
-    geo = _geometry(SQUARE)
+    geo = part_geometry(SQUARE)
     a, b = DEVICE.configuration(44.9, 45.0), DEVICE.configuration(45.1, 45.0)
     ends = [CurveStructure(geo, q.phi_left, q.phi_right) for q in (a, b)]
     assert ends[0].groups != ends[1].groups
@@ -403,7 +403,7 @@ def test_a_scan_kept_from_an_earlier_step_answers_as_a_fresh_scan():
 def test_a_structure_is_not_reused_across_a_wrap_through_zero():
     """Long steps (a large step_deg) can carry an entry's theta through 0: refused where an entry is
     within the palms' move of 0 or 2 pi; where accepted, every point between has the structure."""
-    geo = _geometry(HOUSE)
+    geo = part_geometry(HOUSE)
     refused = accepted = 0
     for a_deg in np.arange(0.0, 50.0, 0.5):
         qa, qb = DEVICE.configuration(a_deg, 30.0), DEVICE.configuration(a_deg + 40.0, 30.0)

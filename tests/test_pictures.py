@@ -64,9 +64,12 @@ def _plan_doc(house: Part, path: list[tuple[float, float]], start_labels: list[s
             run = follow(house, DEVICE, state, [DEVICE.configuration(*a), DEVICE.configuration(*b)])
             assert run.outcome == "resting"
             after[start_label] = run.final
-            records += [{"start_state": start_label, "from": e.before.label, "to": e.after.label, "kind": e.kind,
-                         "at_deg": list(e.at.as_deg()), "calibration_margin_deg": 0.0, "certificate": {}}
-                        for e in run.events if e.before.label != e.after.label]
+            label = state.label  # each event from the state the chain was in (follow() names an event out
+            for e in run.events:  # of a double flush by the double flush; the plan's records by the state)
+                if e.after.label != label:
+                    records.append({"start_state": start_label, "from": label, "to": e.after.label, "kind": e.kind,
+                                    "at_deg": list(e.at.as_deg()), "calibration_margin_deg": 0.0, "certificate": {}})
+                label = e.after.label
         current = after
         steps.append({"waypoint": {"phi_left_deg": b[0], "phi_right_deg": b[1]},
                       "expected": sorted({s.label for s in current.values()}), "calibration_margin_deg": 0.0,
