@@ -410,7 +410,7 @@ def _fork_child() -> bytes:
     region_map, motions = _FORK_JOB
     where = {id(p): k for region in region_map.values() for k, p in enumerate(region.pieces)}
     return pickle.dumps([(w.start_label, w.final_label, w.outcome, w.reason,
-                          [(c.from_label, c.to_label, c.at, c.fraction, where[id(c.piece)], c.piece_clearance_deg)
+                          [(c.from_label, c.to_label, c.at, c.fraction, where[id(c.piece)], c.piece_clearance_deg, c.piece_along_deg)
                            for c in w.crossings]) for w in walks_from(region_map, motions)], protocol=5)
 
 
@@ -435,7 +435,7 @@ def _half_forked(region_map: dict[str, Region], motions: list) -> list[Walk]:
         _FORK_JOB = None
     out = []
     for start, final, outcome, reason, crossings in rows:
-        w = Walk(start, [Crossing(f, t, at, fr, region_map[f].pieces[k], cl) for f, t, at, fr, k, cl in crossings], final)
+        w = Walk(start, [Crossing(f, t, at, fr, region_map[f].pieces[k], cl, al) for f, t, at, fr, k, cl, al in crossings], final)
         w.outcome, w.reason = outcome, reason
         out.append(w)
     return mine + out

@@ -169,6 +169,7 @@ def _zeros(k: int) -> np.ndarray:
 
 #: (L, L^-1) per mass matrix (its bytes): an impact sequence of one body factors its mass matrix
 #: once. LAPACK's factorisation is deterministic, so a cached factor is the one a new call gives.
+#: Looked up without refreshing, so the oldest entry is dropped first (first in, first out).
 _FACTORS_SIZE = 256
 _FACTORS = Memo(_FACTORS_SIZE)
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Any, Callable, Hashable
 
+
 class Missing:
     """The type of :data:`MISSING` (for annotations of a value that may be MISSING)."""
 

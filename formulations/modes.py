@@ -309,8 +309,8 @@ class _Context:
         return False
 
 
-def _exact(formation, mode, mu, env, backend, band, blocked=None, context=None):
-    if kinematically_blocked(formation, mode, env) if blocked is None else blocked:
+def _exact(formation, mode, mu, env, backend, band, blocked, context):
+    if blocked:
         return "infeasible", -np.inf, None
     lp, columns = _mode_lp(formation, mode, mu, mu, env, context)
     raw, x = solve_dense_lp(lp, backend, "mode")
@@ -327,8 +327,8 @@ def _exact(formation, mode, mu, env, backend, band, blocked=None, context=None):
     return "uncertain", eps, None
 
 
-def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked=None, context=None):
-    if kinematically_blocked(formation, mode, env) if blocked is None else blocked:
+def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked, context):
+    if blocked:
         return False, []
     lp, columns = _mode_lp(formation, mode, lo, hi, env, context)
     raw, x = solve_dense_lp(lp, backend, "mode-relaxed")
@@ -344,28 +344,26 @@ def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked=None,
     return True, implied
 
 
-def _some(formation, mode, lo, hi, env, backend, band, depth=0, memo=None):
+def _some(formation, mode, lo, hi, env, backend, band, memo, depth=0):
     """Consistent for some mu in [lo, hi]: the relaxation, exact witnesses at the ends, the middle
-    and the relaxation's implied mu, then the halves. ``memo`` keeps, within one call tree, whether
-    the mode is kinematically blocked, each exact answer per mu (the halves share their ends) and
-    the formation's :class:`_Context` (under ``"context"``, if the caller gives it)."""
-    memo = {} if memo is None else memo
-    if "blocked" not in memo:
-        memo["blocked"] = kinematically_blocked(formation, mode, env)
-    possible, implied = _relaxed_possible(formation, mode, lo, hi, env, backend, band, memo["blocked"], memo.get("context"))
+    and the relaxation's implied mu, then the halves. ``memo`` holds, within one call tree, whether
+    the mode is kinematically blocked (``"blocked"``, given by the caller), the formation's
+    :class:`_Context` (``"context"``, given) and each exact answer per mu (the halves share their
+    ends)."""
+    possible, implied = _relaxed_possible(formation, mode, lo, hi, env, backend, band, memo["blocked"], memo["context"])
     if not possible:
         return "infeasible", None, None
     for mu in [lo, hi, 0.5 * (lo + hi)] + implied:
         key = float(mu)
         if key not in memo:
-            memo[key] = _exact(formation, mode, key, env, backend, band, memo["blocked"], memo.get("context"))
+            memo[key] = _exact(formation, mode, key, env, backend, band, memo["blocked"], memo["context"])
         status, eps, certificate = memo[key]
         if status == "feasible":
             return status, eps, certificate
     if depth >= SUBDIVISION_DEPTH or hi - lo <= 1e-9:
         return "uncertain", None, None
     mid = 0.5 * (lo + hi)
-    halves = [_some(formation, mode, a, b, env, backend, band, depth + 1, memo) for a, b in ((lo, mid), (mid, hi))]
+    halves = [_some(formation, mode, a, b, env, backend, band, memo, depth + 1) for a, b in ((lo, mid), (mid, hi))]
     for half in halves:
         if half[0] == "feasible":
             return half

@@ -235,7 +235,13 @@ class _Segment:
             found, computed = probe_held_structure(self.part, self.device, q, identities)
         else:
             found = probe_held_with(structure, self.part, self.device, q, identities)
-        held = self.holds(s, identities) is not None if found is UNDECIDED else found is not None
+        if found is UNDECIDED:  # decided on the curve: the State built is the one _current() would build
+            state = self.holds(s, identities)
+            held = state is not None
+            if held and keep:
+                self.memo.put("states", key, state)
+        else:
+            held = found is not None
         if keep:
             self.memo.put("held", key, held)
         return held, computed
@@ -324,9 +330,9 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
     result = Continuation(start=tracked)
     # The tracked state is known by one identity (its flush edge; see _pose_identity); the State
     # itself is built only where it is needed (an event, the end), from where it was last found:
-    # ``found`` = (segment, s, the identity asked for there), None while ``tracked`` is current.
+    # ``found`` = (segment, s), None while ``tracked`` is current.
     identities = _pose_identity(tracked.identities, start if isinstance(start, str) else None)
-    found: tuple[_Segment, float, frozenset[str]] | None = None
+    found: tuple[_Segment, float] | None = None
     for a, b in zip(path[:-1], path[1:]):
         seg = _Segment(part, device, a, b)
         span = max(abs(b.phi_left_deg - a.phi_left_deg), abs(b.phi_right_deg - a.phi_right_deg))
@@ -340,7 +346,7 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
             s = k / steps
             held, at_s = seg.held(s, identities)
             if held:  # (a double flush holds two identities: the pose keeps its own)
-                found, s_prev, at_prev, k = (seg, s, identities), s, at_s, k + 1
+                found, s_prev, at_prev, k = (seg, s), s, at_s, k + 1
                 continue
             lo, hi = s_prev, s
             # Where the curve structure (breakpoint order, supports) is provably the same all over
@@ -354,12 +360,12 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
                 if same is None:
                     at_mid = at_mid or seg.structure(mid)
                 if held:
-                    found, lo, at_lo = (seg, mid, identities), mid, at_mid
+                    found, lo, at_lo = (seg, mid), mid, at_mid
                 else:
                     hi, at_hi = mid, at_mid
                 if same is None and at_lo is not None and at_hi is not None and same_structure_between(at_lo, at_hi, seg.geo):
                     same = at_lo
-            tracked, found = _current(tracked, found), None
+            tracked, found = _current(tracked, found, identities), None
             event = _resolve(seg, device, tracked, hi)
             result.events.append(event)
             if event.kind in ("left the palms", "uncertain"):
@@ -369,7 +375,7 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
             assert event.after is not None
             tracked, s_prev, at_prev = event.after, hi, at_hi
             identities = _pose_identity(tracked.identities, None, identities)
-    result.final = _current(tracked, found)
+    result.final = _current(tracked, found, identities)
     return result
 
 
@@ -402,11 +408,11 @@ def _pose_identity(identities: frozenset[str], named: str | None = None, ceased:
     return frozenset({min(identities - ceased or identities)})
 
 
-def _current(tracked: State, found: tuple[_Segment, float, frozenset[str]] | None) -> State:
-    """The tracked state: ``tracked`` itself, or the state found at ``found``."""
+def _current(tracked: State, found: tuple[_Segment, float] | None, asked: frozenset[str]) -> State:
+    """The tracked state: ``tracked`` itself, or the state of identity ``asked`` found at ``found``."""
     if found is None:
         return tracked
-    seg, s, asked = found
+    seg, s = found
     q = seg.config(s)
     key = (seg.device.palm_length, q.phi_left, q.phi_right, asked)
     keep = q.phi_left and q.phi_right

@@ -9,6 +9,9 @@ Ctrl-C is the calling process's: the workers ignore SIGINT (it reaches the whole
 and a ``KeyboardInterrupt`` (or any error) in the caller ends them at once, so an interrupted run
 stops without a traceback from each worker (``palmopt`` prints one line, exit code 130).
 
+Also :func:`paused_gc`, the one way palmopt pauses the cyclic collector around work that makes
+hundreds of thousands of small live objects (a plan request, a level's walks).
+
 >>> forked_batches(lambda batch: [x * x for x in batch], [1, 2, 3, 4, 5], workers=2)
 [1, 4, 9, 16, 25]
 """

@@ -156,10 +156,10 @@ def friction_held_many(part: Part, device: Device, configs: list[Configuration],
     >>> both == [[h.to_dict() for h in friction_held(default_part(), Device(), c, 0.3)] for c in configs], [len(h) for h in both]
     (True, [7, 7])
     """
-    curves = [PotentialCurve(part, config) for config in configs]
-    frictionless = [{s.label for s in stable_states(part, device, config)} for config in configs]
     if mu_max <= 0:
         return [[] for _ in configs]
+    curves = [PotentialCurve(part, config) for config in configs]
+    frictionless = [{s.label for s in stable_states(part, device, config)} for config in configs]
     pieces = [(n, piece) for n, curve in enumerate(curves) for piece in curve.pieces]  # vertex-vertex wedges
     samples = [piece.start + np.linspace(0.0, piece.length, SAMPLES_PER_PIECE + 2)[1:-1] for _, piece in pieces]
     supports = [[("L", piece.support[0]), ("R", piece.support[1])] for _, piece in pieces]

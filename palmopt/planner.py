@@ -32,7 +32,6 @@ that fails any of these runs is never returned.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 

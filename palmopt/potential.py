@@ -221,7 +221,6 @@ def part_geometry(part: Part) -> PartGeometry:
         return geometry
 
 
-
 def into_angle(phi: float, right: bool) -> float:
     """The angle of a palm's inward normal reversed (``-n``), for the palm at angle ``phi``
     (radians; the right palm if ``right``): a hull edge whose outward normal has angle ``a`` lies
@@ -372,7 +371,9 @@ class PotentialCurve:
         ``pieces[k]`` starts at ``breakpoints[k]``.
     structure : CurveStructure
         The breakpoints' entries and the pieces' supports in plain floats, which both are built
-        from.
+        from (a degenerate curve's supports: from the pieces' midpoints).
+    geometry : PartGeometry
+        The part's :func:`part_geometry`.
 
     Examples
     --------
@@ -392,18 +393,17 @@ class PotentialCurve:
             raise MechanicsError(f"no wedged pose: the opening must be in (0, 180) deg, got {opening:g}")
         self.part = part
         self.config = config
-        self._geo = part_geometry(part)
+        self.geometry = part_geometry(part)
         s_l, c_l, s_r, c_r = math.sin(config.phi_left), math.cos(config.phi_left), math.sin(config.phi_right), math.cos(config.phi_right)
         self._n = np.array([[s_l, c_l], [-s_r, c_r]])  # the palm normals as rows (Configuration.palm_normal)
         #: the breakpoints' entries and the pieces' supports, in plain floats
-        self.structure = CurveStructure(self._geo, config.phi_left, config.phi_right)
+        self.structure = CurveStructure(self.geometry, config.phi_left, config.phi_right)
         self.breakpoints = self._breakpoints()
         self.pieces = self._pieces()
-        self._starts = self.structure.thetas
 
     # construction -----------------------------------------------------------------------------
     def _breakpoints(self) -> list[Breakpoint]:
-        entries = self._geo.entries
+        entries = self.geometry.entries
         out = []
         structure = self.structure
         for t, group in zip(structure.thetas, structure.groups):
@@ -444,7 +444,7 @@ class PotentialCurve:
         heights at the midpoints decide instead, as a sampled check would.
         """
         structure = self.structure
-        geo = self._geo
+        geo = self.geometry
         n = self._n
         rows = geo.rows
         count_v = len(rows) // 2
@@ -470,7 +470,7 @@ class PotentialCurve:
     def piece_at(self, theta: float, side: int = +1) -> Piece:
         """The piece containing ``theta``; at a breakpoint, the one after (side=+1) or before (-1)."""
         th = wrap(theta)
-        starts, pieces = self._starts, self.pieces
+        starts, pieces = self.structure.thetas, self.pieces
         near = 10.0 * _PIECE_END_RAD  # every breakpoint within 1e-15 of th is in this window
         lo, hi = bisect.bisect_left(starts, th - near), bisect.bisect_right(starts, th + near)
         candidates = list(range(lo, hi))
@@ -507,7 +507,7 @@ class PotentialCurve:
         ``rotation(theta)`` if the caller has it)."""
         if rot is None:
             rot = rotation(theta)
-        t = _wedged_translation(self._geo.hull_points, self._n, theta, rot)
+        t = _wedged_translation(self.geometry.hull_points, self._n, theta, rot)
         return t, t + rot @ self.part.center_of_mass
 
     def sample(self, count: int) -> Iterator[tuple[float, float]]:

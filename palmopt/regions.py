@@ -422,16 +422,9 @@ class _Grid:
         self.ys = np.linspace(r0, r1, max(2, math.ceil((r1 - r0) / step) + 1))
         self.border = (l0, l1, r0, r1)
 
-    def borders(self, p: np.ndarray) -> np.ndarray:
-        """(n, 4) booleans: is each point on the border phi_L = l0, l1, phi_R = r0, r1?"""
-        l0, l1, r0, r1 = self.border
-        eps = 1e-9
-        return np.stack([np.abs(p[:, 0] - l0) < eps, np.abs(p[:, 0] - l1) < eps,
-                         np.abs(p[:, 1] - r0) < eps, np.abs(p[:, 1] - r1) < eps], -1)
-
     def chord_on_border(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Per chord p -> q: do both ends lie on one joint-limit border?"""
-        return (self.borders(p) & self.borders(q)).any(axis=1)
+        return _on_border(np.broadcast_to(np.asarray(self.border, dtype=float), (len(p), 4)), p, q)
 
     def cell_edges(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For contour vertices ``p`` (n, 2): which lie on a grid edge (not a node), and its two nodes."""
@@ -586,7 +579,8 @@ def _next_vertex(ring: np.ndarray, rings: int, c: np.ndarray) -> np.ndarray:
 
 
 def _on_border(border: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """:meth:`_Grid.chord_on_border` with each chord's own border (rows of (l0, l1, r0, r1))."""
+    """Per chord p -> q, with its own border (rows of (l0, l1, r0, r1)): do both ends lie on one
+    of the border's lines phi_L = l0, l1, phi_R = r0, r1?"""
     eps = 1e-9
     on = [(np.abs(p[:, 0] - border[:, 0]) < eps) & (np.abs(q[:, 0] - border[:, 0]) < eps),
           (np.abs(p[:, 0] - border[:, 1]) < eps) & (np.abs(q[:, 0] - border[:, 1]) < eps),
@@ -688,8 +682,6 @@ def _switch_seeds(device: Device, exists: _Rules, states: list[int]) -> tuple[np
 #: A window of cells where the check failed (:func:`_repair`) is contoured again on a grid this
 #: many times finer.
 WINDOW_REFINEMENT = 8
-#: Cells added on each side of a failed cell to make its window.
-WINDOW_MARGIN_CELLS = 0
 #: Windows within windows: at most this many levels below the grid (1 degree / 8 / 8).
 MAX_WINDOW_DEPTH = 2
 
@@ -736,12 +728,10 @@ def _failed_cells(geometries: list[BaseGeometry], grids: dict[int, list[tuple[_G
                     np.concatenate([a for _, _, a in kept]))
 
 
-def _windows(cells: set[tuple[int, int]], grid: _Grid) -> list[tuple[int, int, int, int]]:
-    """Disjoint boxes of cells (ix0, ix1, iy0, iy1, inclusive) covering ``cells``, each widened by
-    ``WINDOW_MARGIN_CELLS`` (within the grid); overlapping or touching boxes are merged."""
-    nx, ny = len(grid.xs) - 1, len(grid.ys) - 1
-    w = WINDOW_MARGIN_CELLS
-    boxes = [(max(0, i - w), min(nx - 1, i + w), max(0, j - w), min(ny - 1, j + w)) for i, j in sorted(cells)]
+def _windows(cells: set[tuple[int, int]]) -> list[tuple[int, int, int, int]]:
+    """Disjoint boxes of cells (ix0, ix1, iy0, iy1, inclusive) covering ``cells``: overlapping or
+    touching boxes are merged."""
+    boxes = [(i, i, j, j) for i, j in sorted(cells)]
     merged = True
     while merged:
         merged = False
@@ -783,17 +773,17 @@ def _repair(device: Device, geometries: list[BaseGeometry], grid: _Grid, exists:
     area = domain(device)
     repaired: set[int] = set()
     grids: dict[int, list[tuple[_Grid, int]]] = {m: [(grid, 0)] for m in range(len(out)) if not out[m].is_empty}
-    done: dict[tuple[int, int], set[tuple[int, int]]] = {}  # per (state, grid id): its cells windowed
+    done: dict[tuple[int, _Grid], set[tuple[int, int]]] = {}  # per (state, grid): its cells windowed
     for _ in range(MAX_REPAIR_ROUNDS):
         pending, again = _failed_cells(out, grids, samples)
         samples = _Samples(exists)  # the next round checks the windows' own samples, and these points again
         samples.record(*again)
         windows: list[_Window] = []
         for (m, g, depth), cells in pending:
-            windowed = done.setdefault((m, id(g)), set())
+            windowed = done.setdefault((m, g), set())
             cells = cells - windowed
             boxes = []
-            for i0, i1, j0, j1 in _windows(cells, g) if cells else []:
+            for i0, i1, j0, j1 in _windows(cells) if cells else []:
                 covered = {(i, j) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)}
                 # a merged box over an earlier window would redo it coarser: then the new cells one by one
                 boxes += [(i, i, j, j) for i, j in sorted(covered & cells)] if covered & windowed else [(i0, i1, j0, j1)]

@@ -235,7 +235,7 @@ def find_state(curve: PotentialCurve, device: Device, identities: frozenset[str]
     Only the breakpoints of the named flush edges are examined (those holding an entry whose label
     is one of ``identities``), so this is cheap.
     """
-    wanted = curve._geo.wanted(identities)
+    wanted = curve.geometry.wanted(identities)
     if not wanted:
         return None
     for k, group in enumerate(curve.structure.groups):

@@ -65,7 +65,7 @@ class Crossing:
     the nearest end of that piece (how far a shifted motion may slide along the boundary and still
     cross the same piece); ``fraction`` the position along the segment; ``piece_along_deg`` the
     length along the piece from its start to ``at`` (``shapely.line_locate_point``, in GEOS's
-    arithmetic; NaN where not known).
+    arithmetic).
     """
 
     from_label: str
@@ -74,7 +74,7 @@ class Crossing:
     fraction: float
     piece: BoundaryPiece
     piece_clearance_deg: float
-    piece_along_deg: float = math.nan
+    piece_along_deg: float
 
 
 @dataclass
@@ -763,7 +763,7 @@ class _Boundary:
         r0 = self.piece_rows[k]
         r1 = (self.piece_rows[k + 1] if k + 1 < len(self.piece_rows) else len(self.xy)) - 1  # (a NaN row after each)
         lengths = self.length_a[r0:r1 - 1]
-        along = np.append(self.start_a[r0:r1 - 1], self.start_a[r1 - 2] + self.length_a[r1 - 2]) if r1 - r0 > 1 else np.zeros(1)
+        along = np.append(self.start_a[r0:r1 - 1], self.start_a[r1 - 2] + self.length_a[r1 - 2])  # a piece has >= 2 vertices
         return self.xy[r0:r1], lengths, along
 
 

@@ -25,7 +25,7 @@ def test_margins_are_the_loops() -> None:
     for n in range(3000):
         k = int(rng.integers(0, 5))
         pick = lambda: special[int(rng.integers(len(special)))] if rng.random() < 0.1 else float(rng.normal(2.0, 1.5))  # noqa: E731
-        crossings = [Crossing("L:0-1", "L:1-2", (0.0, 0.0), 0.5, None, pick()) for _ in range(k)]  # type: ignore[arg-type]
+        crossings = [Crossing("L:0-1", "L:1-2", (0.0, 0.0), 0.5, None, pick(), 0.0) for _ in range(k)]  # type: ignore[arg-type]
         walked.append(Walk("L:0-1", crossings, "L:1-2"))
         counts.append(k)
         ends.append(pick())

@@ -136,7 +136,7 @@ def test_part_geometry_is_computed_once_per_part_and_dropped_with_it():
     part = Part.from_vertices([[0, 0], [0.03, 0], [0.01, 0.02]], name="tri")
     first = PotentialCurve(part, DEVICE.configuration(40.0, 50.0))
     second = PotentialCurve(part, DEVICE.configuration(20.0, 60.0))
-    assert first._geo is second._geo
+    assert first.geometry is second.geometry
     assert part in potential._GEOMETRY
     count = len(potential._GEOMETRY)
     del part, first, second
