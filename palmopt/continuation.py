@@ -44,6 +44,7 @@ import numpy as np
 from .device import Configuration, Device
 from .errors import MechanicsError
 from .flush import flush_state_exists
+from .frozen import fast_constructor
 from .potential import PotentialCurve, part_geometry, wedged_hulls, wrap
 from .states import (UNDECIDED, Contact, CurveStructure, State, find_state, is_kink_minimum, kink_formation, kink_identities,
                      kink_state, minima, minimum_breakpoints, probe_held_structure, probe_held_with, same_structure_between)
@@ -121,6 +122,8 @@ class _Memo:
 
 
 _MEMO: "weakref.WeakKeyDictionary[object, _Memo]" = weakref.WeakKeyDictionary()
+#: Contact(...) and State(...) without the frozen dataclasses' per-field __setattr__
+_contact, _state = fast_constructor(Contact), fast_constructor(State)
 
 
 def _fresh(state: State) -> State:
@@ -134,17 +137,8 @@ def _fresh(state: State) -> State:
             arrays[id(a)] = a.copy()
         return arrays[id(a)]
 
-    contacts = []
-    for c in state.contacts:
-        fresh = object.__new__(Contact)
-        fresh.__dict__.update(c.__dict__)  # a frozen dataclass without __post_init__: its fields
-        fresh.__dict__["point"], fresh.__dict__["normal"] = copy(c.point), copy(c.normal)
-        contacts.append(fresh)
-    out = object.__new__(State)
-    out.__dict__.update(state.__dict__)
-    d = out.__dict__
-    d["position"], d["com"], d["contacts"] = copy(state.position), copy(state.com), tuple(contacts)
-    return out
+    contacts = tuple(_contact(c.palm, c.vertex, copy(c.point), c.distance, copy(c.normal)) for c in state.contacts)
+    return _state(**{**state.__dict__, "position": copy(state.position), "com": copy(state.com), "contacts": contacts})
 
 
 def _memo(part) -> _Memo:

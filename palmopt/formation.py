@@ -32,7 +32,8 @@ from .device import Configuration, Palm
 from .errors import MechanicsError
 from .geometry import FloatArray, rotation
 from .part import Part
-from .potential import COINCIDENT_BREAKPOINTS_RAD, TWO_PI, PotentialCurve, entry_theta, part_geometry, wedged_position
+from .potential import (COINCIDENT_BREAKPOINTS_RAD, TWO_PI, PotentialCurve, entry_theta, part_geometry, support_vertex,
+                        wedged_position)
 
 #: Breakpoints of the other palm this close (radians) to the flush edge's send the construction
 #: through the whole potential curve, which merges breakpoints closer than
@@ -69,14 +70,15 @@ def _flush_theta(part: Part, config: Configuration, palm: Palm, edge: tuple[int,
 
 
 def _near_other_breakpoint(part: Part, config: Configuration, palm: Palm, theta: float) -> bool:
-    """Whether a hull edge lies flush on the other palm within MERGE_GUARD_RAD of ``theta``."""
-    other: Palm = "R" if palm == "L" else "L"
-    hull = part.hull_points
-    d = np.roll(hull, -1, axis=0) - hull
-    into_palm = -config.palm_normal(other)
-    thetas = (math.atan2(into_palm[1], into_palm[0]) - np.arctan2(-d[:, 0], d[:, 1])) % TWO_PI
-    gap = np.abs((thetas - theta + math.pi) % TWO_PI - math.pi)
-    return bool(gap.min() < MERGE_GUARD_RAD)
+    """Whether a hull edge lies flush on the other palm within MERGE_GUARD_RAD of ``theta`` (its
+    entries' thetas: :func:`palmopt.potential.entry_theta`)."""
+    geo = part_geometry(part)
+    other = 1 if palm == "L" else 0  # entry 2e + 1 is edge e on the right palm, 2e on the left one
+    for e in range(len(geo.edges)):
+        gap = (entry_theta(geo, 2 * e + other, config.phi_left, config.phi_right) - theta + math.pi) % TWO_PI - math.pi
+        if abs(gap) < MERGE_GUARD_RAD:
+            return True
+    return False
 
 
 def flush_theta(part: Part, config: Configuration, palm: Palm, edge: tuple[int, int]) -> float:
@@ -99,20 +101,6 @@ def flush_theta(part: Part, config: Configuration, palm: Palm, edge: tuple[int, 
         curve = PotentialCurve(part, config)
         theta = next(b.theta for b in curve.breakpoints if b.edge_on(palm) == tuple(edge))
     return theta
-
-
-def support_vertex(part: Part, config: Configuration, palm: Palm, theta: float) -> int:
-    """Hull vertex (file index) touching ``palm`` at orientation ``theta`` (lowest hull position on a
-    tie), as :meth:`PotentialCurve.support_vertex`.
-
-    >>> from palmopt.parts import default_part
-    >>> from palmopt.device import Device
-    >>> support_vertex(default_part(), Device().configuration(30, 50), "R", math.radians(240))
-    3
-    """
-    n = config.palm_normal(palm)
-    heights = part.hull_points @ (rotation(theta).T @ n)
-    return int(part.hull[int(np.argmin(heights))])
 
 
 def flush_formation(part: Part, config: Configuration, palm: Palm, edge: tuple[int, int]) -> FlushFormation:

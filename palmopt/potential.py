@@ -36,6 +36,7 @@ import numpy as np
 
 from .device import PALMS, Configuration, Palm
 from .errors import MechanicsError
+from .frozen import fast_constructor
 from .geometry import FloatArray, perp, rotation
 from .part import Part
 
@@ -102,6 +103,20 @@ def wedged_hulls(part: Part, config: Configuration, thetas: FloatArray) -> Float
     return rotated + t[:, None, :]
 
 
+def support_vertex(part: Part, config: Configuration, palm: Palm, theta: float) -> int:
+    """Hull vertex (file index) touching ``palm`` at orientation ``theta`` (the first in hull order
+    on a tie): the lowest hull corner over that palm, whatever the pieces say.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> support_vertex(default_part(), Device().configuration(30, 50), "R", math.radians(240))
+    3
+    """
+    n = config.palm_normal(palm)
+    heights = part.hull_points @ (rotation(theta).T @ n)
+    return int(part.hull[int(np.argmin(heights))])
+
+
 def com_world(part: Part, config: Configuration, theta: float) -> FloatArray:
     """World position of the centre of mass of the wedged part at ``theta``."""
     return wedged_position(part, config, theta) + rotation(theta) @ part.center_of_mass
@@ -158,12 +173,21 @@ class Piece:
         return wrap(theta - self.start) < self.length
 
 
-_new = object.__new__
+#: Breakpoint(...) and Piece(...) without the frozen dataclasses' per-field __setattr__
+_breakpoint, _piece = fast_constructor(Breakpoint), fast_constructor(Piece)
 
 
 class PartGeometry:
     """What a potential curve needs of a part that does not depend on the palm configuration
-    (computed once per part by :func:`part_geometry`)."""
+    (computed once per part by :func:`part_geometry`): the hull edges (counter-clockwise) and
+    their outward normals' angles, the breakpoint entries (entry 2e: edge e flush on the left
+    palm, 2e + 1: on the right one) and their state labels, the vertices as rows and as floats.
+
+    >>> from palmopt.parts import default_part
+    >>> geo = PartGeometry(default_part())
+    >>> geo.edges[:2], geo.labels[:3], geo.entry_of["R:1-2"]
+    ([(0, 1), (1, 2)], ['L:0-1', 'R:0-1', 'L:1-2'], 3)
+    """
 
     __slots__ = ("edges", "entries", "firsts", "singles", "outward", "rows", "hull_points", "com", "min_edge", "diameter",
                  "labels", "entry_of", "vx", "vy", "hx", "hy", "hull", "reach", "_wanted")
@@ -213,7 +237,13 @@ _GEOMETRY: "weakref.WeakKeyDictionary[Part, PartGeometry]" = weakref.WeakKeyDict
 
 
 def part_geometry(part: Part) -> PartGeometry:
-    """The part's :class:`PartGeometry`, computed once per part object (kept while it lives)."""
+    """The part's :class:`PartGeometry`, computed once per part object (kept while it lives).
+
+    >>> from palmopt.parts import default_part
+    >>> house = default_part()
+    >>> part_geometry(house) is part_geometry(house), sorted(part_geometry(house).wanted(frozenset({"L:1-2", "R:0-1"})))
+    (True, [1, 2])
+    """
     try:
         return _GEOMETRY[part]
     except KeyError:
@@ -224,14 +254,26 @@ def part_geometry(part: Part) -> PartGeometry:
 def into_angle(phi: float, right: bool) -> float:
     """The angle of a palm's inward normal reversed (``-n``), for the palm at angle ``phi``
     (radians; the right palm if ``right``): a hull edge whose outward normal has angle ``a`` lies
-    flush on that palm at orientation ``wrap(into - a)`` (:func:`entry_theta`)."""
+    flush on that palm at orientation ``wrap(into - a)`` (:func:`entry_theta`).
+
+    >>> round(math.degrees(into_angle(math.radians(30), False)), 9)   # the left palm's normal points at 60 deg
+    -120.0
+    """
     return math.atan2(-math.cos(phi), math.sin(phi) if right else -math.sin(phi))
 
 
 def entry_theta(geo: PartGeometry, entry: int, phi_left: float, phi_right: float) -> float:
     """The orientation in [0, 2 pi) of breakpoint entry ``entry`` (hull edge ``entry // 2`` on the
     left palm if ``entry`` is even, on the right one if odd) at palm angles ``phi_left``,
-    ``phi_right``: the same float as that entry's theta in :func:`breakpoint_entries`."""
+    ``phi_right``: the same float as that entry's theta in :func:`breakpoint_entries`.
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> house, config = default_part(), Device().configuration(30, 50)
+    >>> theta = entry_theta(part_geometry(house), part_geometry(house).entry_of["L:1-2"], config.phi_left, config.phi_right)
+    >>> round(math.degrees(theta), 9), theta in [b.theta for b in PotentialCurve(house, config).breakpoints]
+    (240.0, True)
+    """
     into = into_angle(phi_right, True) if entry & 1 else into_angle(phi_left, False)
     w = math.fmod(into - geo.outward[entry >> 1], TWO_PI)  # wrap(), inlined
     return w + TWO_PI if w < 0 else (0.0 if w >= TWO_PI else w)
@@ -407,18 +449,13 @@ class PotentialCurve:
         out = []
         structure = self.structure
         for t, group in zip(structure.thetas, structure.groups):
-            b = _new(Breakpoint)  # Breakpoint(t, edges), sorted by palm when two
-            d = b.__dict__
-            d["theta"] = t
-            d["edges"] = entries[group[0]] if len(group) == 1 else tuple(sorted(entries[e][0] for e in group))
-            out.append(b)
+            # Breakpoint(t, edges), sorted by palm when two
+            out.append(_breakpoint(t, entries[group[0]] if len(group) == 1 else tuple(sorted(entries[e][0] for e in group))))
         return out
 
     def support_vertex(self, palm: Palm, theta: float) -> int:
         """Hull vertex (file index) touching ``palm`` at ``theta`` (lowest index on a tie)."""
-        n = self.config.palm_normal(palm)
-        heights = self.part.hull_points @ (rotation(theta).T @ n)
-        return int(self.part.hull[int(np.argmin(heights))])
+        return support_vertex(self.part, self.config, palm, theta)
 
     def _support_at_midpoints(self, starts: list[float]) -> tuple[list[int], list[int]]:
         """Support vertices (L, R) per piece from the hull's heights at each piece's midpoint."""
@@ -458,12 +495,8 @@ class PotentialCurve:
         pieces = []
         for start, length, support in zip(starts, structure.lengths, supports):
             i, j = support
-            p = _new(Piece)  # Piece(start, length, (i, j), alpha, beta) without the frozen per-field __setattr__
-            d = p.__dict__  # filled in field order, as __init__ would (the dataclass has no __post_init__)
-            d["start"], d["length"], d["support"] = start, length, support
-            d["alpha"] = c1 - (m0 * on_l[i] + m1 * on_r[j])
-            d["beta"] = c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])
-            pieces.append(p)
+            pieces.append(_piece(start, length, support, c1 - (m0 * on_l[i] + m1 * on_r[j]),
+                                 c0 - (m0 * on_l[count_v + i] + m1 * on_r[count_v + j])))
         return pieces
 
     # evaluation -------------------------------------------------------------------------------

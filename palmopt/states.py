@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 
 from .device import PALMS, Configuration, Device, Palm
+from .frozen import fast_constructor
 from .geometry import FloatArray, rotation
 from .part import Part
 from .potential import (_SHORT_PIECE_EDGE, _SHORT_PIECE_RAD, GRAVITY, TWO_PI, CurveStructure, PartGeometry, PotentialCurve,
@@ -133,7 +134,8 @@ def _side(palm: Palm, edge: tuple[int, int] | None, vertex: int) -> str:
     return f"{palm}:{edge[0]}-{edge[1]}" if edge is not None else f"{palm}:{vertex}"
 
 
-_new = object.__new__
+#: Contact(...) and State(...) without the frozen dataclasses' per-field __setattr__
+_contact, _state = fast_constructor(Contact), fast_constructor(State)
 
 
 def _contacts(curve: PotentialCurve, rot: FloatArray, position: FloatArray, vertices: dict[Palm, tuple[int, ...]]) -> tuple[Contact, ...]:
@@ -145,10 +147,7 @@ def _contacts(curve: PotentialCurve, rot: FloatArray, position: FloatArray, vert
         n = config.palm_normal(palm)
         for k in vertices[palm]:
             p = position + rot @ points[k]
-            c = _new(Contact)  # Contact(palm, k, p, float(u @ p), n) without the frozen per-field __setattr__
-            d = c.__dict__  # filled in field order, as __init__ would (the dataclass has no __post_init__)
-            d["palm"], d["vertex"], d["point"], d["distance"], d["normal"] = palm, k, p, float(u @ p), n
-            out.append(c)
+            out.append(_contact(palm, k, p, float(u @ p), n))
     return tuple(out)
 
 
@@ -170,11 +169,8 @@ def _make_state(curve: PotentialCurve, device: Device, theta: float, edges: dict
         identities = frozenset({label})
     slack = 1e-9 * curve.part.diameter  # a vertex exactly at the hinge is on both palms
     on_palms = all(-slack <= c.distance <= device.palm_length + slack for c in contacts)
-    state = _new(State)  # State(...) without the frozen per-field __setattr__, fields in order
-    state.__dict__.update(label=label, formation=formation, kind=kind, theta=theta, position=position, com=com,
-                          potential=curve.part.mass * GRAVITY * float(com[1]), contacts=contacts,
-                          identities=identities, stability=stability, on_palms=on_palms, config=curve.config)
-    return state
+    return _state(label, formation, kind, theta, position, com, curve.part.mass * GRAVITY * float(com[1]), contacts,
+                  identities, stability, on_palms, curve.config)
 
 
 def is_kink_minimum(before, after, diameter: float):
