@@ -462,11 +462,9 @@ class _ExistenceJudge:
     def __init__(self, part: Part, device: Device, label: str, x: np.ndarray, b: np.ndarray) -> None:
         self.part, self.device, self.label, self.x, self.b = part, device, label, x, b
         self.identities = frozenset({label})
-        self.slack = 1e-9 * part.diameter
-        self.rule: FlushRule | None = None
-        constants = _judge_constants(part, label)
-        if constants is not None:
-            self.sign, self.offsets, self.rule = constants
+        #: :func:`_judge_constants` of the label (None: it names no hull edge flush on a palm)
+        self.constants = _judge_constants(part, label)
+        self.rule: FlushRule | None = None if self.constants is None else self.constants[2]
 
     def holds(self, s: float) -> bool:
         """find_state's answer at ``s`` (the scalar reference)."""
@@ -489,8 +487,8 @@ class _ExistenceJudge:
         ((N, 2) degrees); elementwise and row by row, so a point's answer does not depend on the
         other points of the array."""
         assert self.rule is not None
-        terms = _flush_terms(self.part, self.device, (self.sign, self.offsets, self.rule), q)
-        return terms.kink & terms.on_palms, terms.kink_clear & terms.on_palms_clear
+        terms = _flush_terms(self.part, self.device, self.constants, q)  # type: ignore[arg-type]
+        return terms.exists, terms.clear
 
 
 class _FlushTerms(NamedTuple):
@@ -502,6 +500,16 @@ class _FlushTerms(NamedTuple):
     on_palms: np.ndarray    # every contact of the state's formation lies on the palms
     on_palms_clear: np.ndarray
     margin: np.ndarray      # how far clear a term must be (m, or m/rad for the slopes)
+
+    @property
+    def exists(self) -> np.ndarray:
+        """find_state's verdict by the rule: the kink is a minimum with every contact on the palms."""
+        return self.kink & self.on_palms
+
+    @property
+    def clear(self) -> np.ndarray:
+        """Whether :attr:`exists` is clear of every threshold (and close call)."""
+        return self.kink_clear & self.on_palms_clear
 
 
 def _flush_terms(part: Part, device: Device, constants: tuple[float, np.ndarray, FlushRule], q: np.ndarray) -> _FlushTerms:
@@ -552,7 +560,7 @@ def released_into(part: Part, device: Device, label: str, expected: str, qs: np.
         return np.zeros(len(qs), dtype=bool)
     terms = [_flush_terms(part, device, c, qs) for c in constants]  # type: ignore[arg-type]
     me, target = terms[labels.index(label)], labels.index(expected)
-    still = me.kink_clear & me.on_palms_clear & me.kink & me.on_palms
+    still = me.clear & me.exists
     tol = 1e-12 * part.diameter  # descend's test of a downhill direction
     before, after = me.rule.slope_before, me.rule.slope_after
     direction = np.where((before > tol) & (after > tol), -1.0, np.where((before < -tol) & (after < -tol), 1.0, 0.0))
@@ -765,6 +773,11 @@ def _part_key(part: Part) -> tuple:
     return (part.name, part.vertices.tobytes(), part.center_of_mass.tobytes(), part.mass, part.inertia)
 
 
+def _descent_key(part: Part, device: Device, config: Configuration, label: str) -> tuple:
+    """The cache key of :func:`impact_descent`: what a descent depends on (the part by value)."""
+    return (_part_key(part), device.palm_length, config.phi_left, config.phi_right, label)
+
+
 def impact_descents(part: Part, device: Device, releases: list[tuple[Configuration, str]]) -> list[ImpactDescent | None]:
     """:func:`impact_descent` of each (configuration, label), the descents run side by side (each
     round computes the next impacts of all of them at once: :func:`_impact_events`), with the same
@@ -780,7 +793,7 @@ def impact_descents(part: Part, device: Device, releases: list[tuple[Configurati
     out: list[ImpactDescent | None] = [None] * len(releases)
     keys, searches, where = [], [], []
     for n, (config, label) in enumerate(releases):
-        key = (_part_key(part), device.palm_length, config.phi_left, config.phi_right, label)
+        key = _descent_key(part, device, config, label)
         kept = _CACHE.get(key)
         if kept is not MISSING:
             out[n] = kept
@@ -820,5 +833,4 @@ def impact_descent(part: Part, device: Device, config: Configuration, label: str
     >>> d.landing, round(d.impact_energy_margin_j * 1000, 2)   # barrier - energy left, mJ
     ('L:1-2', 3.26)
     """
-    key = (_part_key(part), device.palm_length, config.phi_left, config.phi_right, label)
-    return _CACHE.lookup(key, lambda: _descent(part, device, config, label))
+    return _CACHE.lookup(_descent_key(part, device, config, label), lambda: _descent(part, device, config, label))

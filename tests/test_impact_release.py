@@ -77,7 +77,7 @@ def scalar_release_point(part, label, crossing, end):
 def raw_rule(judge: _ExistenceJudge, points: np.ndarray) -> np.ndarray:
     """The vectorised rule alone (FlushRule's terms against find_state's thresholds), no close calls."""
     m = judge.rule(points[:, 0], points[:, 1])
-    slack, length = judge.slack, DEVICE.palm_length
+    slack, length = 1e-9 * judge.part.diameter, DEVICE.palm_length  # find_state's (states._make_state)
     return (is_kink_minimum(m.slope_before, m.slope_after, judge.part.diameter) & (m.flush_near >= -slack)
             & (m.flush_far <= length + slack) & (m.other >= -slack) & (m.other <= length + slack))
 
