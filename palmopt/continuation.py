@@ -45,9 +45,10 @@ from .device import Configuration, Device
 from .errors import MechanicsError
 from .flush import flush_state_exists
 from .frozen import fast_constructor
-from .potential import PotentialCurve, part_geometry, wedged_hulls, wrap
-from .states import (UNDECIDED, Contact, CurveStructure, State, find_state, is_kink_minimum, kink_formation, kink_identities,
-                     kink_state, minima, minimum_breakpoints, probe_held_structure, probe_held_with, same_structure_between)
+from .potential import COINCIDENT_BREAKPOINTS_RAD, PotentialCurve, com_velocity, part_geometry, wedged_hulls, wrap
+from .states import (SLOPE_TOLERANCE, UNDECIDED, Contact, CurveStructure, State, find_state, is_kink_minimum, kink_formation,
+                     kink_identities, kink_state, minima, minimum_breakpoints, probe_held_structure, probe_held_with,
+                     same_structure_between)
 
 EventKind = Literal["transition", "formation change", "left the palms", "uncertain"]
 Outcome = Literal["resting", "left the palms", "uncertain"]
@@ -327,8 +328,14 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
     # ``found`` = (segment, s), None while ``tracked`` is current.
     identities = _pose_identity(tracked.identities, start if isinstance(start, str) else None)
     found: tuple[_Segment, float] | None = None
+    unsplit = len(tracked.identities) == 2  # a double flush no motion has split yet (see _split)
     for a, b in zip(path[:-1], path[1:]):
         seg = _Segment(part, device, a, b)
+        if unsplit:
+            tracked, found = _current(tracked, found, identities), None
+            unsplit, why = _split(part, tracked, a, b)
+            if why:
+                return _undecided(result, tracked, why)
         span = max(abs(b.phi_left_deg - a.phi_left_deg), abs(b.phi_right_deg - a.phi_right_deg))
         steps = max(1, math.ceil(span / step_deg))
         s_prev, at_prev = 0.0, None  # at_prev: the curve structure at s_prev where known
@@ -369,7 +376,56 @@ def follow(part, device: Device, start: State | str, path: Sequence[Configuratio
             assert event.after is not None
             tracked, s_prev, at_prev = event.after, hi, at_hi
             identities = _pose_identity(tracked.identities, None, identities)
+            unsplit, why = _split(part, tracked, a, b)
+            if why:
+                return _undecided(result, tracked, why)
     result.final = _current(tracked, found, identities)
+    return result
+
+
+def _split(part, state: State, a: Configuration, b: Configuration) -> tuple[bool, str]:
+    """Whether ``state``, if a double flush, is left unsplit by the motion from ``a`` towards
+    ``b``, and why which minimum the part keeps past it is not decided ("" if it is or ``state``
+    is no double flush).
+
+    The two flush breakpoints move with their palms' angles, theta by -dphi_L for the left
+    palm's edge and by +dphi_R for the right one's, so they part unless the opening stays the
+    same (then the double flush persists: still unsplit, to be checked where a later motion
+    parts it). Between them a piece is born: the left edge's first vertex on the left palm and
+    the right edge's second on the right one where the left breakpoint comes first in theta,
+    else the left edge's second and the right edge's first. Its slope at the double flush decides
+    which breakpoint stays the minimum (rising: the first; falling: the second); only where it is
+    within twice :func:`palmopt.states.is_kink_minimum`'s zero band of zero, a split that needs
+    U's slope to vanish there (the square's symmetric one in a 90 degree V), may both stay minima,
+    and :func:`_pose_identity`'s choice would decide where the part goes: that is reported as
+    doubt (MECHANICS.md), not guessed.
+    """
+    if len(state.identities) != 2:
+        return False, ""
+    rate = (b.phi_left - a.phi_left) + (b.phi_right - a.phi_right)  # theta_L - theta_R moves by -rate
+    if abs(rate) <= COINCIDENT_BREAKPOINTS_RAD:
+        return True, ""
+    edges = dict(_flush_edge(identity) for identity in state.identities)
+    (i_l, j_l), (i_r, j_r) = edges["L"], edges["R"]
+    middle = (i_l, j_r) if rate > 0 else (j_l, i_r)
+    slope = float(com_velocity(part, state.config, middle, state.theta)[1])
+    if abs(slope) > 2.0 * SLOPE_TOLERANCE * part.diameter:
+        return False, ""
+    return False, (f"the double flush {state.label} splits into two breakpoints that may both stay minima (the piece "
+                   f"L:{middle[0]}|R:{middle[1]} between them has slope {slope:.3g} m/rad): where the part goes is not decided")
+
+
+def _flush_edge(identity: str) -> tuple[str, tuple[int, int]]:
+    """``"L:2-3"`` -> ``("L", (2, 3))``."""
+    palm, _, edge = identity.partition(":")
+    i, j = edge.split("-")
+    return palm, (int(i), int(j))
+
+
+def _undecided(result: Continuation, state: State, why: str) -> Continuation:
+    """``result`` ended as uncertain at ``state``'s configuration, for the reason ``why``."""
+    result.events.append(Event("uncertain", state.config, state, None, reason=why))
+    result.outcome, result.final = "uncertain", None
     return result
 
 

@@ -53,9 +53,9 @@ from .device import PALMS, Configuration, Device
 from .errors import MechanicsError
 from .flush import FlushMargins, FlushRule
 from .bisection import midpoint_tree
-from .geometry import perp, rotation
+from .geometry import rotation
 from .part import Part
-from .potential import GRAVITY, Piece, PotentialCurve, wrap, wrap_signed
+from .potential import GRAVITY, Piece, PotentialCurve, com_velocity, wrap, wrap_signed
 from .states import SLOPE_TOLERANCE, find_state, is_kink_minimum, maxima
 
 ImpactKind = Literal["switch", "landing", "climb"]
@@ -125,13 +125,9 @@ class ImpactDescent:
 
 
 def _tangent(part: Part, config: Configuration, piece: Piece, theta: float) -> np.ndarray:
-    """(d com/d theta, 1) on ``piece`` at ``theta``: the wedged pose with the piece's support vertices."""
-    normals = np.array([config.palm_normal("L"), config.palm_normal("R")])
-    rot = rotation(theta)
-    va, vb = part.vertices[piece.support[0]], part.vertices[piece.support[1]]
-    # n_P . (t + R v_P) = 0 on both palms  =>  dt/dtheta = -N^-1 (n_P . J R v_P)
-    dt = -np.linalg.solve(normals, np.array([normals[0] @ perp(rot @ va), normals[1] @ perp(rot @ vb)]))
-    dcom = dt + perp(rot @ part.center_of_mass)
+    """(d com/d theta, 1) on ``piece`` at ``theta``: the wedged pose with the piece's support
+    vertices (:func:`palmopt.potential.com_velocity`)."""
+    dcom = com_velocity(part, config, piece.support, theta)
     return np.array([dcom[0], dcom[1], 1.0])
 
 

@@ -117,6 +117,27 @@ def support_vertex(part: Part, config: Configuration, palm: Palm, theta: float) 
     return int(part.hull[int(np.argmin(heights))])
 
 
+def com_velocity(part: Part, config: Configuration, support: tuple[int, int], theta: float) -> FloatArray:
+    """d com / d theta (metres per radian, (2,)) of the part wedged at ``theta`` on the support
+    vertices ``support`` (on L, on R): the motion along U's piece with those supports, whether the
+    curve has that piece or not (e.g. the piece a double flush splits into). Its second component
+    is that piece's :meth:`Piece.slope` (to rounding).
+
+    >>> from palmopt.parts import default_part
+    >>> from palmopt.device import Device
+    >>> curve = PotentialCurve(default_part(), Device().configuration(30, 55))
+    >>> piece = curve.piece_at(1.0)
+    >>> abs(float(com_velocity(curve.part, curve.config, piece.support, 1.0)[1]) - piece.slope(1.0)) < 1e-15
+    True
+    """
+    normals = _normal_matrix(config)
+    rot = rotation(theta)
+    va, vb = part.vertices[support[0]], part.vertices[support[1]]
+    # n_P . (t + R v_P) = 0 on both palms  =>  dt/dtheta = -N^-1 (n_P . J R v_P)
+    dt = -np.linalg.solve(normals, np.array([normals[0] @ perp(rot @ va), normals[1] @ perp(rot @ vb)]))
+    return dt + perp(rot @ part.center_of_mass)
+
+
 def com_world(part: Part, config: Configuration, theta: float) -> FloatArray:
     """World position of the centre of mass of the wedged part at ``theta``."""
     return wedged_position(part, config, theta) + rotation(theta) @ part.center_of_mass

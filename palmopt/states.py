@@ -28,8 +28,6 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
-
 from .device import PALMS, Configuration, Device, Palm
 from .frozen import fast_constructor
 from .geometry import FloatArray, rotation

@@ -11,6 +11,11 @@ formation where its own breakpoint stops being a minimum.
 The oracle: the minimum of directly sampled U (tests/oracles.py, no pieces or breakpoints) traced
 along the path in small steps, each time the sampled minimum nearest the last one; its label is that
 of the stable state at the path's end with its theta. And the region map's walk, move by move.
+
+The non-generic split: a square in the 90-degree V at (45, 45) rests on both edges at vertex 0,
+its centre of mass straight above the hinge. Opening or closing the V splits the double flush into
+L:3-0 and R:0-1 that both stay minima, with U's maximum between them where the part sits: follow()
+reports that as uncertain instead of choosing.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import pytest
 from oracles import angular_gap, wedged_heights
 from palmopt.continuation import follow
 from palmopt.device import Device
+from palmopt.part import Part
 from palmopt.part_io import load_part
 from palmopt.parts import default_part
 from palmopt.regions import regions
@@ -32,6 +38,7 @@ from palmopt.walk import walk
 DEVICE = Device()
 HOUSE = default_part()
 PSEUDO = load_part("examples/parts/pseudotriangle.json")
+SQUARE = Part.from_vertices([[-0.01, -0.01], [0.01, -0.01], [0.01, 0.01], [-0.01, 0.01]])
 _MAPS: dict = {}
 
 
@@ -154,3 +161,39 @@ def test_the_pseudotriangle_through_its_l23_r40_double_flush():
     first = run.events[0]
     assert first.before.identities == {"L:2-3", "R:4-0"} and first.after.label == "R:4-0"
     assert first.at.phi_left_deg + first.at.phi_right_deg == pytest.approx(line, abs=1e-8)
+
+
+def _sampled_minima_deg(part, q_deg, around: float, window: float = 3.0, grid: float = 0.001) -> np.ndarray:
+    """The minima of directly sampled U at ``q_deg`` within ``window`` degrees of theta ``around``."""
+    thetas = np.radians(around + np.arange(-window, window + grid / 2, grid))
+    y = wedged_heights(part, DEVICE.configuration(*q_deg), thetas)
+    return np.degrees(thetas[1:-1][(y[1:-1] < y[:-2]) & (y[1:-1] <= y[2:])])
+
+
+@pytest.mark.parametrize("label", ["L:3-0", "R:0-1", "L:3-0|R:0-1"])
+@pytest.mark.parametrize("end, middle", [((44.0, 44.0), "L:0|R:0"), ((46.0, 46.0), "L:3|R:1"), ((44.5, 44.0), "L:0|R:0")])
+def test_a_double_flush_splitting_into_two_minima_is_uncertain(label, end, middle):
+    start = DEVICE.configuration(45.0, 45.0)
+    assert [s.label for s in stable_states(SQUARE, DEVICE, start) if "L:3-0" in s.identities] == ["L:3-0|R:0-1"]
+    # past the split both flush states are minima, one on either side of the part's theta of 45 degrees
+    assert {"L:3-0", "R:0-1"} <= {s.label for s in stable_states(SQUARE, DEVICE, DEVICE.configuration(*end))}
+    sampled = _sampled_minima_deg(SQUARE, end, 45.0)
+    assert (sampled < 45.0 - 0.1).any() and (sampled > 45.0 + 0.1).any()
+    run = follow(SQUARE, DEVICE, label, [start, DEVICE.configuration(*end)])
+    assert run.outcome == "uncertain" and run.final is None
+    [event] = run.events
+    assert event.kind == "uncertain" and event.at == start and event.before.kind == "both"
+    assert f"the piece {middle} between them" in event.reason
+
+
+def test_a_double_flush_kept_along_a_constant_opening_is_judged_where_it_splits():
+    # (50, 40) to (45, 45) keeps the opening at 90 degrees: the double flush persists, and it splits
+    # at (45, 45), undecided; split at (50, 40) instead, R:0-1 alone stays a minimum near the pose
+    run = follow(SQUARE, DEVICE, "L:3-0", [DEVICE.configuration(*q) for q in [(50.0, 40.0), (45.0, 45.0), (44.0, 44.0)]])
+    assert run.outcome == "uncertain" and [e.kind for e in run.events] == ["uncertain"]
+    assert run.events[0].at.as_deg() == pytest.approx((45.0, 45.0), abs=1e-12)
+    path = [(45.0, 45.0), (50.0, 40.0), (49.0, 39.0)]
+    run = follow(SQUARE, DEVICE, "L:3-0", [DEVICE.configuration(*q) for q in path])
+    assert run.outcome == "resting" and run.final.label == "R:0-1"
+    assert [(e.kind, e.before.kind) for e in run.events] == [("formation change", "both")]
+    assert angular_gap(run.final.theta, math.radians(_traced(SQUARE, path, 45.0))) < math.radians(0.01)
