@@ -363,11 +363,14 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from pipeline import machine
 
+    before_name = f"commit {BEFORE_COMMIT}" if args.before_tree is None else f"{args.before_tree} at {_tree_revision(args.before_tree)}"
+    after_name = _tree_revision(ROOT)
     lines = ["# PotentialCurve construction speed", "",
              f"`benchmarks/potential_speed.py`: CPU microseconds (`time.process_time`; the median over {args.rounds} alternating "
              f"before/after rounds of each round's fastest of {args.repeats} repeats) per "
              f"`PotentialCurve(part, config)` over 64 configurations of the default device, and per call of the most used "
-             f"methods, before (commit {BEFORE_COMMIT}) and after (this tree), each in its own subprocess on identical parts.", "",
+             f"methods, before ({before_name}) and after (this tree, {after_name}), each in its own subprocess on identical "
+             f"parts.", "",
              "| part | vertices | hull | build before (us) | build after (us) | speed-up |", "| --- | ---: | ---: | ---: | ---: | ---: |"]
     for name, b in before["parts"].items():
         a = after["parts"][name]
@@ -394,6 +397,15 @@ def main() -> None:
     lines[0] = f"## PotentialCurve construction, {time.strftime('%Y-%m-%d %H:%M')}"  # a section of the collected runs
     append_section(RESULTS / "potential_speed.md", "# PotentialCurve construction speed\n\n", lines)
     print("\n".join(lines))
+
+
+def _tree_revision(tree: Path) -> str:
+    """The commit checked out in ``tree``, with '+changes' where its palmopt/ differs from it."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(tree), *args], capture_output=True, text=True).stdout.strip()
+
+    head = git("rev-parse", "--short", "HEAD") or "unknown"
+    return head + ("+changes" if git("status", "--porcelain", "--", "palmopt", "formulations") else "")
 
 
 if __name__ == "__main__":
