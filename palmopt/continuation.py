@@ -449,7 +449,8 @@ def _pose_identity(identities: frozenset[str], named: str | None = None, ceased:
     does not continue, the first probe past the double flush fails and the formation change is
     found as above, so the choice changes no final state, only whether that formation change is
     an event. (Only where both breakpoints stay minima past the double flush, a split that needs
-    U's slope between them to vanish there, would the choice decide; it is not detected.)
+    U's slope between them to vanish there, would the choice decide: :func:`_split` finds that
+    and :func:`follow` reports it as uncertain.)
     """
     if len(identities) == 1:
         return identities
