@@ -9,7 +9,10 @@ benchmarks/results/plan_time.md, one table per run with the commit it ran at.
 ``carries`` counts the planner's carries (one state on one move, walked nominally) and ``walked
 shifted`` those whose four calibration-shifted copies were walked too. ``--known`` adds two known-start plans certified at mu_max 0.3 (as in docs/experiments.md). For a
 request with no plan the fingerprint is that of the message with its counts left out (the counts of
-refused moves depend on how the search got there; the verdict and its reasons do not).
+refused moves depend on how the search got there; the verdict and its reasons do not), then that of
+its verdict alone, the message without the refused moves' causes: since the friction checks are made
+only for the moves the search keeps, fewer refusals are found and the causes listed (the three most
+counted) may change with the search unchanged.
 ``--stage`` times the plan stage alone, as benchmarks/pipeline.py hands the region map and transition graph
 to plan() (both built first, not timed); ``--workers`` is plan()'s (and then the map's and graph's).
 ``--phases`` also counts the children of the search's levels screened out before they are sorted (where the
@@ -72,7 +75,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             sha = hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
         except palmopt.NoPlanError as exc:
             outcome = "no plan: " + str(exc).split(":")[0]
-            sha = "message " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
+            uncounted = re.sub(r" \(\d+\)", "", str(exc))
+            verdict = str(exc).split("; moves were rejected for")[0]
+            sha = (f"message {hashlib.sha256(uncounted.encode()).hexdigest()[:12]}, "
+                   f"verdict {hashlib.sha256(verdict.encode()).hexdigest()[:12]}")
         rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), *carries(), outcome, sha))
         if phases is not None:
             spent.append((title, dict(phases), screened() if screened else None))

@@ -18,9 +18,11 @@ waypoint; each state of the belief is carried along it through the region map
   consistent. Certification is lazy: a candidate plan's transitions are certified after the
   search finds it (every candidate of that depth, cheapest first); a move with an uncertified
   transition is excluded and the search repeated until its cheapest candidate passes. The
-  calibration-shifted motions are walked only for the moves the search keeps: each level's nodes
-  are checked before the next level is made (a level resting on a failing carry is made again
-  without it), so the search is the one that walking every shifted copy of every carry gives.
+  transitions' friction checks (:func:`palmopt.certify.quick_rejects`; without friction, that
+  the part must move) and the calibration-shifted motions are made only for the moves the
+  search keeps: each level's nodes are checked before the next level is made (a level resting
+  on a failing carry is made again without it), so the search is the one that checking every
+  carry gives.
 
 Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
 the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
@@ -242,9 +244,15 @@ class _Search:
         self.counted: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
         self.claimed: list[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = []  # moves of the last search's nodes
         self.unshifted: set[tuple[str, tuple[float, float], tuple[float, float]]] = set()  # shifted copies not walked yet
-        # moves (belief, from, to) of search nodes whose carries' shifted copies were walked and held: a move
-        # refused later is taken out of the successor rows, so it is never claimed again (see _breadth_first)
-        self.shifts_held: set[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = set()
+        # carries whose walks passed and crossed something, their transitions' friction checks not made yet
+        # (:meth:`check_friction`; made for the moves the search claims, or when a carry is asked for)
+        self.unchecked: set[tuple[str, tuple[float, float], tuple[float, float]]] = set()
+        self.eager_friction = False  # True: check every carry's transitions as soon as it is walked (the reference)
+        # moves (belief, from, to) of search nodes whose carries' friction checks and shifted copies were made and
+        # held: a move refused later is taken out of the successor rows, so it is never claimed again (_breadth_first)
+        self.checks_held: set[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = set()
+        # per (waypoint, belief): the targets whose move's carries were friction-checked (_checked_pool)
+        self.checked_moves: dict[tuple[tuple[float, float], frozenset[str]], np.ndarray] = {}
         self.followed: dict[tuple, str | None] = {}  # (label, a, b) -> None if follow agrees with the walk, else why not
         # what the last search found (for the reason given when there is no plan)
         self.smallest: tuple[frozenset[str], list[tuple[float, float]]] = (frozenset(), [])
@@ -265,12 +273,16 @@ class _Search:
 
         From a candidate waypoint, the motions of ``label`` to every other waypoint are computed at
         once (the search asks for nearly all of them, and :func:`palmopt.walk.walks_from` shares
-        work between them)."""
+        work between them); the friction checks of this carry's transitions are made now if they
+        were not (:meth:`check_friction`), so the verdict is the full one."""
         key = (label, a, b)
+        if key not in self.uncertified:
+            if key not in self.cache:
+                self._fill([(label, a)] if a in self.waypoint_set and b in self.waypoint_set else [], [key])
+            if key in self.unchecked:
+                self.check_friction([key])
         if key in self.uncertified:
             return None, (), 0.0, f"{label}: {self.uncertified[key]}"
-        if key not in self.cache:
-            self._fill([(label, a)] if a in self.waypoint_set and b in self.waypoint_set else [], [key])
         return self.cache[key]
 
     def _fill(self, rows: list[tuple[str, tuple[float, float]]], keys: list = ()) -> None:
@@ -300,15 +312,43 @@ class _Search:
         """The carries ``keys`` ((label, from, to)) on their nominal motions, walked together
         (:func:`palmopt.walk.walks_from`), and tested in this process (the friction checks are
         batched and memoised: forked workers lost more to their lost memos than they gained,
-        benchmarks/results/mu0_speed.md). The motions shifted by the corners of the calibration box are walked later, only
-        for the moves the search keeps (:meth:`check_shifts`): nearly all carries pass that test,
-        and the search asks for far more of them than it keeps. The keys still to be checked are
-        kept in ``unshifted``."""
+        benchmarks/results/mu0_speed.md). Only the walks' own tests are made now
+        (:meth:`_walk_verdicts`): the friction checks of the transitions crossed
+        (:meth:`check_friction`) and the motions shifted by the corners of the calibration box
+        (:meth:`check_shifts`) are made later, only for the moves the search keeps or a carry
+        asked for: the search makes far more carries than it keeps (house, mu 0.3: 40,016 carries,
+        1,958 of them in moves it claims). The keys still to be checked are kept in ``unchecked``
+        and ``unshifted``. With ``eager_friction`` the friction checks are made now, for every carry."""
         nominal = walks_from(self.region_map, keys)
-        results = self._verdicts(keys, nominal)
+        if self.eager_friction:
+            results = self._verdicts(keys, nominal)
+        else:
+            results = self._walk_verdicts(keys, nominal)
+            self.unchecked.update(key for key, r in zip(keys, results) if r[0] is not None and r[1])
         if self.calibration > 0:
             self.unshifted.update(key for key, r in zip(keys, results) if r[0] is not None)
         return results
+
+    def check_friction(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
+        """Make the friction checks of the transitions of those carries ``keys`` ((label, from, to))
+        not checked yet (:meth:`_friction_verdicts`, batched over them): a carry refused gets the
+        verdict checking it when it was walked gives, and its moves leave the successor rows
+        (:meth:`_take_out`), as a blacklisted carry's do. Returns the carries refused now."""
+        todo = [key for key in dict.fromkeys(keys) if key in self.unchecked]
+        if not todo:
+            return []
+        self.unchecked.difference_update(todo)
+        verdicts = [self.cache[key] for key in todo]
+        transitions = [_transition_untils(verdict[1], key[2]) for key, verdict in zip(todo, verdicts)]
+        self._judge_held(transitions)
+        refused = []
+        for key, verdict in zip(todo, self._friction_verdicts(todo, transitions, list(verdicts))):
+            if verdict[0] is None:
+                self.cache[key] = verdict
+                self.unshifted.discard(key)
+                refused.append((key, verdict[3].split(": ", 1)[-1].split(" (")[0]))
+        self._take_out(refused)
+        return [key for key, _ in refused]
 
     def _verdicts(self, keys: list, nominal: list[Walk]) -> list[tuple[str | None, tuple, float, str]]:
         """Every test but the shifted walks' of each carry ``keys`` on its nominal walk: those of
@@ -365,9 +405,11 @@ class _Search:
         return [self.quick[check] for check in checks]
 
     def check_shifts(self, keys) -> list[tuple[str, tuple[float, float], tuple[float, float]]]:
-        """Walk the calibration-shifted copies of those carries ``keys`` ((label, from, to)) not
-        checked yet (but for those :meth:`_not_clear` lets pass); a copy that ends elsewhere or
-        crosses other transitions blacklists its carry. Returns the keys that failed (now or before)."""
+        """Make the friction checks of those carries ``keys`` ((label, from, to)) not made yet
+        (:meth:`check_friction`), then walk the calibration-shifted copies of those not walked yet
+        that passed (but for those :meth:`_not_clear` lets pass); a copy that ends elsewhere or
+        crosses other transitions blacklists its carry. Returns the keys refused (now or before)."""
+        self.check_friction(keys)
         d = self.calibration
         corners = ((d, d), (d, -d), (-d, d), (-d, -d))
         todo: dict[str, list] = {}
@@ -389,7 +431,7 @@ class _Search:
                     self.blacklist(*key, f"a calibration-shifted motion ends elsewhere "
                                          f"(by ({dl:+g}, {dr:+g}) in {moved.final_label or moved.outcome})")
                     break
-        return [key for key in keys if key in self.uncertified]
+        return [key for key in keys if key in self.uncertified or self.cache[key][0] is None]
 
     def _not_clear(self, label: str, keys: list, reach: float) -> list:
         """Those carries ``keys`` of ``label`` whose shifted motions must be walked: all but the
@@ -514,29 +556,51 @@ class _Search:
         self.uncertified[(label, a, b)] = reason
         self.cache.pop((label, a, b), None)
         self.unshifted.discard((label, a, b))
-        self.moves.pop((a, b), None)  # every belief's move a -> b is evaluated again
-        j = self.waypoint_index.get(b)
-        if j is None:
-            self.rows.pop(a, None)
-            self.row_arrays.pop((label, a), None)
-            return
-        cause = reason.split(" (")[0]
-        row = self.row_arrays.get((label, a))
-        if row is not None:
-            row[0][j], row[1][j] = -1, self._cause(cause)
-        for belief, (js, words) in list(self.rows.get(a, {}).items()):
-            if label not in belief:
+        self.unchecked.discard((label, a, b))
+        self._take_out([((label, a, b), reason.split(" (")[0])])
+
+    def _take_out(self, refused: list[tuple[tuple[str, tuple[float, float], tuple[float, float]], str]]) -> None:
+        """Take the carries ``refused`` ((label, from, to), cause) out of the successor rows and the
+        moves known: each belief's move refused now counts the cause of the first of them it
+        rests on, once (:meth:`_count`). All at once: the rows of each belief at a waypoint are
+        cut once (the friction checks refuse thousands of carries: house, mu 0.3)."""
+        by_from: dict[tuple[float, float], list[tuple[str, int, str]]] = {}
+        for (label, a, b), cause in refused:
+            self.moves.pop((a, b), None)  # every belief's move a -> b is evaluated again
+            j = self.waypoint_index.get(b)
+            if j is None:
+                self.rows.pop(a, None)
+                self.row_arrays.pop((label, a), None)
                 continue
-            k = int(np.searchsorted(js, j))
-            if k < len(js) and js[k] == j:  # that move of the belief is refused now
-                self.rows[a][belief] = (np.delete(js, k), np.delete(words, k, axis=0))
-                self._count(a, belief, b, cause)
+            row = self.row_arrays.get((label, a))
+            if row is not None:
+                row[0][j], row[1][j] = -1, self._cause(cause)
+            by_from.setdefault(a, []).append((label, j, cause))
+        for a, cut in by_from.items():
+            beliefs = self.rows.get(a)
+            for belief, (js, words) in list(beliefs.items()) if beliefs else ():
+                hits = [(j, cause) for label, j, cause in cut if label in belief]
+                if not hits:
+                    continue
+                cut_at = np.zeros(len(self.waypoints), dtype=bool)
+                cut_at[[j for j, _ in hits]] = True
+                gone = cut_at[js]
+                if not gone.any():
+                    continue
+                present = set(js[gone].tolist())  # those moves of the belief are refused now
+                for j, cause in hits:
+                    if j in present:
+                        present.discard(j)
+                        self._count(a, belief, self.waypoints[j], cause)
+                beliefs[belief] = (js[~gone], words[~gone])
 
     def successor_arrays(self, belief: frozenset[str], a: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
         """The robust moves of a belief from ``a``: the indices (into ``waypoints``, in order) of
         the waypoints they lead to and the beliefs they lead to as bit masks (:meth:`mask_of`), an
-        array of shape (moves, words) (cached; :meth:`blacklist` takes refused moves out). Each move
-        refused counts its cause: that of the first state, in label order, whose carry fails."""
+        array of shape (moves, words) (cached; :meth:`blacklist` and :meth:`check_friction` take
+        refused moves out). Each move refused counts its cause: that of the first state, in label
+        order, whose carry is known to fail (the friction checks are made later, for the moves the
+        search claims: a move refused by them counts when they are made)."""
         row = self.rows.setdefault(a, {})
         got = row.get(belief)
         if got is None:
@@ -1106,8 +1170,11 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     unless a level exceeds MAX_LEVEL_NODES (then the smallest beliefs are kept and the search is
     marked not exhaustive). Parents are expanded cheapest first, and among the goal nodes of the
     first depth that has any the least palm motion wins. The moves of every node are kept in
-    ``search.claimed``, their calibration-shifted walks checked (:meth:`_Search.check_shifts`)
-    before the level is used. A level's children are made as arrays
+    ``search.claimed``, their friction checks and calibration-shifted walks made
+    (:meth:`_Search.check_shifts`) before the level is used: a child is made from its carries'
+    walks alone, and one that claims on a refused carry is taken out with every move on that
+    carry and the level's claims made again (a child that claims nothing never needed the checks:
+    which children claim depends only on the claims before them). A level's children are made as arrays
     (:meth:`_Search.successor_arrays`); only the first child of each (waypoint, belief) is looked
     at one by one.
     """
@@ -1135,13 +1202,14 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
         if pool is None:
             search.depth_reached = depth
             return []
-        while True:  # a level whose nodes rest on a carry failing its calibration-shifted walks is made again without it
+        pool = _checked_pool(search, pool, level, waypoints)
+        while True:  # a level whose nodes rest on a carry failing its friction checks or shifted walks is made again without it
             trial = {q: list(masks) for q, masks in seen.items()}
             claimed, goals = _claim(search, level, _first_children(pool, len(waypoints)), trial, waypoints, goal_bit, goal is None)
-            # the moves (belief, from, to) claimed whose carries' shifted walks are not known to hold yet
-            fresh = [move for move in ((node[2], node[1], entry[1]) for entry, node, _ in claimed) if move not in search.shifts_held]
+            # the moves (belief, from, to) claimed whose carries' friction checks and shifted walks are not known to hold yet
+            fresh = [move for move in ((node[2], node[1], entry[1]) for entry, node, _ in claimed) if move not in search.checks_held]
             failed = set(search.check_shifts([(label, a, b) for belief, a, b in fresh for label in sorted(belief)]))
-            search.shifts_held.update(move for move in fresh if not any((label, move[1], move[2]) in failed for label in move[0]))
+            search.checks_held.update(move for move in fresh if not any((label, move[1], move[2]) in failed for label in move[0]))
             if not failed:
                 break
             pool = _without(search, pool, level, failed)
@@ -1219,6 +1287,41 @@ def _first_children(pool, count: int):
     order = index[np.lexsort((index, home[index], cost[index]))]  # the cheapest path to each (waypoint, belief) claims it
     chosen = order[np.sort(_first_of_each(target[order], mask[order], count))]
     return parent_of[chosen], target[chosen], mask[chosen], cost[chosen], chosen, extras
+
+
+def _checked_pool(search: _Search, pool, level: list, waypoints) -> tuple:
+    """The pool of a level's children (:func:`_children`) after the friction checks
+    (:meth:`_Search.check_friction`) of the carries of every child that may claim (the pool's
+    positions) and was not checked before, all in one batch, without the children refused
+    (:func:`_without`). Checking only the claims made would take a round of checks per refused
+    claim, and the next child of a refused claim's (waypoint, belief) is often refused too (house,
+    mu 0.3: 72 rounds, not 5). The moves of a (waypoint, belief) checked are remembered in
+    ``search.checked_moves``: the searches of later certification rounds check only new ones."""
+    parent_of, target, _, _, _, index, _ = pool
+    if search.eager_friction or not len(index):
+        return pool
+    parents, targets = parent_of[index], target[index]
+    order = np.argsort(parents, kind="stable")
+    keys: list[tuple[str, tuple[float, float], tuple[float, float]]] = []
+    marks = []
+    for rows in np.split(order, np.flatnonzero(np.diff(parents[order])) + 1):
+        node = level[int(parents[rows[0]])]
+        a, belief = node[1], node[2]
+        done = search.checked_moves.get((a, belief))
+        if done is None:
+            done = search.checked_moves[(a, belief)] = np.zeros(len(waypoints), dtype=bool)
+        js = targets[rows]
+        js = js[~done[js]]
+        if len(js):
+            labels = sorted(belief)
+            keys += [(label, a, waypoints[j]) for j in js.tolist() for label in labels]
+            marks.append((done, js))
+    if not keys:
+        return pool
+    refused = search.check_friction(keys)
+    for done, js in marks:
+        done[js] = True
+    return _without(search, pool, level, refused) if refused else pool
 
 
 def _without(search: _Search, pool, level: list, refused) -> tuple:

@@ -71,7 +71,8 @@ def test_skipping_the_shifted_walks_of_clear_motions_changes_no_carry(house_map,
 def test_row_hold_statuses_are_those_of_single_calls(house_map):
     s = _search(house_map, mu=0.3)
     a = (30.0, 40.0)
-    s.carry("L:1-2", a, (60.0, 60.0))  # the whole row from a, with its batched hold statuses
+    s.carry("L:1-2", a, (60.0, 60.0))  # the whole row from a, walked
+    s.check_friction([("L:1-2", a, b) for b in s.waypoints if b != a])  # its friction checks, batched hold statuses
     judged = [(label, q) for (label, q) in s.held_statuses]
     assert judged
     for label, q in judged[:40]:
