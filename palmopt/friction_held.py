@@ -143,12 +143,13 @@ def friction_held(part: Part, device: Device, config: Configuration, mu_max: flo
     return friction_held_many(part, device, [config], mu_max)[0]
 
 
-def friction_held_many(part: Part, device: Device, configs: list[Configuration], mu_max: float
-                       ) -> list[list[HeldConfiguration]]:
+def friction_held_many(part: Part, device: Device, configs: list[Configuration], mu_max: float,
+                       sampled: dict | None = None) -> list[list[HeldConfiguration]]:
     """:func:`friction_held` at each configuration of ``configs``, the closed-form calls batched
     over all of them: the samples of every piece of U in one call, the bisections of every held
     interval's ends side by side (:func:`_edges`), the flush edges in one call; each answer is
-    the one a call of its own gives.
+    the one a call of its own gives. ``sampled`` is what :func:`held_counts` kept of its samples
+    (``keep``) with the same part and ``mu_max``: those configurations are not sampled again.
 
     >>> from palmopt.parts import default_part
     >>> configs = [Device().configuration(35.0, 50.0), Device().configuration(60.0, 30.0)]
@@ -158,22 +159,80 @@ def friction_held_many(part: Part, device: Device, configs: list[Configuration],
     """
     if mu_max <= 0:
         return [[] for _ in configs]
+    sampled = _sampled(part, device, configs, mu_max, sampled)
+    intervals = [(n, *interval) for n, (_, intervals, _) in enumerate(sampled) for interval in intervals]
+    ends = _edges(part, mu_max, [(configs[n], touching, *end) for n, _, touching, low, high in intervals for end in (low, high)])
+    out: list[list[HeldConfiguration | None]] = [[] for _ in configs]
+    for (n, piece, *_), lo, hi in zip(intervals, ends[::2], ends[1::2]):
+        out[n].append(_record(part, configs[n], sampled[n][0], f"L:{piece.support[0]}|R:{piece.support[1]}", "vertex_vertex",
+                              lo, hi, device))
+    for n, (curve, _, flush) in enumerate(sampled):
+        for bp, palm, label in flush:
+            out[n].append(_record(part, configs[n], curve, label, "edge_left" if palm == "L" else "edge_right",
+                                  bp.theta, bp.theta, device))
+    return [[h for h in found if h is not None] for found in out]
+
+
+def held_counts(part: Part, device: Device, configs: list[Configuration], mu_max: float,
+                keep: dict | None = None) -> list[int | None]:
+    """How many friction-held configurations :func:`friction_held_many` finds at each of
+    ``configs``, without refining the ends of the held intervals, where that number is sure: where
+    no contact of a pose touching both palms can lie beyond a palm's end (:func:`_within_palms`),
+    every held interval and flush edge sampled is one held configuration; None elsewhere. The
+    samples' findings are stored in ``keep`` (by configuration) if given, for
+    :func:`friction_held_many` to finish.
+
+    >>> from palmopt.parts import default_part
+    >>> held_counts(default_part(), Device(), [Device().configuration(35.0, 50.0), Device().configuration(60.0, 30.0)], 0.3)
+    [7, 7]
+    """
+    if mu_max <= 0:
+        return [0 for _ in configs]
+    found = _sampled(part, device, configs, mu_max)
+    if keep is not None:
+        keep.update(zip(configs, found))
+    return [len(intervals) + len(flush) if _within_palms(part, device, config) else None
+            for config, (_, intervals, flush) in zip(configs, found)]
+
+
+def _within_palms(part: Part, device: Device, config: Configuration) -> bool:
+    """Whether every vertex on a palm's line of a pose touching both palms at ``config`` lies
+    within the palm's length (so that :func:`_record` keeps every pose): such a vertex at distance
+    a from the hinge and a vertex on the other palm are at most the part's diameter D apart, which
+    bounds a by D / sin(opening) for an opening of the palms up to 90 degrees, by D beyond.
+    Every configuration where a dropped part is caught (``planner.drop_reach`` at most 0.5) has
+    it, with room to spare (the bound is at most 0.71 palm lengths there)."""
+    opening = math.radians(config.opening_deg)
+    if opening <= 0.0:
+        return False
+    reach = part.diameter / (math.sin(opening) if opening < 0.5 * math.pi else 1.0)
+    return reach < 0.999 * device.palm_length
+
+
+def _sampled(part: Part, device: Device, configs: list[Configuration], mu_max: float, known: dict | None = None
+             ) -> list[tuple[PotentialCurve, list[tuple], list[tuple]]]:
+    """Per configuration, what :func:`friction_held_many` finds before refining the held
+    intervals' ends: the potential curve; the held intervals of the vertex-vertex pieces of U, as
+    (piece, touching vertices, (inside, outside) of the low end, of the high end), from
+    ``SAMPLES_PER_PIECE`` samples of every piece of every configuration in one call; the flush
+    edges held outside their frictionless region, as (breakpoint, palm, label), in one call.
+    Configurations in ``known`` (found so before) are taken from it, the others found together
+    (each configuration's findings are those of a call of its own)."""
+    if known:
+        todo = [config for config in configs if config not in known]
+        found = dict(zip(todo, _sampled(part, device, todo, mu_max))) if todo else {}
+        return [known[config] if config in known else found[config] for config in configs]
     curves = [PotentialCurve(part, config) for config in configs]
     frictionless = [{s.label for s in stable_states(part, device, config)} for config in configs]
     pieces = [(n, piece) for n, curve in enumerate(curves) for piece in curve.pieces]  # vertex-vertex wedges
     samples = [piece.start + np.linspace(0.0, piece.length, SAMPLES_PER_PIECE + 2)[1:-1] for _, piece in pieces]
     supports = [[("L", piece.support[0]), ("R", piece.support[1])] for _, piece in pieces]
     held = _held_many(part, [(configs[n], ts, touching) for (n, _), ts, touching in zip(pieces, samples, supports)], mu_max)
-    intervals = []  # (configuration's index, piece, touching vertices, (inside, outside) of its low end, of its high end)
+    intervals: list[list[tuple]] = [[] for _ in configs]
     for (n, piece), ts, touching, ok in zip(pieces, samples, supports, held):
         for first, last in _runs(ok):
-            intervals.append((n, piece, touching, (ts[first], ts[first - 1] if first > 0 else piece.start),
-                              (ts[last], ts[last + 1] if last + 1 < len(ts) else piece.end)))
-    ends = _edges(part, mu_max, [(configs[n], touching, *end) for n, _, touching, low, high in intervals for end in (low, high)])
-    out: list[list[HeldConfiguration | None]] = [[] for _ in configs]
-    for (n, piece, *_), lo, hi in zip(intervals, ends[::2], ends[1::2]):
-        out[n].append(_record(part, configs[n], curves[n], f"L:{piece.support[0]}|R:{piece.support[1]}", "vertex_vertex",
-                              lo, hi, device))
+            intervals[n].append((piece, touching, (ts[first], ts[first - 1] if first > 0 else piece.start),
+                                 (ts[last], ts[last + 1] if last + 1 < len(ts) else piece.end)))
     flush = []  # flush edges held by friction outside their frictionless region
     for n, curve in enumerate(curves):
         for bp in curve.breakpoints:
@@ -184,11 +243,11 @@ def friction_held_many(part: Part, device: Device, configs: list[Configuration],
                 other = "R" if palm == "L" else "L"
                 flush.append((n, bp, palm, label, [(palm, edge[0]), (palm, edge[1]), (other, curve.support_vertex(other, bp.theta))]))
     held = _held_many(part, [(configs[n], np.array([bp.theta]), touching) for n, bp, _, _, touching in flush], mu_max)
+    flush_held: list[list[tuple]] = [[] for _ in configs]
     for (n, bp, palm, label, _), ok in zip(flush, held):
         if ok[0]:
-            out[n].append(_record(part, configs[n], curves[n], label, "edge_left" if palm == "L" else "edge_right",
-                                  bp.theta, bp.theta, device))
-    return [[h for h in found if h is not None] for found in out]
+            flush_held[n].append((bp, palm, label))
+    return [(curve, found, edges) for curve, found, edges in zip(curves, intervals, flush_held)]
 
 
 def held_beside(part: Part, device: Device, config: Configuration, mu_max: float, label: str,

@@ -45,7 +45,7 @@ import formulations as fm
 from .certify import QuickCheck, TransitionCertificate, add_friction_margin, certify_transition, held_closed_form, quick_rejects
 from .continuation import follow
 from .forked import checked_workers, forked_batches, paused_gc
-from .friction_held import HeldConfiguration, friction_held_many, held_beside
+from .friction_held import HeldConfiguration, friction_held_many, held_beside, held_counts
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
 from .errors import NoPlanError, PalmoptError, PlanningError
@@ -1068,19 +1068,49 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
     held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = {}
     if mu > 0 and start is None:
         # an unknown start includes every configuration friction can hold there; the fewest first
-        for (q, _), found in zip(starts, _friction_held_at(part, device, [q for q, _ in starts], mu, workers)):
-            held[q] = found
         if start_deg is None:
-            starts = sorted(starts, key=lambda e: (len(e[1]) + len(held[e[0]]), abs(e[0][0] - 45) + abs(e[0][1] - 45)))[:MAX_FRICTION_STARTS]
+            starts, held = _fewest_held(part, device, starts, mu, workers)
+        else:
+            held = dict(zip([q for q, _ in starts], _friction_held_at(part, device, [q for q, _ in starts], mu, workers)))
     return _Context(part, device, mu, calibration_deg, speed_deg_s, region_map, search, waypoints, starts, held, start is not None)
 
 
+def _fewest_held(part: Part, device: Device, starts: list[tuple[tuple[float, float], list[State]]], mu: float,
+                 workers: int) -> tuple[list[tuple[tuple[float, float], list[State]]], dict[tuple[float, float], tuple[HeldConfiguration, ...]]]:
+    """The ``MAX_FRICTION_STARTS`` candidate start configurations with the fewest states and
+    friction-held configurations (then nearest home, then in the order given), in that order, as
+    sorting them all by (states + held, home distance) gives, and the friction-held configurations
+    at those (:func:`_friction_held_at`). The held configurations are counted without refining
+    their ends where the count is sure (:func:`palmopt.friction_held.held_counts`; found in full
+    elsewhere), then found only at the start configurations kept (house, mu 0.3: 16 of 37). Both
+    in forked batches when ``workers`` > 1; in this process, the samples counted are not taken
+    again where the held configurations are found."""
+    qs = [q for q, _ in starts]
+    sampled: dict = {}  # (in this process only: with workers > 1 each keeps its own, lost with it)
+    counts = forked_batches(lambda batch: held_counts(part, device, [device.configuration(*q) for q in batch], mu, sampled),
+                            qs, workers)
+    held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = {}
+    unsure = [n for n, count in enumerate(counts) if count is None]
+    for n, found in zip(unsure, _friction_held_at(part, device, [qs[n] for n in unsure], mu, workers, sampled) if unsure else ()):
+        held[qs[n]], counts[n] = found, len(found)
+    home = [abs(q[0] - 45) + abs(q[1] - 45) for q in qs]
+    kept = sorted(range(len(starts)), key=lambda n: (len(starts[n][1]) + counts[n], home[n], n))[:MAX_FRICTION_STARTS]
+    todo = [n for n in kept if qs[n] not in held]
+    for n, found in zip(todo, _friction_held_at(part, device, [qs[n] for n in todo], mu, workers, sampled) if todo else ()):
+        if len(found) != counts[n]:
+            raise AssertionError(f"friction_held found {len(found)} held configurations at {qs[n]}, held_counts {counts[n]}")
+        held[qs[n]] = found
+    return [starts[n] for n in kept], {qs[n]: held[qs[n]] for n in kept}
+
+
 def _friction_held_at(part: Part, device: Device, configurations: list[tuple[float, float]], mu: float,
-                      workers: int) -> list[tuple[HeldConfiguration, ...]]:
+                      workers: int, sampled: dict | None = None) -> list[tuple[HeldConfiguration, ...]]:
     """:func:`palmopt.friction_held.friction_held` at each configuration (degrees), each process's
     share in one :func:`~palmopt.friction_held.friction_held_many` batch, in ``workers`` forked
-    processes when there are several (each answer is that of its configuration alone)."""
-    return forked_batches(lambda batch: [tuple(h) for h in friction_held_many(part, device, [device.configuration(*q) for q in batch], mu)],
+    processes when there are several (each answer is that of its configuration alone); ``sampled``
+    is friction_held_many's (what :func:`~palmopt.friction_held.held_counts` kept)."""
+    return forked_batches(lambda batch: [tuple(h) for h in friction_held_many(part, device, [device.configuration(*q) for q in batch],
+                                                                              mu, sampled)],
                           configurations, workers)
 
 

@@ -4,7 +4,9 @@ carry gives (``_Search.eager_friction``, the reference):
 - the same plan, or the same no-plan verdict (the message but its counts of refused moves, which
   count only the refusals found), from the same search: the same nodes claimed, level by level;
 - far fewer friction checks, and none missing: every claimed move's carries are checked;
-- a carry asked for (``_Search.carry``) gets the full verdict, checked on demand.
+- a carry asked for (``_Search.carry``) gets the full verdict, checked on demand;
+- with friction, the start configurations kept, with their friction-held configurations found only
+  there, are those of finding them at every candidate and sorting.
 """
 
 from __future__ import annotations
@@ -73,3 +75,29 @@ def test_a_carry_asked_for_gets_the_full_verdict(house_map):
     assert [s.carry(*k) for k in keys] == [e.carry(*k) for k in keys]
     assert not s.unchecked.intersection(keys)
     assert any(e.carry(*k)[0] is None for k in keys) and any(e.carry(*k)[0] is not None for k in keys)
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.6])
+def test_the_start_configurations_kept_are_those_of_sorting_every_candidate(house_map, mu, monkeypatch):
+    """_setup with friction counts the held configurations (friction_held.held_counts) and finds
+    them only at the start configurations it keeps: the same ones, in the same order, with the
+    same held configurations, as finding them at every candidate and sorting."""
+    seen = []
+
+    def every(part, device, starts, mu, workers):  # the way before: every candidate, sorted
+        seen.append(len(starts))
+        qs = [q for q, _ in starts]
+        held = dict(zip(qs, planner._friction_held_at(part, device, qs, mu, workers)))
+        kept = sorted(starts, key=lambda e: (len(e[1]) + len(held[e[0]]), abs(e[0][0] - 45) + abs(e[0][1] - 45)))
+        kept = kept[:planner.MAX_FRICTION_STARTS]
+        return kept, {q: held[q] for q, _ in kept}
+
+    from palmopt.graph import transition_graph
+
+    graph = transition_graph(default_part(), DEVICE, mu, house_map, calibration_deg=1.0)  # (its edges give more waypoints)
+    ctx = planner._setup(default_part(), DEVICE, mu, 1.0, 10.0, 10.0, house_map, None, None, graph)
+    monkeypatch.setattr(planner, "_fewest_held", every)
+    plain = planner._setup(default_part(), DEVICE, mu, 1.0, 10.0, 10.0, house_map, None, None, graph)
+    assert seen[0] > planner.MAX_FRICTION_STARTS
+    assert [(q, [s.label for s in states]) for q, states in ctx.starts] == [(q, [s.label for s in states]) for q, states in plain.starts]
+    assert {q: [h.to_dict() for h in hs] for q, hs in ctx.held.items()} == {q: [h.to_dict() for h in hs] for q, hs in plain.held.items()}
