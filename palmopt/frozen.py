@@ -39,10 +39,18 @@ def fast_constructor(cls: type[T]) -> Callable[..., T]:
     ``__post_init__`` and every field an ``__init__`` parameter (else its ``__init__`` does more
     than store the fields).
 
+    >>> import pickle
     >>> from palmopt.potential import Breakpoint
-    >>> breakpoint = fast_constructor(Breakpoint)
-    >>> breakpoint(0.5, (("L", (1, 2)),)) == Breakpoint(0.5, (("L", (1, 2)),)), fast_constructor(Breakpoint) is breakpoint
+    >>> breakpoint, edges = fast_constructor(Breakpoint), (("L", (1, 2)),)
+    >>> pickle.dumps(breakpoint(0.5, edges)) == pickle.dumps(Breakpoint(0.5, edges)), fast_constructor(Breakpoint) is breakpoint
     (True, True)
+    >>> from dataclasses import dataclass
+    >>> @dataclass
+    ... class Loose:
+    ...     x: float
+    >>> fast_constructor(Loose)
+    Traceback (most recent call last):
+    TypeError: fast_constructor needs a frozen dataclass without __post_init__, __slots__ or init=False fields, got <class 'palmopt.frozen.Loose'>
     """
     made = _MADE.get(cls)
     if made is not None:
