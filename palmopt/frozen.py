@@ -6,9 +6,9 @@ thousand per plan (the potential curves' breakpoints and pieces, the states and 
 so :func:`fast_constructor` gives such a class a constructor that stores the fields in the
 instance's ``__dict__`` instead, in field order, as ``__init__`` would: the instance is the same
 (equal, same repr, same pickle). The constructor is generated once per class, as dataclasses
-generates ``__init__``: a call costs the stores and one Python call, about half of what
-``__init__`` costs; against the stores written inline, a 30-gon's PotentialCurve (120 instances)
-took 67.0 -> 70.8 us (benchmarks/results/potential_speed.md, the 17:01 run). Only for a frozen
+generates ``__init__``: a call costs the stores and one Python call (less than ``__init__``,
+whose every field is a C call); against the stores written inline, a 30-gon's PotentialCurve
+(120 instances) took 67.0 -> 70.8 us (benchmarks/results/potential_speed.md, the 17:01 run). Only for a frozen
 dataclass without ``__post_init__`` or ``__slots__``; every field must be given (defaults are not
 filled in).
 
