@@ -3,10 +3,15 @@
 Each case (part, mu_max, unknown or known start) runs ``palmopt.plan(..., workers=1)`` once with this
 tree's palmopt and once with the reference's (a worktree of an earlier commit), each in a new Python
 process, the region map and transition graph built first and not timed (as benchmarks/pipeline.py
-hands them to plan). Every carry's verdict (final label, crossings, calibration margin, reason: what
-``_Search._verdicts`` returns), every ``friction_held`` answer and the plan (sha256 of its file, or
-the no-plan message with its counts left out, as benchmarks/plan_time.py) are compared; the times
-are CPU seconds (time.process_time) inside plan and inside the phases (inclusive, they nest).
+hands them to plan). Every carry's verdict (final label, crossings, calibration margin, reason, as the
+search holds it at the end; a blacklisted carry's reason) that both revisions checked in full, every
+``friction_held`` answer at a configuration both asked about, and the plan (sha256 of its file, or
+the no-plan message's verdict, the message without its list of refused moves' causes) are compared;
+the times are CPU seconds (time.process_time) inside plan and inside the phases (inclusive, they
+nest). Since the friction checks are made only for the moves the search may keep (e782ac7) and the
+held configurations found only at the start configurations kept (c92aece), a revision after those
+checks fewer carries and asks friction_held at fewer configurations than one before: the columns
+say how many both did.
 
     git worktree add /tmp/ref <rev> --detach
     python benchmarks/friction_speed.py --reference /tmp/ref [--tree /tmp/new] [--parts house kite] [--mu 0.3 0.5]
@@ -25,7 +30,6 @@ import argparse
 import hashlib
 import json
 import pickle
-import re
 import subprocess
 import sys
 import tempfile
@@ -38,8 +42,8 @@ RESULTS = ROOT / "benchmarks" / "results" / "friction_speed.md"
 PARTS = ["house", "kite", "pseudotriangle", "l-bracket", "hexagon"]
 KNOWN_START_DEG = [(45.0, 50.0), (50.0, 45.0), (40.0, 55.0), (55.0, 40.0), (45.0, 45.0), (40.0, 40.0), (50.0, 50.0)]
 #: planner functions timed (those present in the revision run; inclusive CPU s)
-PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "friction_held_many", "held_outcomes",
-          "certify_transition"]
+PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "friction_held_many", "held_counts",
+          "held_outcomes", "certify_transition"]
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -73,12 +77,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')}: {_revision(args.tree)} against {_revision(args.reference)}", "",
              f"`python benchmarks/friction_speed.py {' '.join(sys.argv[1:])}`; machine: "
              + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
-             "CPU s, reference -> this tree (plan() with workers=1; phases inclusive). Identity: every carry's verdict "
-             "(final, crossings, margin, reason), every friction_held answer and the plan (or no-plan message).", "",
-             "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical | friction_held identical | same outcome |",
+             "CPU s, reference -> this tree (plan() with workers=1; phases inclusive; friction_held with held_counts). "
+             "Identity: every carry's verdict (final, crossings, margin, reason) both checked in full, every friction_held "
+             "answer at a configuration both asked about, and the plan (or the no-plan message's verdict).", "",
+             "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical (of those both checked; "
+             "checked: reference / this) | friction_held identical (both asked) | same outcome |",
              "|---|---|---|---|---|---|---|---|---|"]
     lines += [_row(*r) for r in rows]
-    lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan "
+    lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan both have "
                   f"({sum(c['same_carries'] for *_, c in rows):,} of {carries:,} carry verdicts, "
                   f"{sum(c['same_held'] for *_, c in rows):,} of {held:,} friction_held answers); "
                   f"plan CPU over all cases {cpu[0]:.1f} -> {cpu[1]:.1f} s."]
@@ -106,32 +112,35 @@ def _run(code: Path, case: dict) -> dict:
 
 
 def _compare(ref: dict, new: dict) -> dict:
-    carries = len(ref["verdicts"])
-    same_carries = sum(a == b for a, b in zip(ref["verdicts"], new["verdicts"])) if len(new["verdicts"]) == carries else 0
-    held = len(ref["held"])
-    same_held = sum(a == b for a, b in zip(ref["held"], new["held"])) if len(new["held"]) == held else 0
+    """The verdicts and friction_held answers both runs have (by carry, by configuration), how many agree."""
+    both = ref["verdicts"].keys() & new["verdicts"].keys()
+    same_carries = sum(ref["verdicts"][k] == new["verdicts"][k] for k in both)
+    asked = ref["held"].keys() & new["held"].keys()
+    same_held = sum(ref["held"][k] == new["held"][k] for k in asked)
     same_plan = ref["outcome"] == new["outcome"]
-    return {"carries": carries, "same_carries": same_carries, "held": held, "same_held": same_held, "same_plan": same_plan,
-            "identical": same_carries == carries and same_held == held and same_plan}
+    return {"carries": len(both), "same_carries": same_carries, "held": len(asked), "same_held": same_held, "same_plan": same_plan,
+            "checked": (len(ref["verdicts"]), len(new["verdicts"])),
+            "identical": same_carries == len(both) and same_held == len(asked) and same_plan}
 
 
 def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
     def phase(record: dict, *names: str) -> float:
         return sum(record["phases"].get(n, 0.0) for n in names)
 
-    held = ("friction_held", "friction_held_many")
+    held = ("friction_held", "friction_held_many", "held_counts")
     request = new["request"]
     start = (f"{request['start']} at {request['start_deg']} -> {request['goal']}" if case["known"] else "unknown")
     return (f"| {case['part']} | {case['mu']:g} | {start} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "
             f"{phase(ref, 'quick_reject', 'quick_rejects'):.2f} -> {phase(new, 'quick_reject', 'quick_rejects'):.2f} | "
             f"{phase(ref, *held):.2f} -> {phase(new, *held):.2f} | "
-            f"{c['same_carries']:,} of {c['carries']:,} | {c['same_held']:,} of {c['held']:,} | "
+            f"{c['same_carries']:,} of {c['carries']:,} ({c['checked'][0]:,} / {c['checked'][1]:,}) | {c['same_held']:,} of {c['held']:,} | "
             f"{'yes' if c['same_plan'] else 'NO'}: {new['outcome'].split()[0]} |")
 
 
 def _child(code: str, case_text: str, out: str) -> None:
     """Run one case with the palmopt under ``code`` and pickle its record: CPU of plan and of the
-    phases, the verdicts in the order computed, the friction_held answers, the outcome."""
+    phases, the verdicts of the carries checked in full (by carry), the friction_held answers (by
+    configuration), the outcome."""
     sys.path.insert(0, code)
     import palmopt
     from palmopt import Device, friction_held as held_module, planner
@@ -157,19 +166,17 @@ def _child(code: str, case_text: str, out: str) -> None:
     for name in PHASES:
         if hasattr(planner, name):
             setattr(planner, name, _timed(getattr(planner, name), name, phases))
-    verdicts: list = []
-    held: list = []
-    plain_verdicts = planner._Search._verdicts
+    held: dict = {}
+    searches: list = []
+    init = planner._Search.__init__
 
-    def recorded_verdicts(self, keys, nominal):
-        results = plain_verdicts(self, keys, nominal)
-        verdicts.extend((key, r[0], tuple((c.from_label, c.to_label, c.piece.kind, tuple(c.at)) for c in r[1]), r[2], r[3])
-                        for key, r in zip(keys, results))
-        return results
+    def kept(self, *args, **kw):  # the searches made, to read their verdicts at the end
+        init(self, *args, **kw)
+        searches.append(self)
 
     def keep(config, mu_max, found) -> None:
-        held.append(((config.phi_left, config.phi_right, mu_max),
-                     tuple((h.label, h.kind, h.theta_deg, h.theta_range_deg, tuple(h.com.tolist()), h.potential) for h in found)))
+        held[(config.phi_left, config.phi_right, mu_max)] = tuple(
+            (h.label, h.kind, h.theta_deg, h.theta_range_deg, tuple(h.com.tolist()), h.potential) for h in found)
 
     def recording(f):
         def recorded(part, device, config, mu_max):
@@ -179,14 +186,14 @@ def _child(code: str, case_text: str, out: str) -> None:
         return recorded
 
     def recording_many(f):  # friction_held at many configurations at once (recorded one by one)
-        def recorded(part, device, configs, mu_max):
-            found = f(part, device, configs, mu_max)
+        def recorded(part, device, configs, mu_max, *rest):
+            found = f(part, device, configs, mu_max, *rest)
             for config, answer in zip(configs, found):
                 keep(config, mu_max, answer)
             return found
         return recorded
 
-    planner._Search._verdicts = recorded_verdicts
+    planner._Search.__init__ = kept
     # the planner's calls, and held_beside's (through friction_held's module): each answer once
     for module in (planner, held_module):
         if hasattr(module, "friction_held"):
@@ -198,8 +205,17 @@ def _child(code: str, case_text: str, out: str) -> None:
         p = palmopt.plan(part, **kwargs)
         outcome = "plan " + hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
     except palmopt.PalmoptError as exc:
-        outcome = f"{type(exc).__name__} " + hashlib.sha256(re.sub(r" \(\d+\)", "", str(exc)).encode()).hexdigest()[:12]
+        verdict = str(exc).split("; moves were rejected for")[0]
+        outcome = f"{type(exc).__name__} " + hashlib.sha256(verdict.encode()).hexdigest()[:12]
     cpu = time.process_time() - cpu
+    verdicts: dict = {}
+    for search in searches:  # the carries checked in full: all but those whose friction checks were never made
+        unchecked = getattr(search, "unchecked", set())
+        for key, r in search.cache.items():
+            if key not in unchecked:
+                verdicts[key] = (r[0], tuple((c.from_label, c.to_label, c.piece.kind, tuple(c.at)) for c in r[1]), r[2], r[3])
+        for key, reason in search.uncertified.items():
+            verdicts[key] = ("refused", reason)
     with open(out, "wb") as f:
         pickle.dump({"cpu": cpu, "phases": phases, "verdicts": verdicts, "held": held, "outcome": outcome,
                      "request": case["request"]}, f)

@@ -15,6 +15,10 @@ only for the moves the search keeps, fewer refusals are found and the causes lis
 counted) may change with the search unchanged.
 ``--stage`` times the plan stage alone, as benchmarks/pipeline.py hands the region map and transition graph
 to plan() (both built first, not timed); ``--workers`` is plan()'s (and then the map's and graph's).
+``--repeat N`` makes N plan() calls per case and reports the least CPU and wall time (the later calls find
+formulations' and the follow memos warm; on a loaded machine the least is the steadiest figure to compare;
+the counts are the first call's, the phases summed over all).
+``--friction-checks lazy|eager`` forces the way the planner checks friction (default: its own choice).
 ``--phases`` also counts the children of the search's levels screened out before they are sorted (where the
 revision screens them).
 """
@@ -50,9 +54,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--phases", action="store_true", help="also say where the CPU time went (inclusive, overlapping)")
     parser.add_argument("--stage", action="store_true", help="the plan stage alone: region map and graph built first, not timed")
     parser.add_argument("--workers", type=int, default=1, help="plan()'s workers")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="plan() calls per case; the times are the least (phases and counts are summed / the first run's)")
+    parser.add_argument("--friction-checks", choices=["lazy", "eager"],
+                        help="force the planner's friction checks of the carries' transitions lazy (for the moves the search "
+                             "may keep) or eager (every carry walked); default the planner's choice (eager at mu_max 0)")
     parser.add_argument("--needed", action="store_true",
                         help="also count the carries the search's moves need up to their first refusal, and the shifted walks _not_clear spares")
     args = parser.parse_args(argv)
+    if args.friction_checks:
+        _force_friction_checks(args.friction_checks == "eager")
     phases = _time_phases() if args.phases else None
     screened = _count_screened() if args.phases else None
     counted: list[tuple[str, tuple[int, ...]]] = []
@@ -69,17 +80,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         searches, carries = _count_searches(), _count_carries()
         needed = _count_needed() if args.needed else None  # (after _count_carries: it wraps its _not_clear)
         cpu, wall = time.process_time(), time.perf_counter()
-        try:
-            p = palmopt.plan(part, **kwargs)
-            outcome = f"plan to {p.goal}, {len(p.waypoints)} waypoints"
-            sha = hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
-        except palmopt.NoPlanError as exc:
-            outcome = "no plan: " + str(exc).split(":")[0]
-            uncounted = re.sub(r" \(\d+\)", "", str(exc))
-            verdict = str(exc).split("; moves were rejected for")[0]
-            sha = (f"message {hashlib.sha256(uncounted.encode()).hexdigest()[:12]}, "
-                   f"verdict {hashlib.sha256(verdict.encode()).hexdigest()[:12]}")
-        rows.append((title, time.process_time() - cpu, time.perf_counter() - wall, searches(), *carries(), outcome, sha))
+        outcome, sha = _planned(part, kwargs)
+        times = [(time.process_time() - cpu, time.perf_counter() - wall)]
+        counts = (searches(), *carries())  # the first run's
+        for _ in range(args.repeat - 1):
+            cpu, wall = time.process_time(), time.perf_counter()
+            if _planned(part, kwargs) != (outcome, sha):
+                raise SystemExit(f"{title}: a repeated plan() gave another outcome")
+            times.append((time.process_time() - cpu, time.perf_counter() - wall))
+        rows.append((title, min(t for t, _ in times), min(w for _, w in times), *counts, outcome, sha))
         if phases is not None:
             spent.append((title, dict(phases), screened() if screened else None))
             phases.clear()
@@ -88,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(rows[-1], flush=True)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     what = ", the plan stage (map and graph handed in)" if args.stage else ""
+    what += f", least of {args.repeat} plan() calls" if args.repeat > 1 else ""
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')} at {revision()}, mu_max {args.mu:g}{what}", "",
              f"`python benchmarks/plan_time.py {' '.join(sys.argv[1:])}` on {platform.machine()}, {os.cpu_count()} cores "
              f"(load average at the end {load}), Python {platform.python_version()}.", "",
@@ -111,6 +121,19 @@ def main(argv: Sequence[str] | None = None) -> None:
                   "; ".join(f"{title} {n:,} of {c:,} needed, {p:,} of {q:,} spared" for title, (n, c, p, q) in counted)]
     append_section(RESULTS, "# Planning time per part\n\nAppended by `benchmarks/plan_time.py`, one table per run "
                             "(CPU time is this process's; the machine is shared).\n\n", lines)
+
+
+def _planned(part, kwargs: dict) -> tuple[str, str]:
+    """(outcome, fingerprint) of one plan() call: the plan's sha256, or the no-plan message's (its
+    counts left out) and its verdict's (the message without the refused moves' causes)."""
+    try:
+        p = palmopt.plan(part, **kwargs)
+        return f"plan to {p.goal}, {len(p.waypoints)} waypoints", hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
+    except palmopt.NoPlanError as exc:
+        uncounted = re.sub(r" \(\d+\)", "", str(exc))
+        verdict = str(exc).split("; moves were rejected for")[0]
+        return ("no plan: " + str(exc).split(":")[0], f"message {hashlib.sha256(uncounted.encode()).hexdigest()[:12]}, "
+                                                      f"verdict {hashlib.sha256(verdict.encode()).hexdigest()[:12]}")
 
 
 def _stage(part, mu: float, workers: int) -> dict:
@@ -138,6 +161,21 @@ PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("pa
           ("palmopt.planner", "_crossing_sine_array"), ("palmopt.planner", "_margins"),
           ("palmopt.planner", "_children"), ("palmopt.planner", "_claim"), ("palmopt.planner", "_breadth_first"),
           ("palmopt.planner", "_quasistatic_agrees")]
+
+
+def _force_friction_checks(eager: bool) -> None:
+    """Make every planner search check its carries' friction eagerly or lazily (``_Search.eager_friction``)."""
+    from palmopt import planner
+
+    init = planner._Search.__init__
+
+    def forced(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        if not hasattr(self, "eager_friction"):
+            raise SystemExit("--friction-checks: this revision's planner checks every carry eagerly")
+        self.eager_friction = eager
+
+    planner._Search.__init__ = forced
 
 
 def _time_phases() -> dict[str, float]:

@@ -18,11 +18,11 @@ waypoint; each state of the belief is carried along it through the region map
   consistent. Certification is lazy: a candidate plan's transitions are certified after the
   search finds it (every candidate of that depth, cheapest first); a move with an uncertified
   transition is excluded and the search repeated until its cheapest candidate passes. The
-  transitions' friction checks (:func:`palmopt.certify.quick_rejects`; without friction, that
-  the part must move) and the calibration-shifted motions are made only for the moves the
-  search keeps: each level's nodes are checked before the next level is made (a level resting
-  on a failing carry is made again without it), so the search is the one that checking every
-  carry gives.
+  transitions' friction checks (:func:`palmopt.certify.quick_rejects`; with friction) and the
+  calibration-shifted motions are made only for the moves the search may keep: each level's
+  nodes are checked before the next level is made (a level resting on a failing carry is made
+  again without it), so the search is the one that checking every carry gives. (Without
+  friction the check, that the part must move, is a closed-form lookup made for every carry.)
 
 Moves are searched breadth first (fewest waypoints, then least palm motion: the sum over moves of
 the larger palm excursion) with a beam of the most promising beliefs per depth, so the plan is the
@@ -247,7 +247,10 @@ class _Search:
         # carries whose walks passed and crossed something, their transitions' friction checks not made yet
         # (:meth:`check_friction`; made for the moves the search claims, or when a carry is asked for)
         self.unchecked: set[tuple[str, tuple[float, float], tuple[float, float]]] = set()
-        self.eager_friction = False  # True: check every carry's transitions as soon as it is walked (the reference)
+        # True: check every carry's transitions as soon as it is walked (the reference the lazy checks must agree with).
+        # Without friction the check is one closed-form lookup per transition: checked lazily, the four 5-vertex parts'
+        # plans were no faster (benchmarks/plan_time.py --stage --mu 0 --repeat 3, with --friction-checks lazy)
+        self.eager_friction = mu_max <= 0
         # moves (belief, from, to) of search nodes whose carries' friction checks and shifted copies were made and
         # held: a move refused later is taken out of the successor rows, so it is never claimed again (_breadth_first)
         self.checks_held: set[tuple[frozenset[str], tuple[float, float], tuple[float, float]]] = set()
@@ -318,7 +321,8 @@ class _Search:
         (:meth:`check_shifts`) are made later, only for the moves the search keeps or a carry
         asked for: the search makes far more carries than it keeps (house, mu 0.3: 40,016 carries,
         1,958 of them in moves it claims). The keys still to be checked are kept in ``unchecked``
-        and ``unshifted``. With ``eager_friction`` the friction checks are made now, for every carry."""
+        and ``unshifted``. With ``eager_friction`` (the default without friction) the friction
+        checks are made now, for every carry."""
         nominal = walks_from(self.region_map, keys)
         if self.eager_friction:
             results = self._verdicts(keys, nominal)
