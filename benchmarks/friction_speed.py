@@ -9,9 +9,9 @@ search holds it at the end; a blacklisted carry's reason) that both revisions ch
 the no-plan message's verdict, the message without its list of refused moves' causes) are compared;
 the times are CPU seconds (time.process_time) inside plan and inside the phases (inclusive, they
 nest). Since the friction checks are made only for the moves the search may keep (e782ac7) and the
-held configurations found only at the start configurations kept (c92aece), a revision after those
-checks fewer carries and asks friction_held at fewer configurations than one before: the columns
-say how many both did.
+start configurations' held configurations are only labelled (friction_held.held_labels), found in full
+where a candidate plan starts, a revision after those checks fewer carries and asks friction_held at
+fewer configurations than one before: the columns say how many both did.
 
     git worktree add /tmp/ref <rev> --detach
     python benchmarks/friction_speed.py --reference /tmp/ref [--tree /tmp/new] [--parts house kite] [--mu 0.3 0.5]
@@ -42,7 +42,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "friction_speed.md"
 PARTS = ["house", "kite", "pseudotriangle", "l-bracket", "hexagon"]
 KNOWN_START_DEG = [(45.0, 50.0), (50.0, 45.0), (40.0, 55.0), (55.0, 40.0), (45.0, 45.0), (40.0, 40.0), (50.0, 50.0)]
 #: planner functions timed (those present in the revision run; inclusive CPU s)
-PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "friction_held_many", "held_counts",
+PHASES = ["quick_reject", "quick_rejects", "_friction_held_at", "friction_held", "friction_held_many", "held_labels",
           "held_outcomes", "certify_transition"]
 
 
@@ -77,7 +77,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     lines = [f"## {time.strftime('%Y-%m-%d %H:%M')}: {_revision(args.tree)} against {_revision(args.reference)}", "",
              f"`python benchmarks/friction_speed.py {' '.join(sys.argv[1:])}`; machine: "
              + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
-             "CPU s, reference -> this tree (plan() with workers=1; phases inclusive; friction_held with held_counts). "
+             "CPU s, reference -> this tree (plan() with workers=1; phases inclusive; friction_held with held_labels). "
              "Identity: every carry's verdict (final, crossings, margin, reason) both checked in full, every friction_held "
              "answer at a configuration both asked about, and the plan (or the no-plan message's verdict).", "",
              "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical (of those both checked; "
@@ -127,7 +127,7 @@ def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
     def phase(record: dict, *names: str) -> float:
         return sum(record["phases"].get(n, 0.0) for n in names)
 
-    held = ("friction_held", "friction_held_many", "held_counts")
+    held = ("friction_held", "friction_held_many", "held_labels")
     request = new["request"]
     start = (f"{request['start']} at {request['start_deg']} -> {request['goal']}" if case["known"] else "unknown")
     return (f"| {case['part']} | {case['mu']:g} | {start} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "

@@ -148,7 +148,7 @@ def friction_held_many(part: Part, device: Device, configs: list[Configuration],
     """:func:`friction_held` at each configuration of ``configs``, the closed-form calls batched
     over all of them: the samples of every piece of U in one call, the bisections of every held
     interval's ends side by side (:func:`_edges`), the flush edges in one call; each answer is
-    the one a call of its own gives. ``sampled`` is what :func:`held_counts` kept of its samples
+    the one a call of its own gives. ``sampled`` is what :func:`held_labels` kept of its samples
     (``keep``) with the same part and ``mu_max``: those configurations are not sampled again.
 
     >>> from palmopt.parts import default_part
@@ -173,26 +173,27 @@ def friction_held_many(part: Part, device: Device, configs: list[Configuration],
     return [[h for h in found if h is not None] for found in out]
 
 
-def held_counts(part: Part, device: Device, configs: list[Configuration], mu_max: float,
-                keep: dict | None = None) -> list[int | None]:
-    """How many friction-held configurations :func:`friction_held_many` finds at each of
-    ``configs``, without refining the ends of the held intervals, where that number is sure: where
-    no contact of a pose touching both palms can lie beyond a palm's end (:func:`_within_palms`),
-    every held interval and flush edge sampled is one held configuration; None elsewhere. The
-    samples' findings are stored in ``keep`` (by configuration) if given, for
+def held_labels(part: Part, device: Device, configs: list[Configuration], mu_max: float,
+                keep: dict | None = None) -> list[tuple[str, ...] | None]:
+    """The labels of the friction-held configurations :func:`friction_held_many` finds at each of
+    ``configs``, in its order, without refining the ends of the held intervals, where they are
+    sure: where no contact of a pose touching both palms can lie beyond a palm's end
+    (:func:`_within_palms`), every held interval and flush edge sampled is one held configuration;
+    None elsewhere. The samples' findings are stored in ``keep`` (by configuration) if given, for
     :func:`friction_held_many` to finish.
 
     >>> from palmopt.parts import default_part
-    >>> held_counts(default_part(), Device(), [Device().configuration(35.0, 50.0), Device().configuration(60.0, 30.0)], 0.3)
-    [7, 7]
+    >>> found = held_labels(default_part(), Device(), [Device().configuration(35.0, 50.0), Device().configuration(60.0, 30.0)], 0.3)
+    >>> [len(labels) for labels in found], found[0][0]
+    ([7, 7], 'L:0|R:1')
     """
     if mu_max <= 0:
-        return [0 for _ in configs]
+        return [() for _ in configs]
     found = _sampled(part, device, configs, mu_max)
     if keep is not None:
         keep.update(zip(configs, found))
-    return [len(intervals) + len(flush) if _within_palms(part, device, config) else None
-            for config, (_, intervals, flush) in zip(configs, found)]
+    return [tuple(f"L:{piece.support[0]}|R:{piece.support[1]}" for piece, *_ in intervals) + tuple(label for _, _, label in flush)
+            if _within_palms(part, device, config) else None for config, (_, intervals, flush) in zip(configs, found)]
 
 
 def _within_palms(part: Part, device: Device, config: Configuration) -> bool:

@@ -45,7 +45,7 @@ import formulations as fm
 from .certify import QuickCheck, TransitionCertificate, add_friction_margin, certify_transition, held_closed_form, quick_rejects
 from .continuation import follow
 from .forked import checked_workers, forked_batches, paused_gc
-from .friction_held import HeldConfiguration, friction_held_many, held_beside, held_counts
+from .friction_held import HeldConfiguration, friction_held_many, held_beside, held_labels
 from .held_start import held_outcomes, release_modes_modelled
 from .device import Configuration, Device
 from .errors import NoPlanError, PalmoptError, PlanningError
@@ -516,12 +516,13 @@ class _Search:
             self.held_statuses[key] = held_closed_form(self.part, self.device, label, [q], self.mu_max)[0]
         return self.held_statuses[key]
 
-    def known_held_move(self, held: tuple[HeldConfiguration, ...], a: tuple[float, float], b: tuple[float, float]):
-        """:meth:`held_move` if it has been computed for this first move, else ``_UNCHECKED``."""
+    def known_held_move(self, labels: tuple[str, ...], a: tuple[float, float], b: tuple[float, float]):
+        """:meth:`held_move` if it has been computed for this first move of the friction-held start
+        configurations ``labels`` (their labels), else ``_UNCHECKED``."""
         if (a, b) in self.uncertified_first:
             return None
-        if all((h.label, a, b) in self.held_cache for h in held):
-            return self.held_move(held, a, b)
+        if all((label, a, b) in self.held_cache for label in labels):
+            return self._held_result(labels, a, b)
         return _UNCHECKED
 
     def held_move(self, held: tuple[HeldConfiguration, ...], a: tuple[float, float], b: tuple[float, float]
@@ -531,8 +532,6 @@ class _Search:
         some held configuration is not certainly released into modelled states."""
         if (a, b) in self.uncertified_first:
             return None
-        states: set[str] = set()
-        records = []
         for h in held:
             key = (h.label, a, b)
             if key not in self.held_cache:
@@ -545,14 +544,25 @@ class _Search:
 
                 self.held_cache[key] = held_outcomes(self.part, self.device, self.mu_max, h, a, b, self.calibration, carry)
                 self.held_carries[key] = used
-            outcome, why = self.held_cache[key]
+            if self.held_cache[key][0] is None:
+                break  # the move is refused: the others need not be known
+        return self._held_result(tuple(h.label for h in held), a, b)
+
+    def _held_result(self, labels: tuple[str, ...], a: tuple[float, float], b: tuple[float, float]
+                     ) -> tuple[frozenset[str], tuple[TransitionRecord, ...]] | None:
+        """:meth:`held_move` from the outcomes known (``held_cache``) of the held configurations
+        ``labels``, in order up to the first refused (which refuses the move from now on)."""
+        states: set[str] = set()
+        records = []
+        for label in labels:
+            outcome, why = self.held_cache[(label, a, b)]
             if outcome is None:
                 cause = why.split(" at (")[0].split(" released")[0]
                 self.rejections[cause] = self.rejections.get(cause, 0) + 1
                 self.uncertified_first[(a, b)] = why
                 return None
             states |= outcome
-            records += [TransitionRecord(h.label, h.label, h.label, t, "released", a, 0.0) for t in sorted(outcome)]
+            records += [TransitionRecord(label, label, label, t, "released", a, 0.0) for t in sorted(outcome)]
         return frozenset(states), tuple(records)
 
     def blacklist(self, label: str, a: tuple[float, float], b: tuple[float, float], reason: str) -> None:
@@ -1014,8 +1024,22 @@ class _Context:
     search: _Search
     waypoints: list[tuple[float, float]]
     starts: list[tuple[tuple[float, float], list[State]]]   # candidate start configurations, nearest home first
-    held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = field(default_factory=dict)  # friction-held there
+    held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = field(default_factory=dict)  # friction-held there (found)
     known_start: bool = False
+    held_labels: dict[tuple[float, float], tuple[str, ...]] = field(default_factory=dict)  # their labels, at every start
+    sampled: dict = field(default_factory=dict)  # friction_held_many's samples at the starts whose held ones are not found
+
+    def held_at(self, q: tuple[float, float]) -> tuple[HeldConfiguration, ...]:
+        """The friction-held configurations at start configuration ``q`` (found now if they were
+        only labelled: the search needs their labels only, a candidate plan from ``q`` all of them)."""
+        if q not in self.held:
+            if not self.held_labels.get(q):
+                return ()
+            found = _friction_held_at(self.part, self.device, [q], self.mu, 1, self.sampled)[0]
+            if tuple(h.label for h in found) != self.held_labels[q]:
+                raise AssertionError(f"friction_held found {[h.label for h in found]} at {q}, held_labels {self.held_labels[q]}")
+            self.held[q] = found
+        return self.held[q]
 
 
 def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_deg_s: float, grid_step_deg: float,
@@ -1070,41 +1094,44 @@ def _setup(part: Part, device: Device, mu: float, calibration_deg: float, speed_
             raise PlanningError(f"unknown start state {start!r} {where}; the states there are {', '.join(labels)}")
         starts = known
     held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = {}
+    labels: dict[tuple[float, float], tuple[str, ...]] = {}
+    sampled: dict = {}
     if mu > 0 and start is None:
         # an unknown start includes every configuration friction can hold there; the fewest first
         if start_deg is None:
-            starts, held = _fewest_held(part, device, starts, mu, workers)
+            starts, labels, held, sampled = _fewest_held(part, device, starts, mu, workers)
         else:
             held = dict(zip([q for q, _ in starts], _friction_held_at(part, device, [q for q, _ in starts], mu, workers)))
-    return _Context(part, device, mu, calibration_deg, speed_deg_s, region_map, search, waypoints, starts, held, start is not None)
+            labels = {q: tuple(h.label for h in found) for q, found in held.items()}
+    return _Context(part, device, mu, calibration_deg, speed_deg_s, region_map, search, waypoints, starts, held, start is not None,
+                    labels, sampled)
 
 
-def _fewest_held(part: Part, device: Device, starts: list[tuple[tuple[float, float], list[State]]], mu: float,
-                 workers: int) -> tuple[list[tuple[tuple[float, float], list[State]]], dict[tuple[float, float], tuple[HeldConfiguration, ...]]]:
+def _fewest_held(part: Part, device: Device, starts: list[tuple[tuple[float, float], list[State]]], mu: float, workers: int
+                 ) -> tuple[list[tuple[tuple[float, float], list[State]]], dict[tuple[float, float], tuple[str, ...]],
+                            dict[tuple[float, float], tuple[HeldConfiguration, ...]], dict]:
     """The ``MAX_FRICTION_STARTS`` candidate start configurations with the fewest states and
     friction-held configurations (then nearest home, then in the order given), in that order, as
-    sorting them all by (states + held, home distance) gives, and the friction-held configurations
-    at those (:func:`_friction_held_at`). The held configurations are counted without refining
-    their ends where the count is sure (:func:`palmopt.friction_held.held_counts`; found in full
-    elsewhere), then found only at the start configurations kept (house, mu 0.3: 16 of 37). Both
-    in forked batches when ``workers`` > 1; in this process, the samples counted are not taken
-    again where the held configurations are found."""
+    sorting them all by (states + held, home distance) gives; the labels of the held
+    configurations at each (in :func:`palmopt.friction_held.friction_held_many`'s order); those
+    found in full; and the samples kept for finding the others (:meth:`_Context.held_at`). The held
+    configurations are labelled without refining their ends where that is sure
+    (:func:`palmopt.friction_held.held_labels`), found in full elsewhere (in forked batches when
+    ``workers`` > 1); at the start configurations kept they are found in full only when a candidate
+    plan starts there (house, mu 0.3: never, its proof needs only their labels)."""
     qs = [q for q, _ in starts]
     sampled: dict = {}  # (in this process only: with workers > 1 each keeps its own, lost with it)
-    counts = forked_batches(lambda batch: held_counts(part, device, [device.configuration(*q) for q in batch], mu, sampled),
+    labels = forked_batches(lambda batch: held_labels(part, device, [device.configuration(*q) for q in batch], mu, sampled),
                             qs, workers)
     held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] = {}
-    unsure = [n for n, count in enumerate(counts) if count is None]
+    unsure = [n for n, found in enumerate(labels) if found is None]
     for n, found in zip(unsure, _friction_held_at(part, device, [qs[n] for n in unsure], mu, workers, sampled) if unsure else ()):
-        held[qs[n]], counts[n] = found, len(found)
+        held[qs[n]], labels[n] = found, tuple(h.label for h in found)
     home = [abs(q[0] - 45) + abs(q[1] - 45) for q in qs]
-    kept = sorted(range(len(starts)), key=lambda n: (len(starts[n][1]) + counts[n], home[n], n))[:MAX_FRICTION_STARTS]
-    todo = [n for n in kept if qs[n] not in held]
-    for n, found in zip(todo, _friction_held_at(part, device, [qs[n] for n in todo], mu, workers, sampled) if todo else ()):
-        if len(found) != counts[n]:
-            raise AssertionError(f"friction_held found {len(found)} held configurations at {qs[n]}, held_counts {counts[n]}")
-        held[qs[n]] = found
-    return [starts[n] for n in kept], {qs[n]: held[qs[n]] for n in kept}
+    kept = sorted(range(len(starts)), key=lambda n: (len(starts[n][1]) + len(labels[n]), home[n], n))[:MAX_FRICTION_STARTS]
+    return ([starts[n] for n in kept], {qs[n]: labels[n] for n in kept}, {qs[n]: held[qs[n]] for n in kept if qs[n] in held},
+            {device.configuration(*qs[n]): sampled[device.configuration(*qs[n])] for n in kept
+             if device.configuration(*qs[n]) in sampled})
 
 
 def _friction_held_at(part: Part, device: Device, configurations: list[tuple[float, float]], mu: float,
@@ -1112,7 +1139,7 @@ def _friction_held_at(part: Part, device: Device, configurations: list[tuple[flo
     """:func:`palmopt.friction_held.friction_held` at each configuration (degrees), each process's
     share in one :func:`~palmopt.friction_held.friction_held_many` batch, in ``workers`` forked
     processes when there are several (each answer is that of its configuration alone); ``sampled``
-    is friction_held_many's (what :func:`~palmopt.friction_held.held_counts` kept)."""
+    is friction_held_many's (what :func:`~palmopt.friction_held.held_labels` kept)."""
     return forked_batches(lambda batch: [tuple(h) for h in friction_held_many(part, device, [device.configuration(*q) for q in batch],
                                                                               mu, sampled)],
                           configurations, workers)
@@ -1139,7 +1166,7 @@ def _solve_collected(ctx: _Context, goal: str | None) -> Plan:
     search.rejections, search.counted = {}, {}  # the reasons given are this request's (analyze shares one search across goals)
     accepted = None
     for _round in range(MAX_CERTIFICATION_ROUNDS):
-        found = _breadth_first(search, beliefs, ctx.waypoints, goal, ctx.held)
+        found = _breadth_first(search, beliefs, ctx.waypoints, goal, ctx.held_labels)
         if not found:
             raise NoPlanError(_why_not(search, beliefs, goal))
         # Check the cheapest candidates in order: the first that passes is the plan if it is the
@@ -1149,10 +1176,11 @@ def _solve_collected(ctx: _Context, goal: str | None) -> Plan:
         for k, (q0, path, moves) in enumerate(found[:MAX_CANDIDATES_PER_ROUND]):
             if k and not _still_open(search, ctx, q0, path, moves):
                 continue  # uses a move that failed a check this round
-            held = ctx.held.get(q0, ())
-            if held and search.known_held_move(held, q0, path[0]) is _UNCHECKED:
-                search.held_move(held, q0, path[0])  # now known: the next search uses what it found
+            labels = ctx.held_labels.get(q0, ())
+            if labels and search.known_held_move(labels, q0, path[0]) is _UNCHECKED:
+                search.held_move(ctx.held_at(q0), q0, path[0])  # now known: the next search uses what it found
                 continue
+            held = ctx.held_at(q0)
             start_states = next(states for q, states in ctx.starts if q == q0)
             if (_shifts_hold(search, q0, path, moves) and _certify_moves(search, q0, path, moves, held) and _no_wedge_beside(search, q0, path, moves)
                     and _quasistatic_agrees(search, start_states, q0, path)):
@@ -1166,7 +1194,7 @@ def _solve_collected(ctx: _Context, goal: str | None) -> Plan:
     _, q0, path, moves, start_states = accepted
     belief0 = frozenset(s.label for s in start_states)
     moves = [_with_certificates(search, mv, a, b) for mv, a, b in zip(moves, [q0] + path[:-1], path)]
-    held = ctx.held.get(q0, ())
+    held = ctx.held_at(q0)
     steps, final_label = _steps(search, belief0, q0, path, moves, held)
     plan_ = Plan(part, device, ctx.mu, ctx.calibration, ctx.speed, q0, start_states, steps,
                  final_label, _final_state(part, device, path[-1], final_label), [h.to_dict() for h in held], ctx.known_start)
@@ -1194,7 +1222,7 @@ def resting_robust_margin(part: Part, device: Device, label: str, q: tuple[float
 
 
 def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], frozenset[str]]], waypoints, goal,
-                   held: dict[tuple[float, float], tuple[HeldConfiguration, ...]] | None = None):
+                   held: dict[tuple[float, float], tuple[str, ...]] | None = None):
     """Breadth-first over (waypoint, belief) from every start (configuration, belief); returns the
     candidate plans of the first depth that reaches the goal, cheapest first, as (start
     configuration, path of waypoints, moves); [] if none.
@@ -1210,7 +1238,8 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     carry and the level's claims made again (a child that claims nothing never needed the checks:
     which children claim depends only on the claims before them). A level's children are made as arrays
     (:meth:`_Search.successor_arrays`); only the first child of each (waypoint, belief) is looked
-    at one by one.
+    at one by one. ``held`` gives, per start configuration, the labels of the friction-held
+    configurations there: a first move from it must release each (:meth:`_Search.known_held_move`).
     """
     search.use_labels(label for _, belief in starts for label in belief)
     wx = np.array([q[0] for q in waypoints], dtype=float)
@@ -1463,8 +1492,8 @@ def _still_open(search: _Search, ctx: "_Context", q0: tuple[float, float], path:
     """Whether a candidate plan of the last search is still made of moves no check has refused
     since: each move still robust for the belief it starts from (the keys of its ``final``), the
     first still releasing what friction holds at ``q0``."""
-    held = ctx.held.get(q0, ())
-    if held and path and search.known_held_move(held, q0, path[0]) is None:
+    labels = ctx.held_labels.get(q0, ())
+    if labels and path and search.known_held_move(labels, q0, path[0]) is None:
         return False
     for a, b, mv in zip([q0] + path[:-1], path, moves):
         now = search.move(frozenset(mv.final), a, b)

@@ -44,21 +44,22 @@ def test_held_configurations_are_not_frictionless_states_and_grow_with_mu():
     assert width(large) > width(small) > 0
 
 
-def test_held_counts_are_the_numbers_friction_held_finds_and_keep_its_samples():
-    """held_counts (no bisection) where it is sure: as many as friction_held_many finds, which
-    finishes from the samples kept the same held configurations as from scratch."""
-    from palmopt.friction_held import friction_held_many, held_counts
+def test_held_labels_are_those_friction_held_finds_and_keep_its_samples():
+    """held_labels (no bisection) where it is sure: the labels of what friction_held_many finds, in
+    its order; which finishes from the samples kept with the same held configurations as from scratch."""
+    from palmopt.friction_held import friction_held_many, held_labels
 
     part = default_part()
     configs = [DEVICE.configuration(float(a), float(b)) for a in range(15, 80, 8) for b in range(15, 80, 8) if 180 - a - b > 10]
     kept: dict = {}
-    counts = held_counts(part, DEVICE, configs, 0.3, kept)
+    labels = held_labels(part, DEVICE, configs, 0.3, kept)
     found = friction_held_many(part, DEVICE, configs, 0.3)
-    assert None not in counts and counts == [len(h) for h in found] and sum(counts) > 100
+    assert None not in labels and labels == [tuple(h.label for h in hs) for hs in found] and sum(map(len, labels)) > 100
+    assert {h.kind for hs in found for h in hs} == {"vertex_vertex", "edge_left", "edge_right"}
     assert set(kept) == set(configs)
     finished = friction_held_many(part, DEVICE, configs[::3], 0.3, kept)
     assert [[h.to_dict() for h in hs] for hs in finished] == [[h.to_dict() for h in hs] for hs in found[::3]]
-    # a part longer than the palms in a narrow V may touch beyond a palm's end: no count promised there
+    # a part longer than the palms in a narrow V may touch beyond a palm's end: no labels promised there
     rod = Part.from_vertices([[0.0, 0.0], [0.5, 0.0], [0.5, 0.02], [0.0, 0.02]])
-    assert held_counts(rod, DEVICE, [DEVICE.configuration(60.0, 60.0)], 0.3) == [None]
-    assert held_counts(part, DEVICE, configs[:2], 0.0) == [0, 0]
+    assert held_labels(rod, DEVICE, [DEVICE.configuration(60.0, 60.0)], 0.3) == [None]
+    assert held_labels(part, DEVICE, configs[:2], 0.0) == [(), ()]

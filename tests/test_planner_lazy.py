@@ -5,8 +5,8 @@ carry gives (``_Search.eager_friction``, the reference):
   count only the refusals found), from the same search: the same nodes claimed, level by level;
 - far fewer friction checks, and none missing: every claimed move's carries are checked;
 - a carry asked for (``_Search.carry``) gets the full verdict, checked on demand;
-- with friction, the start configurations kept, with their friction-held configurations found only
-  there, are those of finding them at every candidate and sorting.
+- with friction, the start configurations kept (their friction-held configurations labelled, found
+  when a candidate plan needs them) are those of finding them at every candidate and sorting.
 """
 
 from __future__ import annotations
@@ -79,9 +79,9 @@ def test_a_carry_asked_for_gets_the_full_verdict(house_map):
 
 @pytest.mark.parametrize("mu", [0.1, 0.6])
 def test_the_start_configurations_kept_are_those_of_sorting_every_candidate(house_map, mu, monkeypatch):
-    """_setup with friction counts the held configurations (friction_held.held_counts) and finds
-    them only at the start configurations it keeps: the same ones, in the same order, with the
-    same held configurations, as finding them at every candidate and sorting."""
+    """_setup with friction labels the held configurations (friction_held.held_labels) and finds
+    them in full only when asked (_Context.held_at): the same start configurations, in the same
+    order, with the same held configurations, as finding them at every candidate and sorting."""
     seen = []
 
     def every(part, device, starts, mu, workers):  # the way before: every candidate, sorted
@@ -90,7 +90,7 @@ def test_the_start_configurations_kept_are_those_of_sorting_every_candidate(hous
         held = dict(zip(qs, planner._friction_held_at(part, device, qs, mu, workers)))
         kept = sorted(starts, key=lambda e: (len(e[1]) + len(held[e[0]]), abs(e[0][0] - 45) + abs(e[0][1] - 45)))
         kept = kept[:planner.MAX_FRICTION_STARTS]
-        return kept, {q: held[q] for q, _ in kept}
+        return kept, {q: tuple(h.label for h in held[q]) for q, _ in kept}, {q: held[q] for q, _ in kept}, {}
 
     from palmopt.graph import transition_graph
 
@@ -100,4 +100,5 @@ def test_the_start_configurations_kept_are_those_of_sorting_every_candidate(hous
     plain = planner._setup(default_part(), DEVICE, mu, 1.0, 10.0, 10.0, house_map, None, None, graph)
     assert seen[0] > planner.MAX_FRICTION_STARTS
     assert [(q, [s.label for s in states]) for q, states in ctx.starts] == [(q, [s.label for s in states]) for q, states in plain.starts]
-    assert {q: [h.to_dict() for h in hs] for q, hs in ctx.held.items()} == {q: [h.to_dict() for h in hs] for q, hs in plain.held.items()}
+    assert ctx.held_labels == plain.held_labels and not ctx.held  # labelled only
+    assert {q: [h.to_dict() for h in ctx.held_at(q)] for q, _ in ctx.starts} == {q: [h.to_dict() for h in hs] for q, hs in plain.held.items()}
