@@ -457,13 +457,13 @@ def _release_reasons(part: Part, device: Device, stretches: list[tuple[QuickChec
     for check, held_until in stretches:
         x, u = np.asarray(check.crossing_deg, dtype=float), np.asarray(check.until_deg, dtype=float)
         step_past = 1e-6 * (u - x) / max(float(np.hypot(*(u - x))), 1e-12)
-        samples.append((x, u, [x + step_past + t * (held_until - x) for t in ts]))
+        samples.append((x, u, (x + step_past) + ts[:, None] * (held_until - x)))  # (the loop's floats: row by row)
     settled: list[np.ndarray] = [np.empty(0, dtype=bool)] * len(stretches)
     groups: dict[tuple[str, str], list[int]] = {}
     for n, (check, _) in enumerate(stretches):
         groups.setdefault((check.label, check.expected), []).append(n)  # type: ignore[arg-type]
     for (label, expected), ns in groups.items():
-        fine = released_into(part, device, label, expected, np.array([q for n in ns for q in samples[n][2]]))
+        fine = released_into(part, device, label, expected, np.concatenate([samples[n][2] for n in ns]))
         for k, n in enumerate(ns):
             settled[n] = fine[k * len(ts):(k + 1) * len(ts)]
     out = []
