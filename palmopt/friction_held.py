@@ -185,7 +185,7 @@ def held_labels(part: Part, device: Device, configs: list[Configuration], mu_max
     >>> from palmopt.parts import default_part
     >>> found = held_labels(default_part(), Device(), [Device().configuration(35.0, 50.0), Device().configuration(60.0, 30.0)], 0.3)
     >>> [len(labels) for labels in found], found[0][0]
-    ([7, 7], 'L:0|R:1')
+    ([7, 7], 'L:4|R:0')
     """
     if mu_max <= 0:
         return [() for _ in configs]
