@@ -11,7 +11,9 @@ the times are CPU seconds (time.process_time) inside plan and inside the phases 
 nest). Since the friction checks are made only for the moves the search may keep (e782ac7) and the
 start configurations' held configurations are only labelled (friction_held.held_labels), found in full
 where a candidate plan starts, a revision after those checks fewer carries and asks friction_held at
-fewer configurations than one before: the columns say how many both did.
+fewer configurations than one before: the columns say how many both did. The labels of the held
+configurations (held_labels', or those of friction_held's answers) are compared at every
+configuration both labelled.
 
     git worktree add /tmp/ref <rev> --detach
     python benchmarks/friction_speed.py --reference /tmp/ref [--tree /tmp/new] [--parts house kite] [--mu 0.3 0.5]
@@ -79,9 +81,10 @@ def main(argv: Sequence[str] | None = None) -> None:
              + "; ".join(f"{k} {v}" for k, v in machine().items()) + ".", "",
              "CPU s, reference -> this tree (plan() with workers=1; phases inclusive; friction_held with held_labels). "
              "Identity: every carry's verdict (final, crossings, margin, reason) both checked in full, every friction_held "
-             "answer at a configuration both asked about, and the plan (or the no-plan message's verdict).", "",
+             "answer at a configuration both asked about (and the held configurations' labels where both labelled them), "
+             "and the plan (or the no-plan message's verdict).", "",
              "| part | mu_max | start | plan CPU s | quick_reject(s) | friction_held | carries identical (of those both checked; "
-             "checked: reference / this) | friction_held identical (both asked) | same outcome |",
+             "checked: reference / this) | friction_held identical (both asked; labels both labelled) | same outcome |",
              "|---|---|---|---|---|---|---|---|---|"]
     lines += [_row(*r) for r in rows]
     lines += ["", f"{same} of {len(rows)} cases identical in every verdict, friction_held answer and plan both have "
@@ -117,10 +120,13 @@ def _compare(ref: dict, new: dict) -> dict:
     same_carries = sum(ref["verdicts"][k] == new["verdicts"][k] for k in both)
     asked = ref["held"].keys() & new["held"].keys()
     same_held = sum(ref["held"][k] == new["held"][k] for k in asked)
+    labels = [{k: tuple(h[0] for h in answer) for k, answer in r["held"].items()} | r.get("labels", {}) for r in (ref, new)]
+    labelled = labels[0].keys() & labels[1].keys()
+    same_labels = sum(labels[0][k] == labels[1][k] for k in labelled)
     same_plan = ref["outcome"] == new["outcome"]
     return {"carries": len(both), "same_carries": same_carries, "held": len(asked), "same_held": same_held, "same_plan": same_plan,
-            "checked": (len(ref["verdicts"]), len(new["verdicts"])),
-            "identical": same_carries == len(both) and same_held == len(asked) and same_plan}
+            "checked": (len(ref["verdicts"]), len(new["verdicts"])), "labelled": len(labelled), "same_labels": same_labels,
+            "identical": same_carries == len(both) and same_held == len(asked) and same_labels == len(labelled) and same_plan}
 
 
 def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
@@ -133,7 +139,8 @@ def _row(case: dict, ref: dict, new: dict, c: dict) -> str:
     return (f"| {case['part']} | {case['mu']:g} | {start} | {ref['cpu']:.2f} -> {new['cpu']:.2f} | "
             f"{phase(ref, 'quick_reject', 'quick_rejects'):.2f} -> {phase(new, 'quick_reject', 'quick_rejects'):.2f} | "
             f"{phase(ref, *held):.2f} -> {phase(new, *held):.2f} | "
-            f"{c['same_carries']:,} of {c['carries']:,} ({c['checked'][0]:,} / {c['checked'][1]:,}) | {c['same_held']:,} of {c['held']:,} | "
+            f"{c['same_carries']:,} of {c['carries']:,} ({c['checked'][0]:,} / {c['checked'][1]:,}) | {c['same_held']:,} of {c['held']:,}; "
+            f"labels {c['same_labels']:,} of {c['labelled']:,} | "
             f"{'yes' if c['same_plan'] else 'NO'}: {new['outcome'].split()[0]} |")
 
 
@@ -193,6 +200,18 @@ def _child(code: str, case_text: str, out: str) -> None:
             return found
         return recorded
 
+    labelled: dict = {}
+
+    def recording_labels(f):  # the held configurations' labels alone, where they are sure (after 315c2ca)
+        def recorded(part, device, configs, mu_max, *rest):
+            found = f(part, device, configs, mu_max, *rest)
+            labelled.update(((config.phi_left, config.phi_right, mu_max), labels) for config, labels in zip(configs, found)
+                            if labels is not None)
+            return found
+        return recorded
+
+    if hasattr(planner, "held_labels"):
+        planner.held_labels = recording_labels(planner.held_labels)
     planner._Search.__init__ = kept
     # the planner's calls, and held_beside's (through friction_held's module): each answer once
     for module in (planner, held_module):
@@ -217,7 +236,7 @@ def _child(code: str, case_text: str, out: str) -> None:
         for key, reason in search.uncertified.items():
             verdicts[key] = ("refused", reason)
     with open(out, "wb") as f:
-        pickle.dump({"cpu": cpu, "phases": phases, "verdicts": verdicts, "held": held, "outcome": outcome,
+        pickle.dump({"cpu": cpu, "phases": phases, "verdicts": verdicts, "held": held, "labels": labelled, "outcome": outcome,
                      "request": case["request"]}, f)
 
 
