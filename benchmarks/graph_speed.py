@@ -41,11 +41,12 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 REFERENCE_COMMIT = "eb732d5"  # the parent of the graph-labelling speed work (helper h2; begun at 5e62f78, rebased on eb732d5)
 MUS = (0.0, 0.3)
-#: the files the change is in (copied into a reference worktree by --isolate)
-OWN = ("palmopt/graph.py", "palmopt/certify.py", "palmopt/impact.py", "palmopt/device.py", "palmopt/friction_held.py",
-       "formulations/impact.py",
-       "formulations/friction.py", "formulations/closed_form.py", "formulations/equilibrium.py", "formulations/modes.py",
-       "formulations/dense_lp.py", "formulations/memo.py")
+#: the files the change is in (copied into a reference worktree by --isolate): the mode LPs' build and solve path
+#: (helper s8g; the earlier graph-labelling work also copied palmopt/certify.py, impact.py, device.py,
+#: friction_held.py, formulations/impact.py and closed_form.py, which this change does not touch)
+OWN = ("palmopt/graph.py", "formulations/friction.py", "formulations/equilibrium.py", "formulations/modes.py",
+       "formulations/dense_lp.py", "formulations/clarabel_backend.py", "formulations/cone_program.py",
+       "formulations/results.py", "formulations/memo.py")
 #: the graph's CPU-time target of this change (issue 4: the whole 30-vertex pipeline in 10 s)
 TARGET_S = {"polygon_30": 3.0}
 CALIBRATION_DEG = 1.0

@@ -147,20 +147,26 @@ def _second_try(solution, pattern: _Pattern, q: np.ndarray, h: np.ndarray):
             float(solution.solve_time) + float(second.solve_time))
 
 
+def _kept(pattern: _Pattern, q: np.ndarray) -> np.ndarray:
+    """What the pattern keeps as its solver's q: ``q`` itself if nothing can change it (the
+    template's, or a read-only array owning its data), else a copy."""
+    return q if q is pattern.template_q or (q.base is None and not q.flags.writeable) else q.copy()
+
+
 def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
     if reuse and pattern.solver is not None:
         solver = pattern.solver
         if pattern.q is q or (pattern.q is not None and np.array_equal(pattern.q, q)):
             solver.update(A=pattern.A.data, b=h)
-            if q is pattern.template_q:
+            if pattern.q is not q and _kept(pattern, q) is q:
                 pattern.q = q
         else:
             solver.update(A=pattern.A.data, b=h, q=q)
-            pattern.q = q if q is pattern.template_q else q.copy()
+            pattern.q = _kept(pattern, q)
     else:
         solver = clarabel.DefaultSolver(pattern.P, q, pattern.A, h, pattern.cones, _SETTINGS)
         if reuse:
-            pattern.solver, pattern.q = solver, q if q is pattern.template_q else q.copy()
+            pattern.solver, pattern.q = solver, _kept(pattern, q)
     return _second_try(solver.solve(), pattern, q, h)
 
 

@@ -32,6 +32,12 @@ class DenseLP:
     eq_rhs: np.ndarray
     in_matrix: np.ndarray
     in_rhs: np.ndarray
+    #: optional, from a caller that builds them anyway: the equality rows over the inequality rows
+    #: (``eq_matrix`` and ``in_matrix`` are then its views), their right-hand sides likewise, and
+    #: ``-objective`` (read-only and never changed, so a reused solver can tell it by identity)
+    matrix: np.ndarray | None = None
+    rhs: np.ndarray | None = None
+    q: np.ndarray | None = None
 
 
 @lru_cache(maxsize=None)
@@ -44,13 +50,18 @@ def _indices(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     return found  # type: ignore[return-value]
 
 
+@lru_cache(maxsize=None)
+def _cones(eq: int, ineq: int) -> tuple[tuple[str, int], ...]:
+    return tuple(c for c in (("zero", eq), ("nonneg", ineq)) if c[1])
+
+
 def _program(lp: DenseLP, tag: str) -> ConeProgram:
-    matrix = np.concatenate([lp.eq_matrix, lp.in_matrix])
+    matrix = np.concatenate([lp.eq_matrix, lp.in_matrix]) if lp.matrix is None else lp.matrix
+    rhs = np.concatenate([lp.eq_rhs, lp.in_rhs]) if lp.rhs is None else lp.rhs
     rows, cols = _indices(matrix.shape)
     eq, ineq = lp.eq_matrix.shape[0], lp.in_matrix.shape[0]
-    cones = tuple(c for c in (("zero", eq), ("nonneg", ineq)) if c[1])
-    return ConeProgram((tag, matrix.shape, eq), -lp.objective, rows, cols,
-                       matrix.ravel(), np.concatenate([lp.eq_rhs, lp.in_rhs]), cones)
+    return ConeProgram((tag, matrix.shape, eq), -lp.objective if lp.q is None else lp.q, rows, cols,
+                       matrix.ravel(), rhs, _cones(eq, ineq))
 
 
 def _cvxpy_model(p: dict):

@@ -39,7 +39,7 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -87,87 +87,196 @@ def classify_mode(mode: tuple[str, ...]) -> str:
     return "slide"
 
 
-def _directions(formation, mode, mu_lo, mu_hi):
-    """Force variables: (contact, direction (2,), kind) per column."""
-    columns = []
-    for i, m in enumerate(mode):
-        n, t = formation.normals[i], formation.tangents[i]
-        if m == "stick":
-            columns += [(i, n, "fn"), (i, t, "ft")]
-        elif m in ("slide+", "slide-"):
-            sign = -1.0 if m == "slide+" else 1.0
-            columns.append((i, n + sign * mu_lo * t, "slide"))
-            if mu_hi != mu_lo:
-                columns.append((i, n + sign * mu_hi * t, "slide"))
-    return columns
+class _Layout:
+    """The structure of one mode's LP, fixed by the mode and whether mu is an interval (shared by
+    every formation): the columns (per sticking contact fn and ft, per sliding contact one column
+    per end of the mu interval), the rows (per contact its equalities -- stick: n and t, slide: n
+    -- and its strict inequality -- separate: n, slide: t -- then per contact its force bounds --
+    stick: two cone sides, fn >= eps, fn <= cap; slide: its columns' sum >= eps and <= cap, each
+    column >= 0 -- then eps <= 1; inequalities are <=), the constant entries and the objective.
+    :meth:`lp` fills in a formation's entries by the very floating-point operations a row-by-row
+    build does, so the LP is the same bit for bit. Contact i's normal and tangent are rows i and
+    k + i of ``_Context.directions``."""
+
+    def __init__(self, mode: tuple[str, ...], relaxed: bool) -> None:
+        k = len(mode)
+        columns: list[tuple[int, str]] = []             # (contact, kind)
+        sticks: list[tuple[int, int]] = []               # (column, row of the contact directions)
+        slides: list[tuple[int, int, float, bool]] = []  # (column, contact, sign, at mu_hi)
+        owned: list[list[int]] = [[] for _ in mode]     # each contact's force columns
+        for i, m in enumerate(mode):
+            if m == "stick":
+                sticks += [(len(columns), i), (len(columns) + 1, k + i)]
+                owned[i] += [len(columns), len(columns) + 1]
+                columns += [(i, "fn"), (i, "ft")]
+            elif m in ("slide+", "slide-"):
+                sign = -1.0 if m == "slide+" else 1.0
+                for at_hi in ((False, True) if relaxed else (False,)):
+                    slides.append((len(columns), i, sign, at_hi))
+                    owned[i].append(len(columns))
+                    columns.append((i, "slide"))
+        self.columns = columns
+        self.e = e = len(columns)
+        nv = e + 1
+        index = lambda values: np.array(values, dtype=np.int64)  # noqa: E731
+        self.contacts = index([c[0] for c in columns])
+        self.stick_cols, self.stick_rows = index([s[0] for s in sticks]), index([s[1] for s in sticks])
+        self.slide_cols, self.slide_contacts = index([s[0] for s in slides]), index([s[1] for s in slides])
+        self.slide_sign = np.array([s[2] for s in slides])
+        self.slide_hi = np.array([s[3] for s in slides], dtype=bool)
+        eq, strict, rhs_rows, rhs_scale = [], [], [], []   # rhs: -r0 on equalities, the strict ones' own sign
+        for i, m in enumerate(mode):
+            if m == "stick":
+                eq += [(i, i), (i, k + i)]
+                rhs_rows += [i, k + i]; rhs_scale += [-1.0, -1.0]
+            elif m != "separate":
+                eq.append((i, i))
+                rhs_rows.append(i); rhs_scale.append(-1.0)
+        for i, m in enumerate(mode):
+            if m == "separate":
+                strict.append((i, i, None))
+                rhs_rows.append(i); rhs_scale.append(1.0)
+            elif m != "stick":
+                sign = 1.0 if m == "slide+" else -1.0
+                strict.append((i, k + i, -sign))
+                rhs_rows.append(k + i); rhs_scale.append(sign)
+        self.eq_count = len(eq)
+        # every equality and strict row is a contact's direction (n or t) times its acceleration
+        # rows J_i, then scaled by +-1 (negated on the strict rows, whose eps column then gets +1)
+        self.row_contacts = index([r[0] for r in eq + strict])
+        self.row_directions = index([r[1] for r in eq + strict])
+        self.row_scale = np.array([1.0] * len(eq) + [-1.0 if r[2] is None else r[2] for r in strict])[:, None]
+        self.rhs_rows, self.rhs_scale = index(rhs_rows), np.array(rhs_scale)
+        top = len(eq) + len(strict)
+        bounds = sum(4 if m == "stick" else 0 if m == "separate" else 2 + len(owned[i]) for i, m in enumerate(mode)) + 1
+        template = np.zeros((top + bounds, nv))
+        h_bounds = np.zeros(bounds)
+        mu_rows, mu_cols, mu_signs = [], [], []
+        r = top
+        for m, idx in zip(mode, owned):
+            if m == "stick":
+                fn, ft = idx
+                for sign in (1.0, -1.0):                     # mu (fn - eps) +- ft >= 0
+                    template[r, ft] = -sign
+                    mu_rows += [r, r]; mu_cols += [fn, e]; mu_signs += [-1.0, 1.0]
+                    r += 1
+                template[r, fn], template[r, e] = -1.0, 1.0
+                template[r + 1, fn], h_bounds[r + 1 - top] = 1.0, FORCE_CAP
+                r += 2
+            elif m in ("slide+", "slide-"):
+                template[r, idx], template[r, e] = -1.0, 1.0
+                template[r + 1, idx], h_bounds[r + 1 - top] = 1.0, FORCE_CAP
+                r += 2
+                for col in idx:
+                    template[r, col] = -1.0
+                    r += 1
+        template[r, e], h_bounds[r - top] = 1.0, 1.0
+        assert r + 1 == top + bounds, (mode, r, top, bounds)
+        self.template, self.h_bounds = template, h_bounds
+        self.mu_rows, self.mu_cols, self.mu_signs = index(mu_rows), index(mu_cols), np.array(mu_signs)
+        self.objective, self.q = _objective(nv)
+        for a in (self.template, self.h_bounds):
+            a.flags.writeable = False
+        pairs = [(i, [c for c, col in enumerate(columns) if col[0] == i]) for i in {c[0] for c in columns if c[1] == "slide"}]
+        #: per sliding contact with two columns (the interval's ends), its columns: the relaxation's implied mu
+        self.implied = [(idx, idx[1]) for _, idx in pairs if len(idx) == 2]
+
+    def column_list(self, dirs: np.ndarray) -> list[tuple[int, np.ndarray, str]]:
+        """The force columns as (contact, direction (2,), kind)."""
+        return [(i, dirs[c], kind) for c, (i, kind) in enumerate(self.columns)]
+
+
+@lru_cache(maxsize=None)
+def _objective(nv: int) -> tuple[np.ndarray, np.ndarray]:
+    """Maximise eps, the last of ``nv`` variables: the objective and its negation (Clarabel's q),
+    read-only and one pair per size, so that a reused solver can tell q by identity."""
+    objective = np.zeros(nv)
+    objective[-1] = 1.0
+    q = -objective
+    objective.flags.writeable = q.flags.writeable = False
+    return objective, q
+
+
+class _Bound:
+    """A :class:`_Layout` with one formation's data gathered: the right-hand side, the sliding
+    contacts' n and t and arms, the rows' directions and turned arms, and what does not depend on
+    mu -- the sticking columns' shares of the contact accelerations, and for a mode without
+    sliding contacts every row of the LP but the cone sides. :meth:`lp` builds the LP at any mu
+    with a few array operations, each entry by the same floating-point operations as a row-by-row
+    build (a column's share of the accelerations is computed column by column, elementwise)."""
+
+    def __init__(self, layout: _Layout, context: "_Context") -> None:
+        f = context.formation
+        self.layout, self.context = layout, context
+        self.rhs = np.concatenate([context.along[layout.rhs_rows] * layout.rhs_scale, layout.h_bounds])
+        self.rhs.flags.writeable = False
+        self.stick_dirs = context.directions[layout.stick_rows]
+        c = layout.slide_contacts
+        self.slide_n, self.slide_t = f.normals[c], f.tangents[c]
+        self.slide_arms0, self.slide_arms1 = f.arms[c, 0], f.arms[c, 1]
+        self.row_turned = context.turned_rotation[layout.row_contacts]       # (rows, 2, 1)
+        self.row_dirs = context.directions[layout.row_directions][:, None, :]  # (rows, 1, 2)
+        top = layout.row_scale.shape[0]
+        stick_arms = f.arms[layout.contacts[layout.stick_cols]] if layout.stick_cols.size else np.zeros((0, 2))
+        torque = stick_arms[:, 0] * self.stick_dirs[:, 1] - stick_arms[:, 1] * self.stick_dirs[:, 0]
+        # relative accelerations of the contacts the rows use, in units of W/m: J_i x + r0_i; eps's column is 0
+        self.J = np.zeros((top, 2, layout.e + 1))
+        self.J[:, :, layout.stick_cols] = self.stick_dirs.T[None] + self.row_turned * torque[None, None]
+        self.fixed = None if layout.slide_cols.size else self._matrix(self.J)
+
+    def directions(self, mu_lo: float, mu_hi: float) -> np.ndarray:
+        """The force columns' directions (nc, 2): n and t per sticking contact, n -+ mu t per sliding one."""
+        layout = self.layout
+        dirs = np.empty((layout.e, 2))
+        dirs[layout.stick_cols] = self.stick_dirs
+        if layout.slide_cols.size:
+            dirs[layout.slide_cols] = self._slide_directions(mu_lo, mu_hi)
+        return dirs
+
+    def _slide_directions(self, mu_lo: float, mu_hi: float) -> np.ndarray:
+        layout = self.layout
+        mus = np.where(layout.slide_hi, mu_hi, mu_lo) if mu_lo != mu_hi else mu_lo
+        return self.slide_n + (layout.slide_sign * mus)[:, None] * self.slide_t
+
+    def _matrix(self, J: np.ndarray) -> np.ndarray:
+        """The LP's matrix, the cone sides' mu entries left as in the layout's template."""
+        layout = self.layout
+        M = layout.template.copy()
+        top = layout.row_scale.shape[0]
+        # one matrix-vector product per row, as a row's own n @ J_i (numpy's stacked matmul runs
+        # the same product per row: the same bits, which the tests check against a row-by-row build)
+        M[:top] = (self.row_dirs @ J)[:, 0] * layout.row_scale
+        M[layout.eq_count:top, layout.e] += 1.0
+        return M
+
+    def lp(self, mu_lo: float, mu_hi: float) -> DenseLP:
+        """The LP at [mu_lo, mu_hi]."""
+        layout = self.layout
+        if self.fixed is not None:
+            M = self.fixed.copy()
+        else:
+            dirs = self._slide_directions(mu_lo, mu_hi)
+            torque = self.slide_arms0 * dirs[:, 1] - self.slide_arms1 * dirs[:, 0]
+            J = self.J.copy()
+            J[:, :, layout.slide_cols] = dirs.T[None] + self.row_turned * torque[None, None]
+            M = self._matrix(J)
+        if layout.mu_rows.size:
+            M[layout.mu_rows, layout.mu_cols] = layout.mu_signs * mu_hi
+        q, rhs = layout.eq_count, self.rhs
+        return DenseLP(layout.objective, M[:q], rhs[:q], M[q:], rhs[q:], M, rhs, layout.q)
+
+
+@lru_cache(maxsize=4096)
+def _layout(mode: tuple[str, ...], relaxed: bool) -> _Layout:
+    return _Layout(mode, relaxed)
 
 
 def _mode_lp(formation, mode, mu_lo, mu_hi, env, context: _Context | None = None):
-    """The mode's LP (maximise eps) and its force columns; ``context`` the formation's and
-    environment's :class:`_Context` if the caller has it."""
-    if formation.inertia is None:
-        raise FormulationError("inertia is required for mode analysis, got None")
+    """The mode's LP (maximise eps) and its force columns (contact, direction, kind); ``context``
+    the formation's and environment's :class:`_Context` if the caller has it."""
     context = _Context(formation, env) if context is None else context
-    columns = _directions(formation, mode, mu_lo, mu_hi)
-    nv = len(columns) + 1
-    e = nv - 1
-    dirs = np.array([c[1] for c in columns]).reshape(-1, 2)
-    arms = formation.arms[[c[0] for c in columns]] if columns else np.zeros((0, 2))
-    torque = arms[:, 0] * dirs[:, 1] - arms[:, 1] * dirs[:, 0]
-    rotation, turned, along = context.accelerations
-    # relative acceleration of contact i, in units of W/m: J_i x + r0_i (r0 along n and t: along[i])
-    J = np.zeros((formation.k, 2, nv))
-    J[:, :, :e] = dirs.T[None] + rotation * turned[:, :, None] * torque[None, None]
-    owned: list[list[int]] = [[] for _ in mode]             # each contact's force columns
-    for col, (i, _, _) in enumerate(columns):
-        owned[i].append(col)
-    # rows in order: per contact its equalities (stick: n and t; slide: n), its strict inequality
-    # (separate: n; slide: t), then per contact its force bounds (stick: two cone sides, fn >= eps,
-    # fn <= cap; slide: its columns' sum >= eps and <= cap, each column >= 0), then eps <= 1; ineq: <=
-    eq_count = sum(2 if m == "stick" else 0 if m == "separate" else 1 for m in mode)
-    in_count = sum(4 if m == "stick" else 1 if m == "separate" else 3 + len(owned[i]) for i, m in enumerate(mode)) + 1
-    A_eq, b_eq = np.zeros((eq_count, nv)), np.zeros(eq_count)
-    A_in, h_in = np.zeros((in_count, nv)), np.zeros(in_count)
-    q, r_in = 0, 0
-    for i, m in enumerate(mode):
-        n, t = formation.normals[i], formation.tangents[i]
-        Jn, Jt = n @ J[i], t @ J[i]
-        r0n, r0t = along[i]
-        if m == "stick":
-            A_eq[q], b_eq[q], A_eq[q + 1], b_eq[q + 1] = Jn, -r0n, Jt, -r0t
-            q += 2
-        elif m == "separate":
-            row = -Jn; row[e] += 1.0
-            A_in[r_in], h_in[r_in] = row, r0n
-            r_in += 1
-        else:
-            A_eq[q], b_eq[q] = Jn, -r0n
-            q += 1
-            sign = 1.0 if m == "slide+" else -1.0
-            row = -sign * Jt; row[e] += 1.0
-            A_in[r_in], h_in[r_in] = row, sign * r0t
-            r_in += 1
-    for m, idx in zip(mode, owned):
-        if m == "stick":
-            fn, ft = idx
-            mu = mu_hi
-            for sign in (1.0, -1.0):                         # mu (fn - eps) +- ft >= 0
-                A_in[r_in, fn], A_in[r_in, ft], A_in[r_in, e] = -mu, -sign, mu
-                r_in += 1
-            A_in[r_in, fn], A_in[r_in, e] = -1.0, 1.0
-            A_in[r_in + 1, fn], h_in[r_in + 1] = 1.0, FORCE_CAP
-            r_in += 2
-        elif m in ("slide+", "slide-"):
-            A_in[r_in, idx], A_in[r_in, e] = -1.0, 1.0
-            A_in[r_in + 1, idx], h_in[r_in + 1] = 1.0, FORCE_CAP
-            r_in += 2
-            for col in idx:
-                A_in[r_in, col] = -1.0
-                r_in += 1
-    A_in[r_in, e], h_in[r_in] = 1.0, 1.0
-    assert q == eq_count and r_in + 1 == in_count, (mode, q, r_in)
-    objective = np.zeros(nv); objective[e] = 1.0
-    return DenseLP(objective, A_eq, b_eq, A_in, h_in), columns
+    bound = _bound(formation, tuple(mode), mu_lo, mu_hi, context)
+    return bound.lp(mu_lo, mu_hi), bound.layout.column_list(bound.directions(mu_lo, mu_hi))
 
 
 def _forces(formation, columns, x):
@@ -237,13 +346,45 @@ class _Context:
     """What the modes of one formation and environment share, each computed once, exactly as a
     call of its own computes it: for :func:`kinematically_blocked` each contact's acceleration
     rows along n and t, and the affine set the equalities leave per set of equalities (the
-    contacts that stick, slide or separate: slide+ and slide- share it); for :func:`_mode_lp`
-    the terms of the contact accelerations that do not depend on the mode."""
+    contacts that stick, slide or separate: slide+ and slide- share it) with each strict
+    condition's test on it; for :func:`_mode_lp` the terms of the contact accelerations that do
+    not depend on the mode, and each mode's :class:`_Layout` bound to the formation (what its LPs
+    at every mu share)."""
 
     def __init__(self, formation: ContactFormation, env: np.ndarray) -> None:
         self.formation, self.env = formation, env
         self.scale = 1.0 + float(np.abs(env).max()) * formation.mass / formation.force_unit
         self._solved: dict[tuple[str, ...], tuple[bool, np.ndarray, np.ndarray]] = {}
+        self._strict: dict[tuple[tuple[str, ...], int, str], bool] = {}
+        self._layouts: dict[tuple[tuple[str, ...], bool], _Bound] = {}
+
+    def layout(self, mode: tuple[str, ...], relaxed: bool) -> _Bound:
+        """The :class:`_Layout` of a normalised ``mode``'s LP (``relaxed``: mu an interval), bound
+        to this formation."""
+        key = (mode, relaxed)
+        found = self._layouts.get(key)
+        if found is None:
+            found = self._layouts[key] = _Bound(_layout(mode, relaxed), self)
+        return found
+
+    @cached_property
+    def directions(self) -> np.ndarray:
+        """The contacts' normals over their tangents, (2k, 2)."""
+        return np.concatenate([self.formation.normals, self.formation.tangents])
+
+    @cached_property
+    def along(self) -> np.ndarray:
+        """The load's and environment's accelerations of the contacts along their normals over
+        those along their tangents, (2k,), in W/m (:attr:`accelerations`)."""
+        along = self.accelerations[2]
+        return np.array([a[0] for a in along] + [a[1] for a in along])
+
+    @cached_property
+    def turned_rotation(self) -> np.ndarray:
+        """(m L^2 / I) times the arms turned by 90 degrees, (k, 2, 1): a force column's torque
+        times this is its share of the contact accelerations."""
+        rotation, turned, _ = self.accelerations
+        return rotation * turned[:, :, None]
 
     @cached_property
     def contacts(self) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
@@ -268,52 +409,72 @@ class _Context:
         r0 = load[:2][None] + rotation * load[2] * turned - self.env * f.mass / f.force_unit
         return rotation, turned, [(f.normals[i] @ r0[i], f.tangents[i] @ r0[i]) for i in range(f.k)]
 
-    def _affine(self, kinds: tuple[str, ...], rows: list, rhs: list) -> tuple[bool, np.ndarray, np.ndarray]:
-        """(whether the equalities contradict, a particular solution q0, a basis of their null space)."""
-        if kinds not in self._solved:
+    def _affine(self, kinds: tuple[str, ...], mode: tuple[str, ...]) -> tuple[bool, np.ndarray, np.ndarray]:
+        """(whether the equalities of ``mode`` -- whose kinds are ``kinds`` -- contradict, a
+        particular solution q0, a basis of their null space), once per ``kinds``."""
+        found = self._solved.get(kinds)
+        if found is None:
+            rows, rhs = [], []
+            for (Jn, Jt, en, et), m in zip(self.contacts, mode):
+                if m == "stick":
+                    rows += [Jn, Jt]; rhs += [en, et]
+                elif m != "separate":
+                    rows.append(Jn); rhs.append(en)
             if rows:
                 K, k = np.array(rows), np.array(rhs)
                 q0, *_ = np.linalg.lstsq(K, k, rcond=None)
                 if np.abs(K @ q0 - k).max() > 1e-9 * self.scale:
-                    self._solved[kinds] = (True, q0, np.zeros((3, 0)))
+                    found = (True, q0, np.zeros((3, 0)))
                 else:
                     _, sv, vt = np.linalg.svd(K)
                     rank = int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
-                    self._solved[kinds] = (False, q0, vt[rank:].T)
+                    found = (False, q0, vt[rank:].T)
             else:
-                self._solved[kinds] = (False, np.zeros(3), np.eye(3))
-        return self._solved[kinds]
+                found = (False, np.zeros(3), np.eye(3))
+            self._solved[kinds] = found
+        return found
+
+    def _never(self, kinds: tuple[str, ...], i: int, m: str) -> bool:
+        """Whether contact i's strict condition in mode ``m`` (separate or slide+-) is constant and
+        not positive on the affine set of ``kinds`` (whose equalities do not contradict), once per
+        (kinds, i, m): the modes of one ``kinds`` share it."""
+        key = (kinds, i, m)
+        found = self._strict.get(key)
+        if found is None:
+            Jn, Jt, en, et = self.contacts[i]
+            if m == "separate":
+                row, value = Jn, en
+            else:
+                sign = 1.0 if m == "slide+" else -1.0
+                row, value = sign * Jt, sign * et
+            _, q0, free = self._solved[kinds]
+            found = bool((free.shape[1] == 0 or np.abs(row @ free).max() <= 1e-10)
+                         and row @ q0 - value <= 1e-9 * self.scale)
+            self._strict[key] = found
+        return found
 
     def blocked(self, mode: tuple[str, ...]) -> bool:
         """:func:`kinematically_blocked` of a normalised ``mode``."""
-        rows, rhs, strict, strict_rhs = [], [], [], []
-        for (Jn, Jt, en, et), m in zip(self.contacts, mode):
-            if m == "stick":
-                rows += [Jn, Jt]; rhs += [en, et]
-            elif m == "separate":
-                strict.append(Jn); strict_rhs.append(en)
-            else:
-                sign = 1.0 if m == "slide+" else -1.0
-                rows.append(Jn); rhs.append(en)
-                strict.append(sign * Jt); strict_rhs.append(sign * et)
-        if not strict:
-            return False
+        if all(m == "stick" for m in mode):
+            return False                                     # no strict condition
         kinds = tuple("slide" if m.startswith("slide") else m for m in mode)
-        contradict, q0, free = self._affine(kinds, rows, rhs)
-        if contradict:
+        if self._affine(kinds, mode)[0]:
             return True                                      # the equalities contradict
-        for row, value in zip(strict, strict_rhs):
-            if free.shape[1] == 0 or np.abs(row @ free).max() <= 1e-10:
-                if row @ q0 - value <= 1e-9 * self.scale:
-                    return True
-        return False
+        return any(self._never(kinds, i, m) for i, m in enumerate(mode) if m != "stick")
+
+
+def _bound(formation, mode, mu_lo, mu_hi, context) -> _Bound:
+    """The layout of ``mode``'s LP at [mu_lo, mu_hi], bound to ``context``."""
+    if formation.inertia is None:
+        raise FormulationError("inertia is required for mode analysis, got None")
+    return context.layout(mode, mu_lo != mu_hi)
 
 
 def _exact(formation, mode, mu, env, backend, band, blocked, context):
     if blocked:
         return "infeasible", -np.inf, None
-    lp, columns = _mode_lp(formation, mode, mu, mu, env, context)
-    raw, x = solve_dense_lp(lp, backend, "mode")
+    bound = _bound(formation, mode, mu, mu, context)
+    raw, x = solve_dense_lp(bound.lp(mu, mu), backend, "mode")
     if raw.outcome == "primal_infeasible":
         return "infeasible", -np.inf, None
     if x is None:
@@ -321,8 +482,10 @@ def _exact(formation, mode, mu, env, backend, band, blocked, context):
     eps = float(x[-1])
     if eps < -band:
         return "infeasible", eps, None
-    forces = _forces(formation, columns, x[:-1])
-    if eps > band and check_mode_witness(formation, mode, mu, forces, env):
+    if not eps > band:                                     # (a NaN margin is uncertain too)
+        return "uncertain", eps, None
+    forces = _forces(formation, bound.layout.column_list(bound.directions(mu, mu)), x[:-1])
+    if check_mode_witness(formation, mode, mu, forces, env):
         return "feasible", eps, Certificate("mode", forces=forces, data={"mu": mu})
     return "uncertain", eps, None
 
@@ -330,17 +493,16 @@ def _exact(formation, mode, mu, env, backend, band, blocked, context):
 def _relaxed_possible(formation, mode, lo, hi, env, backend, band, blocked, context):
     if blocked:
         return False, []
-    lp, columns = _mode_lp(formation, mode, lo, hi, env, context)
-    raw, x = solve_dense_lp(lp, backend, "mode-relaxed")
+    bound = _bound(formation, mode, lo, hi, context)
+    raw, x = solve_dense_lp(bound.lp(lo, hi), backend, "mode-relaxed")
     if raw.outcome == "primal_infeasible" or (x is not None and x[-1] < -band):
         return False, []
     if x is None:
         return True, []
     implied = []
-    for i in {c[0] for c in columns if c[2] == "slide"}:
-        idx = [c for c, col in enumerate(columns) if col[0] == i]
-        if len(idx) == 2 and x[idx].sum() > 0:
-            implied.append(lo + (hi - lo) * x[idx[1]] / x[idx].sum())
+    for idx, second in bound.layout.implied:
+        if x[idx].sum() > 0:
+            implied.append(lo + (hi - lo) * x[second] / x[idx].sum())
     return True, implied
 
 
@@ -409,23 +571,39 @@ def _checked_env(formation: ContactFormation, env_acceleration) -> np.ndarray:
     return env
 
 
+def _interval(formation: ContactFormation, mu) -> tuple[float, float]:
+    """``mu`` (None: ``formation.mu[0]``; a float or (lo, hi)) as a checked interval (lo, hi)."""
+    mu = float(formation.mu[0]) if mu is None else mu
+    lo, hi = (float(mu), float(mu)) if np.ndim(mu) == 0 else (float(mu[0]), float(mu[1]))
+    if not (0 <= lo <= hi) or not np.isfinite(hi):
+        raise FormulationError(f"mu must be >= 0 (an interval lo <= hi), got {mu!r}")
+    return lo, hi
+
+
 def _mode_consistency(formation: ContactFormation, mode, mu, quantifier: str, env_acceleration, backend: str, band: float,
                       context: _Context | None = None) -> Result:
     """:func:`mode_consistency` with ``context`` (the formation's and checked environment's
-    :class:`_Context`, shared by the modes of :func:`enumerate_modes`) if given, whose ``env``
-    is used in place of ``env_acceleration``."""
+    :class:`_Context`) if given, whose ``env`` is used in place of ``env_acceleration``."""
     start = time.perf_counter()
     mode = normalise_mode(formation, mode)
     if quantifier not in ("some", "all"):
         raise FormulationError(f"quantifier must be 'some' or 'all', got {quantifier!r}")
     env = _checked_env(formation, env_acceleration) if context is None else context.env
-    mu = float(formation.mu[0]) if mu is None else mu
-    lo, hi = (float(mu), float(mu)) if np.ndim(mu) == 0 else (float(mu[0]), float(mu[1]))
-    if not (0 <= lo <= hi) or not np.isfinite(hi):
-        raise FormulationError(f"mu must be >= 0 (an interval lo <= hi), got {mu!r}")
+    lo, hi = _interval(formation, mu)
+    context = _Context(formation, env) if context is None else context
+    status, eps, certificate, message = _decide(formation, mode, lo, hi, quantifier, backend, band, context)
+    value = np.nan if eps is None else float(eps)
+    return Result("mode", status, value, backend, 0.0, time.perf_counter() - start,
+                  certificate=certificate, certificate_ok=certificate is not None, message=message)
+
+
+def _decide(formation: ContactFormation, mode: tuple[str, ...], lo: float, hi: float, quantifier: str, backend: str,
+            band: float, context: _Context) -> tuple[str, float | None, Certificate | None, str]:
+    """(status, eps, certificate, message) of a normalised ``mode`` for the checked interval
+    [lo, hi]: the decision of :func:`mode_consistency`, shared by :func:`enumerate_modes`."""
+    env = context.env
     sliding = any(m in ("slide+", "slide-") for m in mode)
     message = ""
-    context = _Context(formation, env) if context is None else context
     blocked = context.blocked(mode)
     if lo == hi:
         status, eps, certificate = _exact(formation, mode, lo, env, backend, band, blocked, context)
@@ -445,9 +623,7 @@ def _mode_consistency(formation: ContactFormation, mode, mu, quantifier: str, en
                 break
         else:
             message = "no counter-example at 9 samples; 'for all' is not proven"
-    value = np.nan if eps is None else float(eps)
-    return Result("mode", status, value, backend, 0.0, time.perf_counter() - start,
-                  certificate=certificate, certificate_ok=certificate is not None, message=message)
+    return status, eps, certificate, message
 
 
 @dataclass(frozen=True)
@@ -483,11 +659,13 @@ def enumerate_modes(formation: ContactFormation, mu: float | tuple[float, float]
     possible, doubtful = [], []
     # the modes share the formation's kinematic tests and load terms: the answers of one mode_consistency each
     context = _Context(formation, _checked_env(formation, env_acceleration))
+    lo, hi = _interval(formation, mu)
+    points = [tuple(p) for p in formation.points]
     for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
-        sticking = {tuple(formation.points[i]) for i, m in enumerate(mode) if m == "stick"}
+        sticking = {points[i] for i, m in enumerate(mode) if m == "stick"}
         if len(sticking) >= 2 and any(m != "stick" for m in mode):
             continue
-        status = _mode_consistency(formation, mode, mu, "some", context.env, backend, band, context).status
+        status = _decide(formation, mode, lo, hi, "some", backend, band, context)[0]
         if status == "feasible":
             possible.append(mode)
         elif status == "uncertain":

@@ -120,3 +120,164 @@ def test_a_bad_environment_acceleration_is_refused_by_the_enumeration_as_by_one_
     assert analysis.possible
     for mode in analysis.possible:
         assert fm.mode_consistency(formation, mode, mu=(0.0, 0.3), env_acceleration=env).status == "feasible"
+
+
+def _row_by_row_lp(formation, mode, mu_lo, mu_hi, env):
+    """The mode LP built row by row, as formulations.modes built it before its per-mode layouts
+    (up to 9e9fefa): the reference the vectorised build must reproduce bit for bit."""
+    from formulations.certificates import FORCE_CAP
+    from formulations.formation import perpendicular
+    columns = []
+    for i, m in enumerate(mode):
+        n, t = formation.normals[i], formation.tangents[i]
+        if m == "stick":
+            columns += [(i, n, "fn"), (i, t, "ft")]
+        elif m in ("slide+", "slide-"):
+            sign = -1.0 if m == "slide+" else 1.0
+            columns.append((i, n + sign * mu_lo * t, "slide"))
+            if mu_hi != mu_lo:
+                columns.append((i, n + sign * mu_hi * t, "slide"))
+    nv = len(columns) + 1
+    e = nv - 1
+    dirs = np.array([c[1] for c in columns]).reshape(-1, 2)
+    arms = formation.arms[[c[0] for c in columns]] if columns else np.zeros((0, 2))
+    torque = arms[:, 0] * dirs[:, 1] - arms[:, 1] * dirs[:, 0]
+    f = formation
+    rotation = f.mass * f.length_scale ** 2 / f.inertia
+    turned = perpendicular(f.arms)
+    load = -f.load_scaled
+    r0 = load[:2][None] + rotation * load[2] * turned - env * f.mass / f.force_unit
+    along = [(f.normals[i] @ r0[i], f.tangents[i] @ r0[i]) for i in range(f.k)]
+    J = np.zeros((f.k, 2, nv))
+    J[:, :, :e] = dirs.T[None] + rotation * turned[:, :, None] * torque[None, None]
+    owned = [[] for _ in mode]
+    for col, (i, _, _) in enumerate(columns):
+        owned[i].append(col)
+    eq_rows, eq_rhs, in_rows, in_rhs = [], [], [], []
+    for i, m in enumerate(mode):
+        n, t = f.normals[i], f.tangents[i]
+        Jn, Jt = n @ J[i], t @ J[i]
+        r0n, r0t = along[i]
+        if m == "stick":
+            eq_rows += [Jn, Jt]; eq_rhs += [-r0n, -r0t]
+        elif m == "separate":
+            row = -Jn; row[e] += 1.0
+            in_rows.append(row); in_rhs.append(r0n)
+        else:
+            eq_rows.append(Jn); eq_rhs.append(-r0n)
+            sign = 1.0 if m == "slide+" else -1.0
+            row = -sign * Jt; row[e] += 1.0
+            in_rows.append(row); in_rhs.append(sign * r0t)
+
+    def row(entries, rhs=0.0):
+        r = np.zeros(nv)
+        for col, value in entries:
+            r[col] = value
+        in_rows.append(r); in_rhs.append(rhs)
+
+    for m, idx in zip(mode, owned):
+        if m == "stick":
+            fn, ft = idx
+            for sign in (1.0, -1.0):
+                row([(fn, -mu_hi), (ft, -sign), (e, mu_hi)])
+            row([(fn, -1.0), (e, 1.0)])
+            row([(fn, 1.0)], FORCE_CAP)
+        elif m in ("slide+", "slide-"):
+            row([(c, -1.0) for c in idx] + [(e, 1.0)])
+            row([(c, 1.0) for c in idx], FORCE_CAP)
+            for c in idx:
+                row([(c, -1.0)])
+    row([(e, 1.0)], 1.0)
+    objective = np.zeros(nv); objective[e] = 1.0
+    return (objective, np.array(eq_rows).reshape(-1, nv), np.array(eq_rhs, dtype=float), np.array(in_rows),
+            np.array(in_rhs, dtype=float)), columns
+
+
+def _random_formations(count: int, seed: int) -> list:
+    """Three contacts with random points, normals, centre of mass, load and inertia."""
+    rng = np.random.default_rng(seed)
+    found = []
+    for _ in range(count):
+        angles = rng.uniform(0, 2 * np.pi, 3)
+        found.append(fm.ContactFormation(rng.uniform(-1, 1, (3, 2)), np.column_stack([np.cos(angles), np.sin(angles)]),
+                                         0.3, rng.uniform(-0.5, 0.5, 2), rng.uniform(0.2, 2.0),
+                                         inertia=rng.uniform(0.05, 0.5), external_wrench=rng.normal(0, 3, 3)))
+    return found
+
+
+def test_the_mode_lps_are_the_row_by_row_lps_bit_for_bit():
+    # _mode_lp gathers a layout per mode and builds each LP with a few array operations (one
+    # stacked matmul for every row); the matrices, right-hand sides, objective and force columns
+    # must be the very bytes (signs of zeros included) of the row-by-row build
+    import itertools
+
+    from formulations.modes import CONTACT_MODES, _Context, _mode_lp
+    wedged = fm.ContactFormation([(-0.5, 0), (0.5, 0), (0.5, 0.3)], [(0, 1), (0, 1), (-1, 0)], 0.3, (0.1, 0.4), 1.0,
+                                 inertia=0.2, external_wrench=(3.0, 0, 0))
+    checked = 0
+    for formation in [wedged, box(0.3 * 9.81, 0.3)] + _random_formations(4, 11):
+        env = np.zeros((formation.k, 2))
+        env[0] = (0.4, -0.2)                                   # a moving palm under the first contact
+        context = _Context(formation, env)
+        for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
+            for lo, hi in ((0.0, 0.0), (0.3, 0.3), (0.0, 0.3), (0.075, 0.15), (0.1171875, 0.1171875)):
+                lp, columns = _mode_lp(formation, mode, lo, hi, env, context)
+                reference, reference_columns = _row_by_row_lp(formation, mode, lo, hi, env)
+                for a, b in zip((lp.objective, lp.eq_matrix, lp.eq_rhs, lp.in_matrix, lp.in_rhs), reference):
+                    assert a.shape == b.shape and a.tobytes() == b.tobytes(), (mode, lo, hi)
+                assert [(c[0], c[2]) for c in columns] == [(c[0], c[2]) for c in reference_columns]
+                assert all(a[1].tobytes() == b[1].tobytes() for a, b in zip(columns, reference_columns))
+                checked += 1
+    assert checked == (5 * 4 ** 3 + 4 ** 2) * 5
+
+
+def _blocked_alone(formation, mode, env) -> bool:
+    """kinematically_blocked as it was computed before its per-row sharing (9e9fefa), for one mode."""
+    from formulations.formation import perpendicular
+    scale = 1.0 + float(np.abs(env).max()) * formation.mass / formation.force_unit
+    rows, rhs, strict, strict_rhs = [], [], [], []
+    for i, m in enumerate(mode):
+        n, t = formation.normals[i], formation.tangents[i]
+        arm = perpendicular(formation.arms[i])
+        Jn, Jt = np.concatenate([n, [n @ arm]]), np.concatenate([t, [t @ arm]])
+        en, et = n @ env[i], t @ env[i]
+        if m == "stick":
+            rows += [Jn, Jt]; rhs += [en, et]
+        elif m == "separate":
+            strict.append(Jn); strict_rhs.append(en)
+        else:
+            sign = 1.0 if m == "slide+" else -1.0
+            rows.append(Jn); rhs.append(en)
+            strict.append(sign * Jt); strict_rhs.append(sign * et)
+    if not strict:
+        return False
+    if rows:
+        K, k = np.array(rows), np.array(rhs)
+        q0, *_ = np.linalg.lstsq(K, k, rcond=None)
+        if np.abs(K @ q0 - k).max() > 1e-9 * scale:
+            return True
+        _, sv, vt = np.linalg.svd(K)
+        free = vt[int(np.sum(sv > 1e-10 * max(sv[0], 1e-300))):].T
+    else:
+        q0, free = np.zeros(3), np.eye(3)
+    return any((free.shape[1] == 0 or np.abs(row @ free).max() <= 1e-10) and row @ q0 - value <= 1e-9 * scale
+               for row, value in zip(strict, strict_rhs))
+
+
+def test_the_shared_kinematic_tests_answer_as_each_mode_alone():
+    # a _Context answers blocked() from the affine set per kinds and the strict test per (kinds,
+    # contact, mode): every mode as the straightforward test of its own; a flush edge (two contacts
+    # on one line) makes many modes blocked
+    import itertools
+
+    from formulations.modes import CONTACT_MODES, _Context
+    flush = fm.ContactFormation([(-0.5, 0), (0.5, 0), (0.2, 0.6)], [(0, 1), (0, 1), (0, -1)], 0.3, (0.0, 0.3), 1.0,
+                                inertia=0.2, external_wrench=(1.0, 0, 0))
+    answers = []
+    for formation in [flush] + _random_formations(3, 5):
+        env = np.zeros((formation.k, 2))
+        context = _Context(formation, env)
+        for mode in itertools.product(CONTACT_MODES, repeat=formation.k):
+            answers.append(context.blocked(mode))
+            assert answers[-1] == _blocked_alone(formation, mode, env), mode
+    assert 0 < sum(answers) < len(answers)
