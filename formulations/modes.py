@@ -207,7 +207,7 @@ class _Bound:
 
     def __init__(self, layout: _Layout, context: "_Context") -> None:
         f = context.formation
-        self.layout, self.context = layout, context
+        self.layout = layout
         self.rhs = np.concatenate([context.along[layout.rhs_rows] * layout.rhs_scale, layout.h_bounds])
         self.rhs.flags.writeable = False
         self.stick_dirs = context.directions[layout.stick_rows]
