@@ -86,7 +86,8 @@ def _components(cache: Path, out: str) -> None:
     enumerate (recorded once, by the reference, into ``cache``), with every mode LP
     (formulations.modes._mode_lp at four mu intervals) hashed byte for byte; (2)
     palmopt.friction_held.friction_held_many on a grid of configurations of HELD_PARTS at HELD_MUS;
-    (3) formulations.closed_form.margin_batch on 4,000 flush formations of the house."""
+    (3) formulations.closed_form.margin_batch on 4,000 flush formations of the house; and after the timing, a digest
+    of every clarabel solve of (1): the data each solver holds when it solves and its answer (_solves_digest)."""
     import hashlib
     import itertools
 
@@ -134,6 +135,7 @@ def _components(cache: Path, out: str) -> None:
                     h.update(str(array.shape).encode() + np.ascontiguousarray(array).tobytes())
                 lps += 1
     result["lps"], result["lps_digest"] = lps, h.hexdigest()[:16]
+    result["solves"], result["solves_digest"] = _solves_digest(seen)
     device, h, found, held_s = Device(), hashlib.sha256(), 0, 0.0
     configs = [device.configuration(float(a), float(b)) for a in range(10, 85, 5) for b in range(10, 85, 7) if a + b < 170]
     for spec in HELD_PARTS:
@@ -160,6 +162,59 @@ def _components(cache: Path, out: str) -> None:
     result["margin_ms"] = (time.process_time() - t0) / 20 * 1000
     result["margin_digest"] = hashlib.sha256(margin.tobytes() + y.tobytes()).hexdigest()[:16]
     Path(out).write_text(json.dumps(result))
+
+
+def _solves_digest(seen: list) -> tuple[int, str]:
+    """(count, sha256) of every clarabel solve the enumerate_modes calls ``seen`` make: the data
+    each solver holds when it solves (A, q, b, cones, equilibration) and its answer (x, z, status,
+    iterations, objective), with clarabel's solver class wrapped (after the timing, so that the
+    wrapper costs nothing there)."""
+    import hashlib
+
+    import numpy as np
+
+    import formulations as fm
+    import formulations.clarabel_backend as cb
+    real, h, count = cb.clarabel, hashlib.sha256(), [0]
+
+    class Solver:
+        def __init__(self, P, q, A, b, cones, settings):
+            self.solver = real.DefaultSolver(P, q, A, b, cones, settings)
+            self.A, self.q, self.b = A.copy(), np.array(q, float), np.array(b, float)
+            self.what = repr(cones) + str(settings.equilibrate_enable)
+
+        def update(self, A=None, b=None, q=None):
+            if A is not None:
+                if isinstance(A, tuple):
+                    self.A.data[np.asarray(A[0])] = A[1]
+                else:
+                    self.A.data[:] = A
+            self.b = self.b if b is None else np.array(b, float)
+            self.q = self.q if q is None else np.array(q, float)
+            changes = {k: v for k, v in (("A", A), ("b", b), ("q", q)) if v is not None}
+            self.solver.update(**changes)
+
+        def solve(self):
+            answer = self.solver.solve()
+            for array in (self.A.toarray(), self.q, self.b, np.array(answer.x), np.array(answer.z)):
+                h.update(str(array.shape).encode() + np.ascontiguousarray(array).tobytes())
+            h.update((self.what + str(answer.status) + str(answer.iterations) + repr(float(answer.obj_val))).encode())
+            count[0] += 1
+            return answer
+
+    class Proxy:
+        def __getattr__(self, name):
+            return Solver if name == "DefaultSolver" else getattr(real, name)
+
+    cb.clear()                                   # every structure's solver built anew, through the wrapper
+    cb.clarabel = Proxy()
+    try:
+        for f, a, k in seen:
+            fm.enumerate_modes(f, *a, **k)
+    finally:
+        cb.clarabel = real
+        cb.clear()
+    return count[0], h.hexdigest()[:16]
 
 
 def _child(root: str, spec: str, mu: float | None, regions_pkl: str, out: str, kind: str = "graph") -> None:
@@ -293,7 +348,8 @@ def main() -> None:
                         help="time each side this many times, alternating (the least CPU time is kept)")
     parser.add_argument("--components", action="store_true",
                         help="also time and compare, both sides, the mode enumerations of the house, pseudotriangle and "
-                             "L-bracket graphs at mu 0.3, friction_held_many on a grid and margin_batch")
+                             "L-bracket graphs at mu 0.3 (and every clarabel solve they make, bit for bit), "
+                             "friction_held_many on a grid and margin_batch")
     parser.add_argument("--isolate", type=Path, default=None, metavar="DIR",
                         help="time 'after' in a worktree DIR of the reference commit with this tree's files of the change "
                              "copied in (the change alone, without other uncommitted edits of this tree)")
@@ -363,7 +419,7 @@ def main() -> None:
                 info = _run_child(root, "default", 0.0, args.cache, args.cache / f"components.{side}.json", "components")
                 components.append((side, info))
                 print(f"components {side}: enumerate_modes {info['modes_s']:.2f} s ({info['modes']} formations, {info['modes_digest']}), "
-                      f"{info['lps']} mode LPs {info['lps_digest']}; friction_held_many {info['held_s']:.2f} s ({info['held']} held "
+                      f"{info['lps']} mode LPs {info['lps_digest']}, {info['solves']} clarabel solves {info['solves_digest']}; friction_held_many {info['held_s']:.2f} s ({info['held']} held "
                       f"at {info['held_configs']} configurations, {info['held_digest']}); margin_batch {info['margin_ms']:.1f} ms "
                       f"({info['margin_digest']})", flush=True)
     if args.quick:
@@ -434,7 +490,7 @@ def main() -> None:
                 for side in ("before", "after")}
         info = {side: next(i for sd, i in components if sd == side) for side in ("before", "after")}
         same = {k: all(i[k] == info["before"][k] for _, i in components) for k in ("modes_digest", "lps_digest", "held_digest",
-                                                                                     "margin_digest")}
+                                                                                     "margin_digest", "solves_digest")}
         lines += ["### Components", "",
                   "CPU of the pieces of the change on their own, before -> after (the least of the runs), and whether every answer "
                   "is the same (sha256 digests of the answers, both sides):", "",
@@ -444,6 +500,8 @@ def main() -> None:
                   f"{best['after']['modes_s']:.2f} s | {'yes' if same['modes_digest'] else 'NO'} |",
                   f"| their {info['after']['lps']:,} mode LPs (every mode, mu 0, 0.3, [0, 0.3], [0.075, 0.15]), byte for byte | | | "
                   f"{'yes' if same['lps_digest'] else 'NO'} |",
+                  f"| their {info['after']['solves']:,} clarabel solves: each solver's data when it solves (A, q, b, cones) and its "
+                  f"answer (x, z, status, iterations, objective), bit for bit | | | {'yes' if same['solves_digest'] else 'NO'} |",
                   f"| palmopt.friction_held.friction_held_many at {info['after']['held_configs']:,} configurations x parts x mu "
                   f"({info['after']['held']:,} held configurations) | {best['before']['held_s']:.2f} s | {best['after']['held_s']:.2f} s | "
                   f"{'yes' if same['held_digest'] else 'NO'} |",
