@@ -147,10 +147,15 @@ def _second_try(solution, pattern: _Pattern, q: np.ndarray, h: np.ndarray):
             float(solution.solve_time) + float(second.solve_time))
 
 
+def _fixed(pattern: _Pattern, q: np.ndarray) -> bool:
+    """Whether nothing can change ``q`` (the template's, or a read-only array owning its data), so
+    that the pattern may keep it as its solver's q by identity."""
+    return q is pattern.template_q or (q.base is None and not q.flags.writeable)
+
+
 def _kept(pattern: _Pattern, q: np.ndarray) -> np.ndarray:
-    """What the pattern keeps as its solver's q: ``q`` itself if nothing can change it (the
-    template's, or a read-only array owning its data), else a copy."""
-    return q if q is pattern.template_q or (q.base is None and not q.flags.writeable) else q.copy()
+    """What the pattern keeps as its solver's q: ``q`` itself if it is fixed, else a copy."""
+    return q if _fixed(pattern, q) else q.copy()
 
 
 def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
@@ -158,7 +163,7 @@ def _run(pattern: _Pattern, q: np.ndarray, h: np.ndarray, reuse: bool):
         solver = pattern.solver
         if pattern.q is q or (pattern.q is not None and np.array_equal(pattern.q, q)):
             solver.update(A=pattern.A.data, b=h)
-            if pattern.q is not q and _kept(pattern, q) is q:
+            if pattern.q is not q and _fixed(pattern, q):
                 pattern.q = q
         else:
             solver.update(A=pattern.A.data, b=h, q=q)
