@@ -17,11 +17,12 @@ palm's zero angle); appended to benchmarks/results/regions_scan.md. For the run,
 ``--chord-check DEG`` ``palmopt.regions.CHORD_CHECK_DEG`` (the repair checks the rule DEG either side
 of every chord; 0 off), ``--switch-seeds STEP`` ``palmopt.regions.SEED_STEP_DEG`` (the repair also
 checks samples every STEP degrees of phi_L along the openings where the corner on the other palm
-changes; 0 off). Without them, the module's defaults. (A revision without one of these settings
+changes; 0 off), ``--tips DEG`` ``palmopt.regions.TIP_PROBE_DEG`` (the tracing of thin tips the map cut
+off probes the rule DEG from short chords; 0 off). Without them, the module's defaults. (A revision without one of these settings
 ignores it: the setting is made only if the module has it.)
 
     python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP] [--repair-rounds N]
-                                         [--chord-check DEG] [--switch-seeds STEP]
+                                         [--chord-check DEG] [--switch-seeds STEP] [--tips DEG]
 """
 
 from __future__ import annotations
@@ -131,11 +132,13 @@ def main(argv: list[str] | None = None) -> None:
                         help="palmopt.regions.CHORD_CHECK_DEG for this run (default: the module's own)")
     parser.add_argument("--switch-seeds", type=float, default=None, metavar="STEP",
                         help="palmopt.regions.SEED_STEP_DEG for this run (default: the module's own)")
+    parser.add_argument("--tips", type=float, default=None, metavar="DEG",
+                        help="palmopt.regions.TIP_PROBE_DEG for this run (default: the module's own)")
     args = parser.parse_args(argv)
     device = Device()
     module = importlib.import_module("palmopt.regions")
     for name, value in (("MAX_REPAIR_ROUNDS", args.repair_rounds), ("CHORD_CHECK_DEG", args.chord_check),
-                        ("SEED_STEP_DEG", args.switch_seeds)):
+                        ("SEED_STEP_DEG", args.switch_seeds), ("TIP_PROBE_DEG", args.tips)):
         if value is not None and hasattr(module, name):
             setattr(module, name, value)
     if args.scan:

@@ -17,13 +17,16 @@ disagree with the map: along chord normals, and either side of every chord (``CH
 0.03 degrees: a chord across which the rule does not change is a cut the truth does not have).
 Those cells are contoured again on a grid 8 and then 64 times finer, and the windows' own samples
 checked again, round after round (:func:`_repair`), so a wedge or strip is followed past a
-window's border cell by cell. Features that no grid node and no sample sees (a region thinner
-than a grid cell everywhere and away from any boundary, the far tip of a wedge thinner than the
-finest window grid) can still be missed; that is the stated resolution
-(tests/test_regions_scan.py names the known cases). The repair also checks samples along the
-openings where the corner on the other palm changes (every ``SEED_STEP_DEG``, 0.25 degrees; 0
-turns it off), next to which many of the many-vertex parts' strips thinner than the grid lie
-(:func:`_switch_seeds`).
+window's border cell by cell. The repair also checks samples along the openings where the corner
+on the other palm changes (every ``SEED_STEP_DEG``, 0.25 degrees; 0 turns it off), next to which
+many of the many-vertex parts' strips thinner than the grid lie (:func:`_switch_seeds`). The tips
+of wedges and notches thinner than the finest window grid, which the contour cuts off with a chord
+oblique to the feature (both chord checks land beside it), are then traced by the rule itself
+(:func:`_extend_tips`): the two boundary curves are bisected across the feature step after step
+from the cut until they meet, and the traced polygon is added to the region or cut out of it.
+Features that no grid node and no sample sees (a region thinner than a grid cell everywhere and
+away from any boundary) can still be missed; that is the stated resolution
+(tests/test_regions_scan.py names what the lattice checks).
 
 Boundary pieces: the outcome of crossing the boundary is computed for every chord of the
 boundary (``LABEL_SPACING_DEG = 0``; a positive spacing samples the boundary that often and
@@ -342,13 +345,14 @@ def _steps_per_call(rows: int) -> int:
     return 3 if rows < _THREE_STEPS_BELOW_ROWS else (2 if rows < _TWO_STEPS_BELOW_ROWS else 1)
 
 
-def _bisect(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _bisect(exists: _Rules, which: np.ndarray, inside: np.ndarray, outside: np.ndarray,
+            steps: int = BISECTION_STEPS) -> tuple[np.ndarray, np.ndarray]:
     """Batched bisection between points known inside and outside (row r: state ``which[r]``);
-    returns the final pairs (``BISECTION_STEPS`` steps, several per call when the rows are few)."""
+    returns the final pairs (``steps`` steps, several per call when the rows are few)."""
     a, b = inside.copy(), outside.copy()
     done = 0
-    while done < BISECTION_STEPS:
-        k = min(_steps_per_call(len(a)), BISECTION_STEPS - done)
+    while done < steps:
+        k = min(_steps_per_call(len(a)), steps - done)
         a, b = _advance(exists, which, a, b, k)
         done += k
     return a, b
@@ -635,7 +639,7 @@ def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tupl
     out = [g if g.is_empty else _polygonal(g.intersection(area)) for g in _contoured([grid], list(z_all), list(range(len(states))), exists, samples)]
     if SEED_STEP_DEG > 0:  # checked with the refinement's samples: the cells where they disagree are windowed
         samples(*_switch_seeds(device, exists, list(range(len(states)))))
-    return _repair(device, out, grid, exists, samples)
+    return _extend_tips(device, _repair(device, out, grid, exists, samples), exists)
 
 
 #: Step in phi_L (degrees) of :func:`_switch_seeds`' samples along each line of constant
@@ -858,6 +862,259 @@ def _polygonal(geometry: BaseGeometry) -> BaseGeometry:
         return geometry
     parts = [g for g in getattr(geometry, "geoms", []) if isinstance(g, Polygon) and not g.is_empty]
     return shapely.MultiPolygon(parts) if len(parts) > 1 else (parts[0] if parts else Polygon())
+
+
+#: Thin tips (:func:`_extend_tips`): a chord of the repaired map at most this long (degrees)...
+TIP_CHORD_DEG = 0.25
+#: ... whose neighbours on the ring run back nearly antiparallel (the cosine of the angle between
+#: the chord before it and the chord after it below this: the ring turns back across a thin
+#: feature) is a possible cut across a wedge or notch whose tip the map stops short of.
+TIP_SIDES_COS = -0.5
+#: The rule is probed this far (degrees) from such a chord's middle, in the directions
+#: ``_TIP_DIRECTIONS`` on the feature's side; 0 turns the tips' extension off.
+TIP_PROBE_DEG = 0.02
+#: Step (degrees) along a feature between the cross-sections where its two sides are bisected;
+#: each step also looks at the fractions ``_TIP_AHEAD`` of it and takes the farthest cross-section
+#: that meets the feature (the next step is as long); none: the tip lies before the nearest.
+TIP_STEP_DEG = 0.05
+_TIP_AHEAD = np.array([1.0, 0.5, 0.25])
+#: Steps at most: a feature not ended (at its tip or inside the map) within them is left as it is.
+TIP_MAX_STEPS = 40
+#: Bisection steps per side or tip point: from brackets of at most ~0.1 degrees, ~4e-4 degrees
+#: (a twenty-fifth of the tolerance).
+TIP_BISECTION_STEPS = 8
+#: Directions (radians from the chord's normal, on the feature's side) of the probes.
+_TIP_DIRECTIONS = np.radians(np.arange(-80.0, 81.0, 20.0))
+#: Cross-sections: the inside point is sought at these fractions of the last width across the
+#: point ahead; the sides are bracketed at these multiples of (``_TIP_GROWTH`` x width +
+#: ``_TIP_REACH_DEG``) either side.
+_TIP_OFFSETS = np.array([0.0, 0.3, -0.3])
+_TIP_REACH = np.array([1.0, 3.0, -1.0, -3.0])
+#: A feature wider than ``_TIP_GROWTH`` times its last width plus ``_TIP_SLACK_DEG`` (after the
+#: first cross-section) is not narrowing to a tip: its trace is dropped.
+_TIP_GROWTH = 1.25
+_TIP_SLACK_DEG = 0.002
+_TIP_REACH_DEG = 0.005
+
+
+class _Feature:
+    """The rule of thin features beyond cuts (:func:`_extend_tips`): row r of a call asks whether
+    its point lies in the device and the rule of state ``owner[which[r]]`` of ``exists`` there is
+    ``value[which[r]]`` (True: a wedge of the region, False: a notch of non-existence in it)."""
+
+    def __init__(self, exists: _Rules, device: Device, owner: np.ndarray, value: np.ndarray) -> None:
+        self.exists, self.owner, self.value = exists, owner, value
+        (self.l0, self.l1), (self.r0, self.r1) = device.left_limits_deg, device.right_limits_deg
+
+    def __call__(self, points: np.ndarray, which: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        x, y = pts[:, 0], pts[:, 1]  # in the joint limits, opening in (0, 180) (the rule has no state at 180)
+        inside = (x >= self.l0) & (x <= self.l1) & (y >= self.r0) & (y <= self.r1) & (x + y < 180.0)
+        return inside & (self.exists(pts, self.owner[which]) == self.value[which])
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``v`` scaled to length 1 (zero rows stay zero), and their lengths."""
+    length = np.hypot(v[:, 0], v[:, 1])
+    return v / np.where(length > 0, length, 1.0)[:, None], length
+
+
+def _tip_chords(geometries: list[BaseGeometry]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The cuts of the maps' rings (each oriented with its region on the left) that may cross a
+    thin feature (``TIP_CHORD_DEG``, ``TIP_SIDES_COS``): one chord p -> q, or two (the vertex
+    between them off the line; not where either is a cut of one chord). Returns (owner, p, q,
+    along), ``along`` the direction the neighbours point to (the chord into p minus the chord out
+    of q, unit)."""
+    coords: list[np.ndarray] = []
+    owners: list[int] = []
+    for m, geometry in enumerate(geometries):
+        if geometry.is_empty:
+            continue
+        rings = shapely.get_rings(shapely.get_parts(shapely.orient_polygons(geometry, exterior_cw=False)))
+        xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+        bounds = np.searchsorted(ring_of, np.arange(len(rings) + 1))
+        for r in range(len(rings)):
+            if bounds[r + 1] - bounds[r] >= 5:  # closed: at least 4 distinct vertices
+                coords.append(xy[bounds[r]:bounds[r + 1] - 1])
+                owners.append(m)
+    if not coords:
+        return np.empty(0, dtype=int), np.empty((0, 2)), np.empty((0, 2)), np.empty((0, 2))
+    sizes = np.array([len(c) for c in coords])
+    v = np.concatenate(coords)
+    start, size = np.repeat(np.cumsum(sizes) - sizes, sizes), np.repeat(sizes, sizes)
+    k = np.arange(len(v)) - start
+    owner = np.repeat(np.array(owners), sizes)
+    into, into_length = _unit(v - v[start + (k - 1) % size])
+    found: list[tuple[np.ndarray, ...]] = []
+    single = np.zeros(len(v), dtype=bool)
+    for span in (1, 2):  # a cut of one chord, or of two (the vertex between them off the line)
+        q, nxt = v[start + (k + span) % size], v[start + (k + span + 1) % size]
+        out_of, out_length = _unit(nxt - q)
+        length = np.hypot(*(q - v).T)
+        keep = ((length > 0) & (length <= TIP_CHORD_DEG) & (into_length > 0) & (out_length > 0)
+                & ((into * out_of).sum(axis=1) < TIP_SIDES_COS) & (size > span + 2))
+        if span == 1:
+            single = keep
+        else:  # not where either of its chords is a cut of one chord already
+            keep &= ~single & ~single[start + (k + 1) % size]
+        found.append((owner[keep], v[keep], q[keep], _unit(into - out_of)[0][keep]))
+    return tuple(np.concatenate(column) for column in zip(*found))  # type: ignore[return-value]
+
+
+def _trace_tips(feature: _Feature, geometries: list[BaseGeometry], which: np.ndarray, a: np.ndarray, b: np.ndarray,
+                along: np.ndarray, known: np.ndarray) -> list[list[np.ndarray] | None]:
+    """Follow thin features from their cuts a -> b (on the two sides; ``known`` a point of the
+    feature beyond the cut, ``along`` the direction to it) until they end.
+
+    Each step looks ``TIP_STEP_DEG`` ahead along the feature (and at the fractions ``_TIP_AHEAD``
+    of it), finds a point of it across the farthest point ahead that meets it and bisects from
+    there out to each side: two points of the true boundary, whose middle and the last one's give
+    the next direction. Where no point across is the feature's, it ends before the nearest point
+    ahead: its tip is bisected along the direction from the last point found in it.
+    A feature that enters the map (the point found across lies on the map's side ``value``) ends
+    there. Returns per feature the path from a to b through its sides (and tip), or None where it
+    did not end within ``TIP_MAX_STEPS``, widened or could not be bracketed."""
+    n = len(which)
+    a, b, along, known = a.copy(), b.copy(), along.copy(), known.copy()
+    sides_a: list[list[np.ndarray]] = [[] for _ in range(n)]
+    sides_b: list[list[np.ndarray]] = [[] for _ in range(n)]
+    tips: list[np.ndarray | None] = [None] * n
+    status = np.zeros(n, dtype=int)  # 0 open, 1 ended at its tip, 2 entered the map, 3 dropped
+    stride = np.full(n, TIP_STEP_DEG)
+    live = np.arange(n)
+    owner, value = feature.owner[which], feature.value[which]
+    for _ in range(TIP_MAX_STEPS):
+        if not len(live):
+            break
+        ends_a, ends_b, direction = a[live], b[live], along[live]
+        width = np.hypot(*(ends_a - ends_b).T)
+        centre = 0.5 * (ends_a + ends_b)
+        across = np.stack([-direction[:, 1], direction[:, 0]], -1)
+        across[((ends_a - ends_b) * across).sum(axis=1) < 0] *= -1.0  # towards side a
+        # the cross-sections one stride ahead and at the fractions _TIP_AHEAD of it: the farthest that meets the feature
+        ahead = centre[:, None, :] + (stride[live, None] * _TIP_AHEAD[None, :])[:, :, None] * direction[:, None, :]
+        reach = (_TIP_GROWTH * width + _TIP_REACH_DEG)[:, None] * _TIP_REACH[None, :]
+        offsets = np.concatenate([width[:, None] * _TIP_OFFSETS[None, :], reach], axis=1)
+        pts = ahead[:, :, None, :] + offsets[:, None, :, None] * across[:, None, None, :]
+        held = feature(pts.reshape(-1, 2), np.repeat(which[live], pts.shape[1] * pts.shape[2])).reshape(pts.shape[:3])
+        meets = held[:, :, :len(_TIP_OFFSETS)].any(axis=2)
+        found = meets.any(axis=1)
+        r = np.arange(len(live))
+        at = np.where(found, np.argmax(meets, axis=1), len(_TIP_AHEAD) - 1)
+        pts, held, ahead = pts[r, at], held[r, at], ahead[r, at]
+        k = len(_TIP_OFFSETS)
+        j = (len(_TIP_REACH) // 2)  # the reach outward on side a, then on side b
+        plus, minus = k + np.argmax(~held[:, k:k + j], axis=1), k + j + np.argmax(~held[:, k + j:], axis=1)
+        clear = ~held[r, plus] & ~held[r, minus]
+        status[live[found & ~clear]] = 3
+        stride[live] *= _TIP_AHEAD[at]  # met nearer than a stride: the feature ends soon
+        ends, goes = np.flatnonzero(~found), np.flatnonzero(found & clear)
+        inner = pts[goes, np.argmax(held[goes, :k], axis=1)]
+        if not len(ends) + len(goes):
+            live = live[status[live] == 0]
+            continue
+        lo, hi = _bisect(feature, np.concatenate([which[live[ends]], which[live[goes]], which[live[goes]]]),
+                         np.concatenate([known[live[ends]], inner, inner]),
+                         np.concatenate([ahead[ends], pts[goes, plus[goes]], pts[goes, minus[goes]]]), TIP_BISECTION_STEPS)
+        point = 0.5 * (lo + hi)
+        for row, tip in zip(live[ends].tolist(), point[:len(ends)]):
+            tips[row], status[row] = tip, 1
+        new_a, new_b = point[len(ends):len(ends) + len(goes)], point[len(ends) + len(goes):]
+        rows = live[goes]
+        later = np.array([len(sides_a[row]) > 0 for row in rows.tolist()], dtype=bool)  # the first may be wider than an oblique cut
+        status[rows[later & (np.hypot(*(new_a - new_b).T) > _TIP_GROWTH * width[goes] + _TIP_SLACK_DEG)]] = 3
+        for row, pa, pb in zip(rows.tolist(), new_a, new_b):
+            sides_a[row].append(pa)
+            sides_b[row].append(pb)
+        along[rows] = _unit(0.5 * (new_a + new_b) - centre[goes])[0]
+        a[rows], b[rows], known[rows] = new_a, new_b, inner
+        for m in np.unique(owner[rows]).tolist():
+            mine = np.flatnonzero(owner[rows] == m)
+            entered = rows[mine[shapely.contains_xy(geometries[m], inner[mine, 0], inner[mine, 1]) == value[rows[mine]]]]
+            status[entered[status[entered] == 0]] = 2
+        live = live[status[live] == 0]
+    return [sides_a[k] + ([tips[k]] if status[k] == 1 else []) + sides_b[k][::-1] if status[k] in (1, 2) else None
+            for k in range(n)]
+
+
+def _extend_tips(device: Device, geometries: list[BaseGeometry], exists: _Rules) -> list[BaseGeometry]:
+    """The maps with the tips of thin wedges and notches that they cut off traced and put back.
+
+    A wedge (or notch) thinner than the finest window grid is cut where the contour loses it, and
+    a cut oblique to the feature passes its chord checks (both samples land beside the feature).
+    Every short chord whose neighbours on the ring turn back across it (:func:`_tip_chords`) is
+    probed ``TIP_PROBE_DEG`` and half of it from its middle in the directions ``_TIP_DIRECTIONS``
+    on the side the neighbours point to (outside the region for a wedge, inside for a notch);
+    where the rule there is the feature's and the map's is not, the feature is followed to its end
+    by :func:`_trace_tips` (the two boundary curves bisected across it, step after step, then the
+    tip along it) and the traced polygon is added to the region (a wedge) or cut out of it (a
+    notch). A region with no such chord is returned untouched (bit for bit).
+    """
+    owner, p, q, along = _tip_chords(geometries) if TIP_PROBE_DEG > 0 else (np.empty(0, dtype=int),) * 4
+    if not len(owner):
+        return geometries
+    normal, _ = _unit(np.stack([(q - p)[:, 1], -(q - p)[:, 0]], -1))  # outward: the region is on the left
+    value = (along * normal).sum(axis=1) > 0  # the neighbours point outward: a wedge, inward: a notch
+    towards = np.where(value[:, None], normal, -normal)
+    cos, sin = np.cos(_TIP_DIRECTIONS)[None, :], np.sin(_TIP_DIRECTIONS)[None, :]
+    fan = np.stack([towards[:, :1] * cos - towards[:, 1:] * sin, towards[:, :1] * sin + towards[:, 1:] * cos], -1)
+    directions = np.concatenate([fan, fan], axis=1)  # at TIP_PROBE_DEG, then at half of it (a short tip)
+    reach = TIP_PROBE_DEG * np.repeat([1.0, 0.5], len(_TIP_DIRECTIONS))
+    probes = 0.5 * (p + q)[:, None, :] + reach[None, :, None] * directions
+    feature = _Feature(exists, device, owner, value)
+    for m in np.unique(owner).tolist():
+        shapely.prepare(geometries[m])  # in place (answers unchanged): the map is asked about many points
+    count = 2 * len(_TIP_DIRECTIONS)
+    held = feature(probes.reshape(-1, 2), np.repeat(np.arange(len(owner)), count)).reshape(len(owner), count)
+    rows, cols = np.nonzero(held)
+    for m in np.unique(owner[rows]).tolist():  # only where the map disagrees with the rule
+        mine = np.flatnonzero(owner[rows] == m)
+        pts = probes[rows[mine], cols[mine]]
+        agree = shapely.contains_xy(geometries[m], pts[:, 0], pts[:, 1]) == value[rows[mine]]
+        held[rows[mine[agree]], cols[mine[agree]]] = False
+    # the probe nearest the neighbours' direction, a far one if any (its direction says more)
+    score = np.where(held, 4.0 * (reach[None, :] < TIP_PROBE_DEG) - (directions * along[:, None, :]).sum(axis=2), np.inf)
+    best = np.argmin(score, axis=1)
+    cut = np.flatnonzero(np.isfinite(score[np.arange(len(owner)), best]))
+    if not len(cut):
+        return geometries
+    paths = _trace_tips(feature, geometries, cut, p[cut], q[cut], directions[cut, best[cut]], probes[cut, best[cut]])
+    traced = [(k, path) for k, path in zip(cut.tolist(), paths) if path is not None]
+    if not traced:
+        return geometries
+    rings = [np.vstack([p[k], *path, q[k]]) for k, path in traced]
+    polys = shapely.polygons(shapely.linearrings(np.concatenate(rings), indices=np.repeat(np.arange(len(rings)), [len(r) for r in rings])))
+    bad = ~shapely.is_valid(polys)  # a first cross-section behind an oblique cut crosses it
+    polys[bad] = [_polygonal(g) for g in shapely.make_valid(polys[bad])]
+    mine, wedge = owner[[k for k, _ in traced]], value[[k for k, _ in traced]]
+    out = list(geometries)
+    for m in np.unique(mine).tolist():
+        g = out[m]
+        grown = shapely.union_all(polys[(mine == m) & wedge])
+        if not grown.is_empty:
+            g = shapely.union(g, grown if _prepared_domain(device).contains(grown) else shapely.intersection(grown, domain(device)))
+        notches = polys[(mine == m) & ~wedge]
+        if len(notches):
+            g = shapely.difference(g, shapely.union_all(notches))
+        out[m] = _without_slivers(_polygonal(g))
+    return out
+
+
+def _without_slivers(geometry: BaseGeometry) -> BaseGeometry:
+    """A region without the parts and holes smaller than a square of side ``BOUNDARY_TOLERANCE_DEG``
+    that joining traced polygons to it can leave where their sides and its chords cross."""
+    small = BOUNDARY_TOLERANCE_DEG ** 2
+    parts = shapely.get_parts(geometry)
+    parts = parts[shapely.area(parts) >= small]
+    kept = []
+    for part, holes in zip(parts.tolist(), shapely.get_num_interior_rings(parts).tolist()):
+        if holes:
+            rings = shapely.get_interior_ring(np.full(holes, part, dtype=object), np.arange(holes))
+            large = shapely.area(shapely.polygons(rings)) >= small
+            if not large.all():
+                part = shapely.polygons(shapely.get_exterior_ring(part), rings[large])
+        kept.append(part)
+    return shapely.MultiPolygon(kept) if len(kept) > 1 else (kept[0] if kept else Polygon())
 
 
 _Directions = tuple[np.ndarray, list[tuple[Palm, tuple[int, int]]]]

@@ -6,11 +6,13 @@ sample where the map and the rule disagree counts only if it lies farther than
 To keep the suite fast (under ~10 s) the samples are a lattice of ``LATTICE_DEG`` = 0.25 degrees
 over the joint limits, 0.5 for three of the 20-gon's states (a 0.1-degree lattice takes ~3 s a
 part; every state of every part on it: ``benchmarks/regions_quality.py --scan 0.1``, the same check
-with random samples: regions_quality.py). Known limits are strict xfails naming the points.
+with random samples: regions_quality.py). The tips the map used to cut off are named (TRACED_TIPS).
 The many-vertex parts' misses, and what mends them: bands cut where they cross a cell between its
 nodes, wedges pinched at the other palm's zero angle (their width goes as its sine), cut where they
 get thinner than a cell (the chord checks, ``CHORD_CHECK_DEG``, and the repair's rounds); strips
-along the openings where the corner on the other palm changes (the switch seeds, ``SEED_STEP_DEG``).
+along the openings where the corner on the other palm changes (the switch seeds, ``SEED_STEP_DEG``);
+tips of wedges and notches thinner than the finest window grid, cut off obliquely (their tracing,
+``TIP_PROBE_DEG``).
 """
 
 from __future__ import annotations
@@ -55,11 +57,7 @@ def _disagreements(part, step: float, states=None) -> dict[str, np.ndarray]:
 def test_every_region_follows_the_rule_on_a_lattice_over_the_device(name):
     part = load_part(f"{EXAMPLES}/{name}.json")
     wrong = _disagreements(part, LATTICE_DEG)
-    # nothing but the known thin tips (TIPS, a strict xfail below), within 0.05 degrees of the point named
-    tips = [(f"{palm}:{i}-{j}", np.array(phi)) for tip_part, palm, (i, j), phi, _ in TIPS if tip_part == name]
-    unexplained = {label: [p for p in points if not any(label == t and np.hypot(*(p - q)) <= 0.05 for t, q in tips)]
-                   for label, points in wrong.items()}
-    assert not any(unexplained.values()), {k: np.array(v)[:3].tolist() for k, v in unexplained.items() if v}
+    assert not wrong, {k: v[:3].tolist() for k, v in wrong.items()}
 
 
 def test_the_20_gon_follows_the_rule_on_a_coarse_lattice():
@@ -81,7 +79,8 @@ def test_chord_checks_follow_a_wedge_past_the_window_border(monkeypatch):
     left = _wrong(part, edge, pts, exists)
     assert len(left) < 50 and left[:, 1].max() < 0.2, (len(left), left[:, 1].max())
     monkeypatch.setattr(R, "CHORD_CHECK_DEG", 0.0)
-    assert len(_wrong(part, edge, pts, exists)) > 900  # without the checks the map ends at phi_R = 1
+    monkeypatch.setattr(R, "TIP_PROBE_DEG", 0.0)  # the tips' tracing (test_thin_tips_...) follows it too
+    assert len(_wrong(part, edge, pts, exists)) > 900  # without either the map ends at phi_R = 1
 
 
 def test_chord_checks_mend_a_band_cut_between_the_grid_nodes(monkeypatch):
@@ -152,17 +151,25 @@ def _wrong(part, edge, pts: np.ndarray, exists: np.ndarray, palm: str = "L") -> 
     return pts[w[shapely.distance(region.geometry.boundary, shapely.points(pts[w])) > R.BOUNDARY_TOLERANCE_DEG]]
 
 
-#: Tips of notches and wedges thinner than 0.05 degrees whose last stretch the map cuts off: the
-#: refinement puts the boundary within tolerance at chord midpoints, and the chord across the tip
-#: has its midpoint near the truth. (part, palm, edge, a point where the map is wrong, the rule's answer)
-TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("house", "R", (0, 1), (81.25, 53.75), False)]
 #: Tips the map had cut off before the switch seeds (SEED_STEP_DEG) and now has as the rule has them.
 #: The L-bracket's R:4-5 at (0.3, 88) since the chord checks (CHORD_CHECK_DEG) and repair rounds.
 MENDED_TIPS = [("l-bracket", "L", (0, 1), (76.25, 68.25), False), ("l-bracket", "L", (1, 2), (73.5, 16.5), True),
                ("l-bracket", "R", (4, 5), (0.3, 88.0), True)]
+#: Tips of wedges (the rule True) and notches (False) thinner than 0.05 degrees that the map cut off
+#: with a chord oblique to them (both chord checks beside them) until their tracing
+#: (palmopt.regions._extend_tips): (part, palm, edge, a point of the tip, the rule's answer there).
+#: The kite's and the house's were strict xfails; the 20-gon's and the L-bracket's the
+#: 0.1-degree scan's samples farther than 0.05 degrees from the map (regions_scan.md at 2eff1f1).
+TRACED_TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("house", "R", (0, 1), (81.25, 53.75), False),
+               ("l-bracket", "L", (1, 2), (73.6, 16.4), True),
+               ("20-gon", "L", (15, 16), (84.8, 75.7), True), ("20-gon", "L", (1, 2), (83.6, 56.1), False),
+               ("20-gon", "L", (5, 6), (64.6, 30.3), True), ("20-gon", "L", (8, 9), (55.2, 0.1), True),
+               ("20-gon", "R", (15, 16), (25.6, 74.4), True), ("20-gon", "R", (15, 16), (0.1, 84.2), True),
+               ("20-gon", "R", (17, 18), (0.4, 89.2), True), ("20-gon", "R", (18, 19), (60.7, 62.8), False),
+               ("20-gon", "R", (2, 3), (0.1, 85.0), True)]
 
 
-@pytest.mark.parametrize("name, palm, edge, phi, exists", MENDED_TIPS)
+@pytest.mark.parametrize("name, palm, edge, phi, exists", MENDED_TIPS + TRACED_TIPS[:2])
 def test_mended_tips_are_in_the_map_as_the_rule_has_them(name, palm, edge, phi, exists):
     _tip_in_map(name, palm, edge, phi, exists)
 
@@ -174,10 +181,32 @@ def _tip_in_map(name, palm, edge, phi, exists):
     assert region.contains(*phi) is exists or region.boundary.distance(shapely.Point(phi)) <= R.BOUNDARY_TOLERANCE_DEG
 
 
-@pytest.mark.parametrize("name, palm, edge, phi, exists", TIPS)
-@pytest.mark.xfail(strict=True, reason="known limit: the far tip of a notch or wedge thinner than 0.05 deg is cut off")
-def test_thin_tips_are_in_the_map_as_the_rule_has_them(name, palm, edge, phi, exists):
-    _tip_in_map(name, palm, edge, phi, exists)  # its physics assertion first, so the xfail is about the map
+def _tip_window(name, palm, edge, phi, half=0.06, step=0.004):
+    """The part, a fine lattice around ``phi`` and the rule of ``palm``:``edge`` on it."""
+    part = load_part(f"{EXAMPLES}/{name}.json")
+    xs, ys = np.meshgrid(np.arange(phi[0] - half, phi[0] + half, step), np.arange(phi[1] - half, phi[1] + half, step))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    pts = pts[(pts[:, 0] >= 0) & (pts[:, 1] >= 0) & (pts.sum(axis=1) < 180.0)]
+    return part, pts, FlushRule(part, palm, edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+
+
+@pytest.mark.parametrize("name, palm, edge, phi, exists", TRACED_TIPS)
+def test_traced_tips_follow_the_rule_around_them(name, palm, edge, phi, exists):
+    part, pts, rule = _tip_window(name, palm, edge, phi)
+    assert bool(FlushRule(part, palm, edge).exists(DEVICE, *phi)) is exists  # the physics: the point is in the tip
+    assert 5 < (rule == exists).sum() < 0.5 * len(pts)  # a thin feature: a small share of the window
+    region = R.region(part, DEVICE, palm, edge)
+    wrong = np.flatnonzero(rule != shapely.contains_xy(region.geometry, pts[:, 0], pts[:, 1]))
+    far = shapely.distance(region.boundary, shapely.points(pts[wrong])) > R.BOUNDARY_TOLERANCE_DEG
+    assert not far.any(), pts[wrong[far]][:5].round(3).tolist()
+    assert region.contains(*phi) is exists or region.boundary.distance(shapely.Point(phi)) <= R.BOUNDARY_TOLERANCE_DEG
+
+
+@pytest.mark.parametrize("name, palm, edge, phi, exists", [TRACED_TIPS[k] for k in (1, 2, 9)])
+def test_without_the_tracing_the_tips_are_cut_off(monkeypatch, name, palm, edge, phi, exists):
+    monkeypatch.setattr(R, "TIP_PROBE_DEG", 0.0)
+    region = R.region(load_part(f"{EXAMPLES}/{name}.json"), DEVICE, palm, edge)
+    assert region.contains(*phi) is not exists and region.boundary.distance(shapely.Point(phi)) > 0.01
 
 
 @pytest.mark.parametrize("workers", [0, -1])

@@ -103,11 +103,15 @@ def test_house_map_is_the_map_of_the_scalar_crossing_rule(monkeypatch):
 def test_kite_sampled_labelling_finds_every_piece_of_the_chordwise_labelling(monkeypatch):
     part = load_part("examples/parts/kite.json")
     assert R.LABEL_SPACING_DEG == 0.0  # the default: every chord its own sample
+    with_tips = sum(len(r.pieces) for r in R.regions(part, DEVICE).values())
+    monkeypatch.setattr(R, "TIP_PROBE_DEG", 0.0)  # the maps of 2ddfe75: the traced tips bring short pieces
     chordwise = R.regions(part, DEVICE)
     monkeypatch.setattr(R, "LABEL_SPACING_DEG", 2.0)  # the sampled scheme of 52f19e4 (misses pieces on most parts)
     sampled = R.regions(part, DEVICE)
     assert _pieces(sampled) == _pieces(chordwise)
     assert sum(len(r.pieces) for r in sampled.values()) == 64
+    monkeypatch.setattr(R, "TIP_PROBE_DEG", 0.02)
+    assert sum(len(r.pieces) for r in R.regions(part, DEVICE).values()) < with_tips  # it misses the tips' short pieces
     kinds = {p.kind for r in sampled.values() for p in r.pieces}
     assert kinds == {"transition", "formation change", "joint limit", "left the palms", "uncertain"} - {"uncertain"}
 
