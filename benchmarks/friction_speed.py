@@ -224,7 +224,7 @@ def _child(code: str, case_text: str, out: str) -> None:
         p = palmopt.plan(part, **kwargs)
         outcome = "plan " + hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
     except palmopt.PalmoptError as exc:
-        verdict = str(exc).split("; moves were rejected for")[0]
+        verdict = str(exc).split("; moves ")[0]
         outcome = f"{type(exc).__name__} " + hashlib.sha256(verdict.encode()).hexdigest()[:12]
     cpu = time.process_time() - cpu
     verdicts: dict = {}

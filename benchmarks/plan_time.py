@@ -131,7 +131,7 @@ def _planned(part, kwargs: dict) -> tuple[str, str]:
         return f"plan to {p.goal}, {len(p.waypoints)} waypoints", hashlib.sha256(p.to_json().encode()).hexdigest()[:12]
     except palmopt.NoPlanError as exc:
         uncounted = re.sub(r" \(\d+\)", "", str(exc))
-        verdict = str(exc).split("; moves were rejected for")[0]
+        verdict = str(exc).split("; moves ")[0]
         return ("no plan: " + str(exc).split(":")[0], f"message {hashlib.sha256(uncounted.encode()).hexdigest()[:12]}, "
                                                       f"verdict {hashlib.sha256(verdict.encode()).hexdigest()[:12]}")
 

@@ -1669,7 +1669,7 @@ def _why_not(search: _Search, starts: list[tuple[tuple[float, float], frozenset[
         origin = f"the start states {', '.join(sorted(belief0))} at ({q0[0]:g}, {q0[1]:g})"
     else:
         origin = f"the start states at any of {len(starts)} candidate start configurations"
-    return f"no robust plan brings {origin} to {target}: {scope}{closest}" + (f"; moves were rejected for: {reasons}" if reasons else "")
+    return f"no robust plan brings {origin} to {target}: {scope}{closest}" + (f"; moves the search checked were rejected for: {reasons}" if reasons else "")
 
 
 def _steps(search: _Search, belief0, q0, path, moves, held: tuple[HeldConfiguration, ...] = ()) -> tuple[list[Step], str]:

@@ -44,7 +44,7 @@ def _plan(house_map, eager, mu, grid, start_deg, start, goal):
     try:
         outcome = planner._solve(ctx, goal).to_json()
     except NoPlanError as exc:
-        outcome = str(exc).split("; moves were rejected for")[0]
+        outcome = str(exc).split("; moves ")[0]
     return outcome, ctx.search
 
 
