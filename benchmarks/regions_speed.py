@@ -29,7 +29,14 @@ and the intersection points they compute, and so the order of the pieces.
 along the openings where the corner on the other palm changes; off by default) and writes the
 report to regions_speed_switch_seeds.md instead (regions_speed.md records the default).
 
+``--tips N`` measures instead what the tracing of thin tips (``palmopt.regions._extend_tips``)
+costs, in this tree: per part, N runs of ``regions()`` with ``TIP_PROBE_DEG = 0`` (off) and the
+default, alternating, the least CPU of each, the CPU spent inside ``_extend_tips`` (least of the N)
+and the boundary chords the maps have (the labelling's work grows with them); written to
+regions_speed_tips.md.
+
     python benchmarks/regions_speed.py [--quick] [--baseline REV] [--tree PATH] [--no-dense] [--switch-seeds STEP]
+    python benchmarks/regions_speed.py --tips N [--quick]
 """
 
 from __future__ import annotations
@@ -59,7 +66,7 @@ from palmopt.parts import default_part  # noqa: E402
 from palmopt.regions import regions  # noqa: E402
 
 regions_module = importlib.import_module("palmopt.regions")  # the module (palmopt.regions is also the function)
-from pipeline import machine, polygon_30  # noqa: E402
+from pipeline import machine, polygon_30, revision  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -171,7 +178,11 @@ def main() -> int:
     ap.add_argument("--tree", help="an existing checkout of the baseline to use (default: a worktree made for it)")
     ap.add_argument("--switch-seeds", type=float, default=None, metavar="STEP",
                     help="palmopt.regions.SEED_STEP_DEG for 'after' (report: regions_speed_switch_seeds.md)")
+    ap.add_argument("--tips", type=int, default=None, metavar="N",
+                    help="the tips' tracing: N alternating runs off and on per part (report: regions_speed_tips.md)")
     args = ap.parse_args()
+    if args.tips:
+        return _tips_cost(args.tips, args.quick)
     if args.switch_seeds is not None:
         regions_module.SEED_STEP_DEG = args.switch_seeds
     device = Device()
@@ -209,6 +220,52 @@ def main() -> int:
     if not args.quick:
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / ("regions_speed.md" if args.switch_seeds is None else "regions_speed_switch_seeds.md")).write_text(report)
+    return 0
+
+
+def _tips_cost(runs: int, quick: bool) -> int:
+    """``--tips``: what the tracing of thin tips costs per part (module docstring)."""
+    device, probe, extend = Device(), regions_module.TIP_PROBE_DEG, regions_module._extend_tips
+    spent = [0.0]
+
+    def timed(*args):
+        t = time.process_time()
+        out = extend(*args)
+        spent[0] += time.process_time() - t
+        return out
+
+    lines = ["# What the tracing of thin tips costs", "",
+             f"Produced by `benchmarks/regions_speed.py --tips {runs}` at {revision()}: per part {runs} runs of "
+             "`regions(part, Device())` with `TIP_PROBE_DEG = 0` (off) and the default (on), alternating; the least "
+             "CPU seconds of each (`time.process_time`, one process, workers=1), the least CPU inside `_extend_tips`, "
+             "and the boundary chords of the maps (the labelling computes an outcome per chord).", "",
+             "| part | off CPU s | on CPU s | difference | inside _extend_tips | chords off | chords on |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    regions_module._extend_tips = timed
+    try:
+        for part in _parts(quick):
+            cpu: dict[bool, list[float]] = {False: [], True: []}
+            inside, chords = [], {}
+            for _ in range(runs):
+                for on in (False, True):
+                    regions_module.TIP_PROBE_DEG = probe if on else 0.0
+                    spent[0] = 0.0
+                    t = time.process_time()
+                    region_map = regions(part, device)
+                    cpu[on].append(time.process_time() - t)
+                    if on:
+                        inside.append(spent[0])
+                    chords[on] = sum(len(r.segments[0]) for r in region_map.values())
+            row = (f"| {part.name} | {min(cpu[False]):.2f} | {min(cpu[True]):.2f} | {min(cpu[True]) - min(cpu[False]):+.2f} | "
+                   f"{min(inside):.2f} | {chords[False]} | {chords[True]} |")
+            print(row, flush=True)
+            lines.append(row)
+    finally:
+        regions_module.TIP_PROBE_DEG, regions_module._extend_tips = probe, extend
+    info = machine()
+    lines += ["", "Machine:", ""] + [f"- {k}: {v}" for k, v in info.items()] + [""]
+    if not quick:
+        (RESULTS / "regions_speed_tips.md").write_text("\n".join(lines))
     return 0
 
 
