@@ -29,7 +29,7 @@ from palmopt.pictures.drawing import energy_samples, path_area, world_outline
 from palmopt.pictures.potential import energy_at
 from palmopt.plan_io import PLAN_FORMAT, load_plan, plan_from_dict
 from palmopt.potential import PotentialCurve, potential
-from palmopt.regions import regions
+from palmopt.regions import BOUNDARY_TOLERANCE_DEG, regions
 from palmopt.states import minima, stable_states
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -205,7 +205,9 @@ def test_a_crowded_region_map_labels_each_outcome_once_inside_its_panel(house, r
     its panel, and an overview that counts the regions holding each configuration."""
     pic = draw_regions(house, DEVICE, region_map, crowded=True)
     assert pic.crowded and not draw_regions(house, DEVICE, region_map, states=["L:0-1", "R:0-1"]).crowded
-    l01 = [(text, at is not None) for _, text, at in pic.pieces["L:0-1"]]
+    # pieces longer than the map's tolerance (the traced tips end in pieces of a few thousandths of a degree)
+    l01 = [(text, at is not None) for piece, (_, text, at) in zip(region_map["L:0-1"].pieces, pic.pieces["L:0-1"])
+           if piece.line.length >= BOUNDARY_TOLERANCE_DEG]
     assert l01.count(("to R:1-2", True)) == 1 and l01.count(("to R:1-2", False)) == 1  # 51.7 and 39.8 deg: one label
     for label, drawn in pic.pieces.items():
         region = region_map[label]
