@@ -18,11 +18,14 @@ palm's zero angle); appended to benchmarks/results/regions_scan.md. For the run,
 of every chord; 0 off), ``--switch-seeds STEP`` ``palmopt.regions.SEED_STEP_DEG`` (the repair also
 checks samples every STEP degrees of phi_L along the openings where the corner on the other palm
 changes; 0 off), ``--tips DEG`` ``palmopt.regions.TIP_PROBE_DEG`` (the tracing of thin tips the map cut
-off probes the rule DEG from short chords; 0 off). Without them, the module's defaults. (A revision without one of these settings
+off probes the rule DEG from short chords; 0 off), ``--crossing-checks 0|1`` ``palmopt.regions.CROSSING_CHECKS`` (the repair also checks the
+chords of a joined map at the points where its refined rings cross; ``--crossing-cost N`` prints what that
+costs: regions() CPU per part, N runs alternating off and on, the CPU inside the checks, the maps' vertices). Without them, the module's defaults. (A revision without one of these settings
 ignores it: the setting is made only if the module has it.)
 
     python benchmarks/regions_quality.py [--samples N] [--parts NAME ...] [--scan STEP] [--repair-rounds N]
                                          [--chord-check DEG] [--switch-seeds STEP] [--tips DEG]
+                                         [--crossing-checks 0|1] [--crossing-cost N]
 """
 
 from __future__ import annotations
@@ -134,13 +137,21 @@ def main(argv: list[str] | None = None) -> None:
                         help="palmopt.regions.SEED_STEP_DEG for this run (default: the module's own)")
     parser.add_argument("--tips", type=float, default=None, metavar="DEG",
                         help="palmopt.regions.TIP_PROBE_DEG for this run (default: the module's own)")
+    parser.add_argument("--crossing-checks", type=int, choices=(0, 1), default=None,
+                        help="palmopt.regions.CROSSING_CHECKS for this run (default: the module's own)")
+    parser.add_argument("--crossing-cost", type=int, default=None, metavar="N",
+                        help="print the CPU s of regions() per part (--parts) with CROSSING_CHECKS off and on, N runs alternating")
     args = parser.parse_args(argv)
     device = Device()
     module = importlib.import_module("palmopt.regions")
     for name, value in (("MAX_REPAIR_ROUNDS", args.repair_rounds), ("CHORD_CHECK_DEG", args.chord_check),
-                        ("SEED_STEP_DEG", args.switch_seeds), ("TIP_PROBE_DEG", args.tips)):
+                        ("SEED_STEP_DEG", args.switch_seeds), ("TIP_PROBE_DEG", args.tips),
+                        ("CROSSING_CHECKS", None if args.crossing_checks is None else bool(args.crossing_checks))):
         if value is not None and hasattr(module, name):
             setattr(module, name, value)
+    if args.crossing_cost:
+        _crossing_cost(args.parts, device, args.crossing_cost)
+        return
     if args.scan:
         _scan_report(args, device)
         return
@@ -161,6 +172,43 @@ def main(argv: list[str] | None = None) -> None:
                      f"{100 * r['uncertain_length'] / max(r['length'], 1e-300):.3f} % | {r['samples']} | {r['wrong']} |")
     append_section(RESULTS, "# Region map quality per part\n\nAppended by `benchmarks/regions_quality.py`, one table per "
                             "run (module docstring: what is counted).\n\n", lines)
+
+
+def _crossing_cost(parts: list[str], device: Device, runs: int) -> None:
+    """CPU seconds of regions() per part with the crossing checks off and on, ``runs`` times
+    alternating; with them on, the CPU inside ``_crossing_checks`` (the rule's evaluations at its
+    points and the windows they open are not in it) and the maps' boundary vertices either way."""
+    module = importlib.import_module("palmopt.regions")
+    checks = module._crossing_checks
+    inside = [0.0]
+
+    def timed(*a):
+        t = time.process_time()
+        try:
+            return checks(*a)
+        finally:
+            inside[0] += time.process_time() - t
+
+    module._crossing_checks = timed
+    try:
+        for name in parts:
+            part = polygon_30() if name == "30-gon" else load_part(ROOT / "examples" / "parts" / f"{name}.json")
+            cpu: dict[bool, list[float]] = {False: [], True: []}
+            vertices: dict[bool, int] = {}
+            inside[0] = 0.0
+            for _ in range(runs):
+                for on in (False, True):
+                    module.CROSSING_CHECKS = on
+                    t = time.process_time()
+                    maps = regions(part, device)
+                    cpu[on].append(time.process_time() - t)
+                    vertices[on] = int(sum(shapely.get_num_coordinates(r.geometry) for r in maps.values()))
+            print(f"{name}: off {' '.join(f'{x:.2f}' for x in cpu[False])}, on {' '.join(f'{x:.2f}' for x in cpu[True])}; "
+                  f"median on - off {float(np.median(np.array(cpu[True]) - np.array(cpu[False]))):+.3f} s; "
+                  f"inside _crossing_checks {inside[0] / runs:.3f} s a run; boundary vertices {vertices[False]} -> {vertices[True]}; "
+                  f"load {os.getloadavg()[0]:.2f}", flush=True)
+    finally:
+        module._crossing_checks, module.CROSSING_CHECKS = checks, True
 
 
 def _scan_report(args: argparse.Namespace, device: Device) -> None:

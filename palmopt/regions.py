@@ -613,17 +613,70 @@ def _contoured(grids: list[_Grid], z_all: list[np.ndarray], owners: list[int], e
     ring_grids = None if len(grids) == 1 else (grids, [m for _, m, _ in flat])
     refined = iter(_refine_rings([r for _, _, r in flat], [o for o, _, _ in flat], grids[0], exists, ring_grids, samples))
     out: list[BaseGeometry] = []
-    for rings in rings_of:
+    crossings: list[tuple[int, BaseGeometry, np.ndarray]] = []
+    for m, rings in enumerate(rings_of):
         if not rings:
             out.append(Polygon())
             continue
         polygons = []
+        vertices = []
+        crossed = False  # a ring over itself (made valid), or polygons overlapping: rings cross
         for poly_rings in rings:
             mine = [next(refined) for _ in poly_rings]
+            vertices += mine
             poly = Polygon(mine[0], mine[1:])
+            crossed |= not poly.is_valid
             polygons.append(poly if poly.is_valid else shapely.make_valid(poly))
-        out.append(shapely.unary_union(polygons))
+        geometry = shapely.unary_union(polygons)
+        check = samples is not None and CHORD_CHECK_DEG > 0 and CROSSING_CHECKS
+        if check and len(polygons) > 1 and not crossed:
+            total = float(shapely.area(polygons).sum())
+            crossed = total - geometry.area > _OVERLAP_REL * total
+        if check and crossed:
+            crossings.append((owners[m], geometry, np.concatenate(vertices)))
+        out.append(geometry)
+    if crossings:
+        samples(*_crossing_checks(crossings))
     return out
+
+
+#: Whether :func:`_contoured` also checks (for the repair) the chords of a joined map at the points
+#: where its refined rings cross (:func:`_crossing_checks`); False: not (as before 2026-12-13).
+CROSSING_CHECKS = True
+#: Polygons of one contour whose areas add up to more than their union's by this fraction overlap
+#: (their refined rings cross: :func:`_crossing_checks`); less is rounding.
+_OVERLAP_REL = 1e-9
+
+
+def _crossing_checks(crossings: list[tuple[int, BaseGeometry, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Chord checks (``CHORD_CHECK_DEG``, as :func:`_refine_rings` makes them) of the chords of each
+    joined map at its vertices that are none of its refined rings' vertices: per entry (state,
+    geometry, the refined rings' vertices), all entries at once. Returns (points, states).
+
+    Such a vertex is where two refined rings cross (one polygon's chord over another's, or a ring
+    over itself, which make_valid splits): no boundary point of the rule, and the chords from it are
+    pieces of chords that were checked at their middles, which may lie inside the other ring. The
+    30-gon's R:21-22 band, cut by the 1-degree contour into one quadrilateral per grid node, kept
+    a triangle of existence between two of them outside the map (~0.19 degrees across at (31.2,
+    56.3)) that no chord check saw; these samples window its cell (:func:`_repair`).
+    """
+    owner = np.array([m for m, _, _ in crossings])
+    parts, of_entry = shapely.get_parts(np.array([_polygonal(g) for _, g, _ in crossings], dtype=object), return_index=True)
+    rings, of_part = shapely.get_rings(parts, return_index=True)
+    xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+    entry = of_entry[of_part[ring_of]]
+    known = np.concatenate([np.column_stack([np.full(len(v), k, dtype=float), v]) for k, (_, _, v) in enumerate(crossings)])
+    rows = np.dtype((np.void, 3 * 8))  # (entry, x, y): a vertex is new for its own entry's rings
+    new = ~np.isin(np.column_stack([entry.astype(float), xy]).view(rows).ravel(), known.view(rows).ravel())
+    last = np.r_[ring_of[1:] != ring_of[:-1], True]  # the closing repeat of each ring's first vertex
+    chords = np.flatnonzero(~last[:-1] & (new[:-1] | new[1:]))  # chord k: xy[k] -> xy[k + 1]
+    d = xy[chords + 1] - xy[chords]
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    chords, d, lengths = chords[lengths > 0], d[lengths > 0], lengths[lengths > 0]
+    normals = np.stack([d[:, 1], -d[:, 0]], -1) / lengths[:, None]
+    mids = 0.5 * (xy[chords] + xy[chords + 1])
+    which = owner[entry[chords]]
+    return np.concatenate([mids - CHORD_CHECK_DEG * normals, mids + CHORD_CHECK_DEG * normals]), np.concatenate([which, which])
 
 
 def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]], step: float,

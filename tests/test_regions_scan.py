@@ -126,6 +126,28 @@ def test_switch_seeds_find_a_strip_along_an_opening_between_the_grid_nodes(monke
     assert len(_wrong(part, edge, pts, exists)) > 2000  # without the seeds the map misses it
 
 
+def test_crossing_checks_mend_a_gap_where_refined_rings_cross(monkeypatch):
+    # the 30-gon's R:21-22 is a band ~1.2 degrees wide along phi_L + phi_R ~88 lying on the grid
+    # cells' diagonals: the 1-degree contour gives one diamond per node with phi_L + phi_R = 88, the
+    # refinement stretches each across the band, and two of them, (31, 57)'s and (35, 53)'s, cross:
+    # the triangle between them near (31.2, 56.3), ~0.19 degrees across, was outside the map though
+    # the state exists all over it; the chord checks at the crossing point (CROSSING_CHECKS) window it
+    part = _polygon_30()
+    edge = (21, 22)
+    xs, ys = np.meshgrid(np.arange(30.5, 32.0, 0.01), np.arange(55.5, 57.0, 0.01))
+    pts = np.stack([xs.ravel(), ys.ravel()], -1)
+    exists = FlushRule(part, "R", edge).exists(DEVICE, pts[:, 0], pts[:, 1])
+    triangle = shapely.Polygon([(31.0, 56.17), (31.35, 56.54), (31.17, 56.03)])  # two corners on the band's side
+    in_triangle = shapely.contains_xy(triangle, pts[:, 0], pts[:, 1])
+    assert in_triangle.sum() > 200 and exists[in_triangle].all()  # the physics: the state exists there
+    assert len(_wrong(part, edge, pts, exists, "R")) == 0
+    geometry = R.region(part, DEVICE, "R", edge).geometry
+    assert geometry.contains(triangle.buffer(-R.BOUNDARY_TOLERANCE_DEG)) and not any(shapely.Polygon(h).intersects(triangle) for p in shapely.get_parts(geometry)
+                                                   for h in p.interiors)
+    monkeypatch.setattr(R, "CROSSING_CHECKS", False)
+    assert len(_wrong(part, edge, pts, exists, "R")) > 200 and not R.region(part, DEVICE, "R", edge).contains(31.17, 56.25)
+
+
 def _l_24_25_of_the_30_gon(pts: np.ndarray):
     """The 30-gon (benchmarks/pipeline.py), its edge 24-25, the points and the rule of L:24-25 at them."""
     part = _polygon_30()
