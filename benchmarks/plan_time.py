@@ -150,7 +150,7 @@ def _stage(part, mu: float, workers: int) -> dict:
 
 #: (module, function) timed by --phases, those the revision has (quick_reject and friction_held were
 #: called per crossing and per configuration before the planner batched them in quick_rejects and
-#: friction_held_many; held_labels, after e7e60b3, labels them for _setup without refining their ends); _breadth_first is every search, _children and _claim the search's levels
+#: friction_held_many; held_labels, since 315c2ca, labels them for _setup without refining their ends); _breadth_first is every search, _children and _claim the search's levels
 #: (inside it), _quasistatic_agrees the candidates' follow() re-runs; _crossing_sine_array and _margins
 #: are the carries' margin tests since 5de0a4a (_crossing_sines before)
 PHASES = [("palmopt.planner", "_setup"), ("palmopt.planner", "walks_from"), ("palmopt.planner", "quick_reject"),

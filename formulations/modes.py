@@ -94,7 +94,7 @@ class _Layout:
     -- and its strict inequality -- separate: n, slide: t -- then per contact its force bounds --
     stick: two cone sides, fn >= eps, fn <= cap; slide: its columns' sum >= eps and <= cap, each
     column >= 0 -- then eps <= 1; inequalities are <=), the constant entries and the objective.
-    :meth:`lp` fills in a formation's entries by the very floating-point operations a row-by-row
+    :meth:`_Bound.lp` fills in a formation's entries by the very floating-point operations a row-by-row
     build does, so the LP is the same bit for bit. Contact i's normal and tangent are rows i and
     k + i of ``_Context.directions``."""
 

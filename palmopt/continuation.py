@@ -450,7 +450,9 @@ def _pose_identity(identities: frozenset[str], named: str | None = None, ceased:
     found as above, so the choice changes no final state, only whether that formation change is
     an event. (Only where both breakpoints stay minima past the double flush, a split that needs
     U's slope between them to vanish there, would the choice decide: :func:`_split` finds that
-    and :func:`follow` reports it as uncertain.)
+    and :func:`follow` reports it as uncertain where tracking begins at the double flush or an
+    event leaves it there; a tracked state that moves into such a double flush and on is not
+    checked, and the choice decides.)
     """
     if len(identities) == 1:
         return identities

@@ -159,18 +159,17 @@ def friction_held_many(part: Part, device: Device, configs: list[Configuration],
     """
     if mu_max <= 0:
         return [[] for _ in configs]
-    sampled = _sampled(part, device, configs, mu_max, sampled)
-    intervals = [(n, *interval) for n, (_, intervals, _) in enumerate(sampled) for interval in intervals]
+    found = _sampled(part, device, configs, mu_max, sampled)
+    intervals = [(n, *interval) for n, (_, intervals, _) in enumerate(found) for interval in intervals]
     ends = _edges(part, mu_max, [(configs[n], touching, *end) for n, _, touching, low, high in intervals for end in (low, high)])
     out: list[list[HeldConfiguration | None]] = [[] for _ in configs]
     for (n, piece, *_), lo, hi in zip(intervals, ends[::2], ends[1::2]):
-        out[n].append(_record(part, configs[n], sampled[n][0], f"L:{piece.support[0]}|R:{piece.support[1]}", "vertex_vertex",
-                              lo, hi, device))
-    for n, (curve, _, flush) in enumerate(sampled):
+        out[n].append(_record(part, configs[n], found[n][0], _wedge_label(piece), "vertex_vertex", lo, hi, device))
+    for n, (curve, _, flush) in enumerate(found):
         for bp, palm, label in flush:
             out[n].append(_record(part, configs[n], curve, label, "edge_left" if palm == "L" else "edge_right",
                                   bp.theta, bp.theta, device))
-    return [[h for h in found if h is not None] for found in out]
+    return [[h for h in held if h is not None] for held in out]
 
 
 def held_labels(part: Part, device: Device, configs: list[Configuration], mu_max: float,
@@ -192,8 +191,13 @@ def held_labels(part: Part, device: Device, configs: list[Configuration], mu_max
     found = _sampled(part, device, configs, mu_max)
     if keep is not None:
         keep.update(zip(configs, found))
-    return [tuple(f"L:{piece.support[0]}|R:{piece.support[1]}" for piece, *_ in intervals) + tuple(label for _, _, label in flush)
+    return [tuple(_wedge_label(piece) for piece, *_ in intervals) + tuple(label for _, _, label in flush)
             if _within_palms(part, device, config) else None for config, (_, intervals, flush) in zip(configs, found)]
+
+
+def _wedge_label(piece) -> str:
+    """The label of a vertex-vertex configuration held on ``piece`` of U (its vertices on the palms)."""
+    return f"L:{piece.support[0]}|R:{piece.support[1]}"
 
 
 def _within_palms(part: Part, device: Device, config: Configuration) -> bool:
@@ -202,7 +206,7 @@ def _within_palms(part: Part, device: Device, config: Configuration) -> bool:
     a from the hinge and a vertex on the other palm are at most the part's diameter D apart, which
     bounds a by D / sin(opening) for an opening of the palms up to 90 degrees, by D beyond.
     Every configuration where a dropped part is caught (``planner.drop_reach`` at most 0.5) has
-    it, with room to spare (the bound is at most 0.71 palm lengths there)."""
+    it (the bound is at most half a palm length there)."""
     opening = math.radians(config.opening_deg)
     if opening <= 0.0:
         return False

@@ -320,7 +320,7 @@ class _Search:
         (:meth:`check_friction`) and the motions shifted by the corners of the calibration box
         (:meth:`check_shifts`) are made later, only for the moves the search keeps or a carry
         asked for: the search makes far more carries than it keeps (house, mu 0.3: 40,016 carries,
-        1,958 of them in moves it claims). The keys still to be checked are kept in ``unchecked``
+        plan_time.md). The keys still to be checked are kept in ``unchecked``
         and ``unshifted``. With ``eager_friction`` (the default without friction) the friction
         checks are made now, for every carry."""
         nominal = walks_from(self.region_map, keys)
@@ -342,11 +342,8 @@ class _Search:
         if not todo:
             return []
         self.unchecked.difference_update(todo)
-        verdicts = [self.cache[key] for key in todo]
-        transitions = [_transition_untils(verdict[1], key[2]) for key, verdict in zip(todo, verdicts)]
-        self._judge_held(transitions)
         refused = []
-        for key, verdict in zip(todo, self._friction_verdicts(todo, transitions, list(verdicts))):
+        for key, verdict in zip(todo, self._with_friction(todo, [self.cache[key] for key in todo])):
             if verdict[0] is None:
                 self.cache[key] = verdict
                 self.unshifted.discard(key)
@@ -359,9 +356,14 @@ class _Search:
         the walk itself (:meth:`_walk_verdicts`), then the friction checks of its transitions
         (:meth:`_friction_verdicts`, batched over all carries; only for the carries the walk's tests
         pass, the others' are never looked at)."""
-        verdicts = self._walk_verdicts(keys, nominal)
-        transitions = [_transition_untils(w.crossings, b) if verdict[0] is not None and w.crossings else []
-                       for (_, _, b), w, verdict in zip(keys, nominal, verdicts)]
+        return self._with_friction(keys, self._walk_verdicts(keys, nominal))
+
+    def _with_friction(self, keys: list, verdicts: list) -> list[tuple[str | None, tuple, float, str]]:
+        """The walks' ``verdicts`` of carries ``keys`` after the friction checks of the transitions
+        they cross (:meth:`_friction_verdicts`; only for the carries the walk's tests pass, the
+        others' are never looked at): the closed-form held statuses first (:meth:`_judge_held`)."""
+        transitions = [_transition_untils(verdict[1], b) if verdict[0] is not None and verdict[1] else []
+                       for (_, _, b), verdict in zip(keys, verdicts)]
         self._judge_held(transitions)
         return self._friction_verdicts(keys, transitions, verdicts)
 
@@ -1232,11 +1234,12 @@ def _breadth_first(search: _Search, starts: list[tuple[tuple[float, float], froz
     unless a level exceeds MAX_LEVEL_NODES (then the smallest beliefs are kept and the search is
     marked not exhaustive). Parents are expanded cheapest first, and among the goal nodes of the
     first depth that has any the least palm motion wins. The moves of every node are kept in
-    ``search.claimed``, their friction checks and calibration-shifted walks made
-    (:meth:`_Search.check_shifts`) before the level is used: a child is made from its carries'
-    walks alone, and one that claims on a refused carry is taken out with every move on that
-    carry and the level's claims made again (a child that claims nothing never needed the checks:
-    which children claim depends only on the claims before them). A level's children are made as arrays
+    ``search.claimed``. Before a level is used, the friction checks of the carries of every child
+    that may claim are made in one batch (:func:`_checked_pool`; the children refused leave the
+    pool), then the calibration-shifted walks of the claims (:meth:`_Search.check_shifts`): one that
+    claims on a carry failing them is taken out with every move on that carry and the level's claims
+    made again (a child that claims nothing never needed the checks: which children claim depends
+    only on the claims before them). A level's children are made as arrays
     (:meth:`_Search.successor_arrays`); only the first child of each (waypoint, belief) is looked
     at one by one. ``held`` gives, per start configuration, the labels of the friction-held
     configurations there: a first move from it must release each (:meth:`_Search.known_held_move`).
@@ -1358,7 +1361,7 @@ def _checked_pool(search: _Search, pool, level: list, waypoints) -> tuple:
     positions) and was not checked before, all in one batch, without the children refused
     (:func:`_without`). Checking only the claims made would take a round of checks per refused
     claim, and the next child of a refused claim's (waypoint, belief) is often refused too (house,
-    mu 0.3: 72 rounds, not 5). The moves of a (waypoint, belief) checked are remembered in
+    mu 0.3: 72 rounds, not 5, as measured for e7e60b3's commit message, not in a results file). The moves of a (waypoint, belief) checked are remembered in
     ``search.checked_moves``: the searches of later certification rounds check only new ones."""
     parent_of, target, _, _, _, index, _ = pool
     if search.eager_friction or not len(index):

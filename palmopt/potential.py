@@ -475,7 +475,8 @@ class PotentialCurve:
         return out
 
     def support_vertex(self, palm: Palm, theta: float) -> int:
-        """Hull vertex (file index) touching ``palm`` at ``theta`` (lowest index on a tie)."""
+        """Hull vertex (file index) touching ``palm`` at ``theta`` (the first in hull order on a tie:
+        :func:`support_vertex`)."""
         return support_vertex(self.part, self.config, palm, theta)
 
     def _support_at_midpoints(self, starts: list[float]) -> tuple[list[int], list[int]]:

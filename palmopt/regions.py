@@ -554,16 +554,29 @@ def _refine_rings(rings: list[np.ndarray], owners: list[int], grid: _Grid, exist
         check = np.insert(np.zeros(len(check), dtype=bool), k + 1, True)
         check[k + np.arange(len(k))] = True
     if samples is not None and CHORD_CHECK_DEG > 0:  # every chord: the rule either side of its middle, for the repair
-        p, q = allp, allp[_next_vertex(ring, len(rings), np.arange(len(allp)))]
-        d = q - p
-        lengths = np.hypot(d[:, 0], d[:, 1])
-        keep = np.flatnonzero(lengths > 0)  # a window's border too: where the map outside does not go on, a seam
-        normals = np.stack([d[keep, 1], -d[keep, 0]], -1) / lengths[keep, None]
-        mids = 0.5 * (p[keep] + q[keep])
-        owner = tag[ring[keep]]
-        samples(np.concatenate([mids - CHORD_CHECK_DEG * normals, mids + CHORD_CHECK_DEG * normals]), np.concatenate([owner, owner]))
+        # a window's border too: where the map outside does not go on, a seam
+        samples(*_chord_check_samples(allp, allp[_next_vertex(ring, len(rings), np.arange(len(allp)))], tag[ring]))
     starts = np.searchsorted(ring, np.arange(len(rings) + 1))
     return [np.vstack([allp[starts[r]:starts[r + 1]], allp[starts[r]:starts[r] + 1]]) for r in range(len(rings))]
+
+
+def _chord_check_samples(p: np.ndarray, q: np.ndarray, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The chord checks of chords ``p -> q`` (rows, degrees) of states ``owner``: the points
+    ``CHORD_CHECK_DEG`` either side of each chord's middle along its unit normal n = (dy, -dx) / |d|
+    (zero-length chords left out): every chord's middle - CHORD_CHECK_DEG n first, then every
+    middle + CHORD_CHECK_DEG n; returns (points, states).
+
+    >>> points, states = _chord_check_samples(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([[2.0, 0.0], [1.0, 1.0]]), np.array([3, 4]))
+    >>> points.round(2).tolist(), states.tolist()
+    ([[1.0, 0.03], [1.0, -0.03]], [3, 3])
+    """
+    d = q - p
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    keep = np.flatnonzero(lengths > 0)
+    normals = np.stack([d[keep, 1], -d[keep, 0]], -1) / lengths[keep, None]
+    mids = 0.5 * (p[keep] + q[keep])
+    return (np.concatenate([mids - CHORD_CHECK_DEG * normals, mids + CHORD_CHECK_DEG * normals]),
+            np.concatenate([owner[keep], owner[keep]]))
 
 
 #: The refined map's every chord is checked (for :func:`_repair`) by the rule this far (degrees)
@@ -614,6 +627,7 @@ def _contoured(grids: list[_Grid], z_all: list[np.ndarray], owners: list[int], e
     refined = iter(_refine_rings([r for _, _, r in flat], [o for o, _, _ in flat], grids[0], exists, ring_grids, samples))
     out: list[BaseGeometry] = []
     crossings: list[tuple[int, BaseGeometry, np.ndarray]] = []
+    check = samples is not None and CHORD_CHECK_DEG > 0 and CROSSING_CHECKS
     for m, rings in enumerate(rings_of):
         if not rings:
             out.append(Polygon())
@@ -628,7 +642,6 @@ def _contoured(grids: list[_Grid], z_all: list[np.ndarray], owners: list[int], e
             crossed |= not poly.is_valid
             polygons.append(poly if poly.is_valid else shapely.make_valid(poly))
         geometry = shapely.unary_union(polygons)
-        check = samples is not None and CHORD_CHECK_DEG > 0 and CROSSING_CHECKS
         if check and len(polygons) > 1 and not crossed:
             total = float(shapely.area(polygons).sum())
             crossed = total - geometry.area > _OVERLAP_REL * total
@@ -670,13 +683,7 @@ def _crossing_checks(crossings: list[tuple[int, BaseGeometry, np.ndarray]]) -> t
     new = ~np.isin(np.column_stack([entry.astype(float), xy]).view(rows).ravel(), known.view(rows).ravel())
     last = np.r_[ring_of[1:] != ring_of[:-1], True]  # the closing repeat of each ring's first vertex
     chords = np.flatnonzero(~last[:-1] & (new[:-1] | new[1:]))  # chord k: xy[k] -> xy[k + 1]
-    d = xy[chords + 1] - xy[chords]
-    lengths = np.hypot(d[:, 0], d[:, 1])
-    chords, d, lengths = chords[lengths > 0], d[lengths > 0], lengths[lengths > 0]
-    normals = np.stack([d[:, 1], -d[:, 0]], -1) / lengths[:, None]
-    mids = 0.5 * (xy[chords] + xy[chords + 1])
-    which = owner[entry[chords]]
-    return np.concatenate([mids - CHORD_CHECK_DEG * normals, mids + CHORD_CHECK_DEG * normals]), np.concatenate([which, which])
+    return _chord_check_samples(xy[chords], xy[chords + 1], owner[entry[chords]])
 
 
 def _region_geometries(part: Part, device: Device, states: list[tuple[Palm, tuple[int, int]]], step: float,

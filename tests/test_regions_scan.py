@@ -191,7 +191,7 @@ TRACED_TIPS = [("kite", "L", (1, 2), (34.705, 55.3), False), ("house", "R", (0, 
                ("20-gon", "R", (2, 3), (0.1, 85.0), True)]
 
 
-@pytest.mark.parametrize("name, palm, edge, phi, exists", MENDED_TIPS + TRACED_TIPS[:2])
+@pytest.mark.parametrize("name, palm, edge, phi, exists", MENDED_TIPS)  # the traced ones: below, with a window
 def test_mended_tips_are_in_the_map_as_the_rule_has_them(name, palm, edge, phi, exists):
     _tip_in_map(name, palm, edge, phi, exists)
 
